@@ -19,6 +19,9 @@ __all__ = ["Policy", "Learner", "RiskModel", "DisturbanceModel", "Gate", "Expert
 class Policy(Protocol):
     """A (possibly stochastic) state → action map."""
 
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Start an episode (a latent-variable policy draws its per-episode latent here; others no-op)."""
+
     def act(self, state: np.ndarray) -> np.ndarray:
         """Action ``[D]`` for one state ``[Q]``."""
 
