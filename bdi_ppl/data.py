@@ -222,7 +222,7 @@ class Demonstrations:
             next_states=cat("next_states"),
             speeds=cat("speeds"),
             expert_mode=cat("expert_mode"),
-            episode=np.concatenate([r.episode + o for r, o in zip(records, offsets)]),
+            episode=np.concatenate([r.episode + o for r, o in zip(records, offsets, strict=True)]),
             success=cat("success"),
             metadata=dict(records[0].metadata),
         )

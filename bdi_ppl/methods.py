@@ -1,0 +1,264 @@
+"""One registry: thesis method name → model + loop + gate + hyperparameters.
+
+Methods differ only in what they plug into a loop (DESIGN.md), so the ablation tables are rows here:
+
+* chapter 4, disturbance-injection loop (Table 4.3, Appendix C.2): ``BC``, ``DART``, ``CVAE-BC``,
+  ``UGP-BC``, ``UGP-BDI``, ``UHGP-BDI``, ``MGP-BC``, ``MGP-BDI``, ``MHGP-BDI``;
+* chapter 3, on-policy loop (section 3.5, Appendix A): ``BC``, ``DAgger``, ``EnsembleDAgger``,
+  ``ThriftyDAgger``, ``HG-DAgger``, ``DP-OnIL_mu``, ``DP-OnIL_UCB``.
+
+Every hyperparameter in a spec's ``defaults`` can be overridden from a study config; an unknown key is
+an error that names it.
+
+>>> spec = get_method("disturbance", "MHGP-BDI")
+>>> spec.defaults["num_components"], spec.defaults["heteroscedastic"]
+(5, True)
+>>> sorted(list_methods("onpolicy"))[:3]
+['BC', 'DAgger', 'DP-OnIL_UCB']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bdi_ppl.data import Demonstrations
+from bdi_ppl.protocols import Expert, Gate, Policy
+
+__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "LOOPS"]
+
+LOOPS = ("disturbance", "onpolicy")
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A registry row: the thesis name, its loop, default hyperparameters and a builder."""
+
+    name: str
+    loop: str
+    builder: Callable[[dict[str, Any]], Any]
+    defaults: Mapping[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+    def resolve(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        params = dict(self.defaults)
+        for key, value in (overrides or {}).items():
+            if key not in params:
+                raise ValueError(
+                    f"method {self.name!r} has no hyperparameter {key!r}; known: {sorted(params)}")
+            params[key] = value
+        return params
+
+    def build(self, overrides: Mapping[str, Any] | None = None) -> Any:
+        return self.builder(self.resolve(overrides))
+
+
+# ----------------------------------------------------------------------------- policies (lazy imports)
+def _mlp(p: dict[str, Any]) -> Policy:
+    from bdi_ppl.models.mlp import MLPPolicy
+
+    return MLPPolicy(hidden=p["hidden"], activation=p["activation"], lr=p["lr"],
+                     weight_decay=p["weight_decay"], batch_size=p["batch_size"], epochs=p["epochs"])
+
+
+def _ensemble(p: dict[str, Any]) -> Policy:
+    from bdi_ppl.models.ensemble import EnsemblePolicy
+
+    return EnsemblePolicy(num_heads=p["num_heads"], hidden=p["hidden"], activation=p["activation"],
+                          lr=p["lr"], weight_decay=p["weight_decay"], batch_size=p["batch_size"],
+                          epochs=p["epochs"])
+
+
+def _seed_of(rng: np.random.Generator) -> int:
+    return int(rng.integers(0, 2**31 - 1))
+
+
+# ----------------------------------------------------------------------------- chapter 4 methods
+class NeuralBC:
+    """A neural policy fitted by BC; optionally DART's disturbance (2.8) from its deviation."""
+
+    def __init__(self, params: dict[str, Any], *, dart: bool, cvae: bool = False) -> None:
+        self.params, self.dart, self.cvae = params, dart, cvae
+
+    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+        if self.cvae:
+            from bdi_ppl.models.cvae import CVAEPolicy
+
+            p = self.params
+            policy = CVAEPolicy(latent_dim=p["latent_dim"], hidden=p["hidden"], lr=p["lr"],
+                                weight_decay=p["weight_decay"], batch_size=p["batch_size"],
+                                epochs=p["epochs"], seed=_seed_of(rng))
+        else:
+            policy = _mlp(self.params)
+            policy.seed = _seed_of(rng)  # type: ignore[attr-defined]
+        return policy.fit(demos.states, demos.actions)
+
+    def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
+        if not self.dart:
+            return None
+        from bdi_ppl.inference.dart import dart_covariance
+
+        # (2.8)–(2.9): σ²_{k+1} is the MLE of π_k's deviation from the labels on the data collected with
+        # σ²_k, where π_k was trained before that data; at k = 1 only the fresh policy exists.
+        reference = previous if previous is not None else policy
+        cov = dart_covariance(reference, new_demos.states, new_demos.actions)
+        var = np.clip(np.diag(cov) * self.params["dart_scale"], 0.0, None)
+        return lambda s, _v=var: _v
+
+
+class GPMethod:
+    """The MHGP model in one of its Table 4.3 configurations (M, heteroscedastic, injecting or not)."""
+
+    def __init__(self, params: dict[str, Any]) -> None:
+        self.params = params
+
+    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+        from bdi_ppl.models.mixture_gp import MHGP
+
+        p = dict(self.params)
+        inject = p.pop("inject")
+        self.inject = inject
+        model = MHGP(seed=_seed_of(rng), **p)
+        model.fit(demos.states, demos.actions)
+        return model.as_policy()
+
+    def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
+        if not self.params["inject"]:
+            return None
+        return lambda s, _p=policy: _p.variance(np.asarray(s, float)[None, :])[0]  # type: ignore[attr-defined]
+
+
+_NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, epochs=300,
+              dart_scale=1.0)
+_CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, epochs=300)
+_GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=50, tol=1e-4,
+           max_points=None)
+
+
+def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
+    return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject}
+
+
+# ----------------------------------------------------------------------------- chapter 3 methods
+class OnPolicyRecipe:
+    """A chapter-3 method: which policy, which extra learners, which gate."""
+
+    def __init__(self, params: dict[str, Any], *, policy: str, gate: str, precision: str | None = None):
+        self.params, self.policy_kind, self.gate_kind, self.precision_kind = params, policy, gate, precision
+        self.precision = None
+        self.qfunction = None
+
+    def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None,
+            rng: np.random.Generator) -> Policy:
+        p = self.params
+        policy = _ensemble(p) if self.policy_kind == "ensemble" else _mlp(p)
+        policy.seed = _seed_of(rng)  # type: ignore[attr-defined]
+        policy.fit(demos.states, demos.actions)
+        if self.precision_kind is not None:
+            from bdi_ppl.models.precision import PrecisionEstimator
+
+            self.precision = PrecisionEstimator(lr=p["precision_lr"], weight_decay=p["precision_weight_decay"],
+                                                epochs=p["precision_epochs"], seed=_seed_of(rng))
+            self.precision.fit(demos.states, demos.speeds)
+        if self.gate_kind == "thrifty" and robot_rollouts is not None:
+            from bdi_ppl.models.qfunction import QFunction
+
+            self.qfunction = QFunction(discount=p["q_discount"], batch_size=p["q_batch_size"],
+                                       seed=_seed_of(rng))
+            self.qfunction.fit(robot_rollouts, policy)
+        return policy
+
+    def gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
+             rng: np.random.Generator) -> Gate:
+        from bdi_ppl.loops import gates
+        from bdi_ppl.models.risk import CollisionRisk, UncertaintyRisk
+
+        p = self.params
+        if self.gate_kind == "always":
+            return gates.AlwaysExpert()
+        if self.gate_kind == "random":
+            return gates.RandomGate(p["delta0"], iteration, rng)
+        if self.gate_kind == "oracle":
+            return gates.OracleGate(expert)
+        if self.gate_kind == "uncertainty":
+            gate = gates.ThresholdGate(UncertaintyRisk(policy), chi=p["chi"], quantile=p["chi_quantile"])
+        elif self.gate_kind == "risk":
+            gate = gates.ThresholdGate(CollisionRisk(self.precision, policy, kind=self.precision_kind),
+                                       chi=p["chi"], quantile=p["chi_quantile"])
+        elif self.gate_kind == "thrifty":
+            gate = gates.ThriftyGate(policy, self.qfunction, novelty_quantile=p["novelty_quantile"],
+                                     risk_quantile=p["risk_quantile"])
+        else:  # pragma: no cover - guarded by the registry
+            raise ValueError(f"unknown gate kind {self.gate_kind!r}")
+        gate.calibrate(demos.states)
+        return gate
+
+
+_NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100, epochs=300)
+_ENS_C3 = {**_NN_C3, "num_heads": 5}
+_RISK = dict(chi=None, chi_quantile=0.8)
+_PREC = dict(precision_lr=1e-3, precision_weight_decay=2.5e-3, precision_epochs=300)
+
+
+def _registry() -> dict[str, dict[str, MethodSpec]]:
+    d = "disturbance"
+    o = "onpolicy"
+    c4 = [
+        MethodSpec("BC", d, lambda p: NeuralBC(p, dart=False), _NN_C4, "MLP policy, no disturbance (Table C.4)"),
+        MethodSpec("DART", d, lambda p: NeuralBC(p, dart=True), _NN_C4,
+                   "MLP policy, state-independent disturbance by (2.8)"),
+        MethodSpec("CVAE-BC", d, lambda p: NeuralBC(p, dart=False, cvae=True), _CVAE,
+                   "conditional VAE policy (Table C.5)"),
+        MethodSpec("UGP-BC", d, GPMethod, _gp(1, False, False), "uni-modal GP, no disturbance"),
+        MethodSpec("UGP-BDI", d, GPMethod, _gp(1, False, True), "uni-modal GP, constant learned disturbance"),
+        MethodSpec("UHGP-BDI", d, GPMethod, _gp(1, True, True), "uni-modal GP, heteroscedastic disturbance"),
+        MethodSpec("MGP-BC", d, GPMethod, _gp(5, False, False), "mixture of GPs, no disturbance"),
+        MethodSpec("MGP-BDI", d, GPMethod, _gp(5, False, True), "mixture of GPs, constant learned disturbance"),
+        MethodSpec("MHGP-BDI", d, GPMethod, _gp(5, True, True),
+                   "mixture of GPs, heteroscedastic disturbance exp(μ_g*(s)) (proposed)"),
+    ]
+    c3 = [
+        MethodSpec("BC", o, lambda p: OnPolicyRecipe(p, policy="mlp", gate="always"), _NN_C3,
+                   "expert-only data topped up to the same number of expert actions (Table A.3)"),
+        MethodSpec("DAgger", o, lambda p: OnPolicyRecipe(p, policy="mlp", gate="random"),
+                   {**_NN_C3, "delta0": 0.5}, "random gate δ_k = δ0^k (Algorithm 1, Table A.4)"),
+        MethodSpec("EnsembleDAgger", o, lambda p: OnPolicyRecipe(p, policy="ensemble", gate="uncertainty"),
+                   {**_ENS_C3, **_RISK}, "Risk = σ²_θ alone (Table A.2)"),
+        MethodSpec("ThriftyDAgger", o, lambda p: OnPolicyRecipe(p, policy="ensemble", gate="thrifty"),
+                   {**_ENS_C3, "novelty_quantile": 0.8, "risk_quantile": 0.8, "q_discount": 0.9999,
+                    "q_batch_size": 50}, "novelty + Q-function risk gate (Table A.5)"),
+        MethodSpec("HG-DAgger", o, lambda p: OnPolicyRecipe(p, policy="mlp", gate="oracle"), _NN_C3,
+                   "the algorithmic expert decides when to intervene (Table A.6)"),
+        MethodSpec("DP-OnIL_mu", o, lambda p: OnPolicyRecipe(p, policy="ensemble", gate="risk", precision="mu"),
+                   {**_ENS_C3, **_RISK, **_PREC}, "Risk = Pre^μ · σ²_θ (3.4), Table A.1"),
+        MethodSpec("DP-OnIL_UCB", o,
+                   lambda p: OnPolicyRecipe(p, policy="ensemble", gate="risk", precision="ucb"),
+                   {**_ENS_C3, **_RISK, **_PREC}, "Risk = Pre^UCB · σ²_θ (3.4), Table A.1"),
+    ]
+    return {d: {m.name: m for m in c4}, o: {m.name: m for m in c3}}
+
+
+_REGISTRY = _registry()
+
+
+def list_methods(loop: str) -> list[str]:
+    """The method names of ``loop`` ("disturbance" or "onpolicy")."""
+    if loop not in _REGISTRY:
+        raise ValueError(f"loop must be one of {LOOPS}; got {loop!r}")
+    return list(_REGISTRY[loop])
+
+
+def get_method(loop: str, name: str) -> MethodSpec:
+    """The registry row for ``name`` in ``loop``; an unknown name lists the known ones."""
+    names = list_methods(loop)
+    if name not in _REGISTRY[loop]:
+        raise ValueError(f"unknown {loop} method {name!r}; known: {names}")
+    return _REGISTRY[loop][name]
+
+
+def build_method(loop: str, name: str, overrides: Mapping[str, Any] | None = None) -> Any:
+    """Build the method object the loop takes, with hyperparameter ``overrides``."""
+    return get_method(loop, name).build(overrides)
