@@ -24,7 +24,15 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _repo_root() -> str:
+    from pathlib import Path
+
+    return str(Path(__file__).resolve().parent.parent)
+
+
 def _figures(args: argparse.Namespace) -> int:
+    if _repo_root() not in sys.path:  # paper_figures/ sits beside the package in the repository
+        sys.path.insert(0, _repo_root())
     from paper_figures import draw_all  # type: ignore[import-not-found]
 
     for path in draw_all(args.run_folder, out=args.out):

@@ -1,0 +1,79 @@
+"""Shared helpers of the figure scripts: reading run folders, drawing layouts, saving PNGs."""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bdi_ppl.study import load_results, result_path  # noqa: E402
+
+__all__ = ["RunFolder", "parser", "save", "draw_layout", "plt"]
+
+
+class RunFolder:
+    """A run folder written by ``bdi-ppl run``: config, results grouped by label, artifact paths."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.cfg, results = load_results(self.path)
+        self.by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for r in results:
+            self.by_label[r["label"]].append(r)
+        self.labels = [r["label"] for r in self.cfg["runs"] if r["label"] in self.by_label]
+
+    def artifact(self, label: str, seed: int, name: str) -> Path:
+        return result_path(self.path, label, seed).with_suffix("") / name
+
+    def first_seed_with(self, label: str, name: str) -> int | None:
+        for r in sorted(self.by_label.get(label, []), key=lambda r: r["seed"]):
+            if self.artifact(label, r["seed"], name).exists():
+                return r["seed"]
+        return None
+
+    def find(self, *candidates: str) -> str | None:
+        """The first label present among ``candidates`` (exact label or method name)."""
+        for c in candidates:
+            for label in self.labels:
+                if label == c or self.by_label[label][0]["method"] == c:
+                    return label
+        return None
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
+    p.add_argument("--out", default=None, help="output PNG (default: RUN_FOLDER/figures/<name>.png)")
+    return p
+
+
+def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> Path:
+    path = Path(out) if out is not None else run.path / "figures" / f"{name}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def draw_layout(ax: plt.Axes, task: str) -> None:
+    """The task's walls, start and goal (from :mod:`bdi_ppl.envs.render`)."""
+    from bdi_ppl.envs.render import draw_layout as _draw
+
+    from bdi_ppl.envs import make_task
+
+    env = make_task(task)
+    _draw(ax, env.unwrapped.layout)
+    env.close()
+
+
+def npz_list(path: Path) -> list[np.ndarray]:
+    """Arrays saved positionally by ``np.savez(path, *arrays)``, in order."""
+    with np.load(path) as z:
+        return [z[f"arr_{i}"] for i in range(len(z.files))]

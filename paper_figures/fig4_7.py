@@ -1,0 +1,57 @@
+"""Figure 4.7: demonstration success (bars, final iteration) and task performance vs number of trajectories.
+
+>>> # python paper_figures/fig4_7.py runs/ch4_wall_wide --out fig4_7.png
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from bdi_ppl.report import welch_p
+from paper_figures._common import RunFolder, parser, plt, save
+
+
+def main(args) -> dict:
+    run = RunFolder(args.run_folder)
+    ref = run.find("MHGP-BDI")
+    data: dict = {"demo_success": {}, "curves": {}, "p_values": {}}
+    for label in run.labels:
+        rs = run.by_label[label]
+        data["demo_success"][label] = [r["final_demo_success"] for r in rs]
+        ok = [r for r in rs if not r["learning_failure"]]
+        curves = [[(it["num_trajectories"], it["test"]["success_rate"]) for it in r["iterations"] if it["test"]]
+                  for r in ok]
+        if curves and all(curves):
+            n = min(len(c) for c in curves)
+            arr = np.array([[p[1] for p in c[:n]] for c in curves])
+            data["curves"][label] = (np.array([p[0] for p in curves[0][:n]]), arr.mean(0), arr.std(0))
+        if ref and label != ref:
+            data["p_values"][label] = welch_p(data["demo_success"][label], data["demo_success"][ref])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    labels = list(data["demo_success"])
+    vals = [np.nanmean(np.asarray(data["demo_success"][lab], float)) * 100 if data["demo_success"][lab] else 0
+            for lab in labels]
+    errs = [np.nanstd(np.asarray(data["demo_success"][lab], float)) * 100 for lab in labels]
+    a.bar(range(len(labels)), np.nan_to_num(vals), yerr=np.nan_to_num(errs), color="tab:blue", alpha=0.8)
+    for i, lab in enumerate(labels):
+        p = data["p_values"].get(lab, np.nan)
+        if np.isfinite(p) and p < 5e-3:
+            a.text(i, 102, "***" if p < 5e-4 else "**", ha="center")
+    a.set_xticks(range(len(labels)), labels, rotation=45, ha="right")
+    a.set_ylabel("demo success at final iteration [%]")
+    a.set_ylim(0, 110)
+    for lab, (x, m, s) in data["curves"].items():
+        b.errorbar(x, m * 100, yerr=s * 100, marker="o", capsize=3, label=lab)
+    b.set_xlabel("number of trajectories")
+    b.set_ylabel("task performance [%]")
+    b.set_ylim(-5, 105)
+    b.legend(fontsize=7)
+    fig.suptitle(f"Figure 4.7 — {run.cfg['name']}")
+    data["path"] = save(fig, run, "fig4_7", args.out)
+    return data
+
+
+if __name__ == "__main__":
+    main(parser(__doc__).parse_args(sys.argv[1:]))
