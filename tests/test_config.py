@@ -1,0 +1,63 @@
+"""Study configs: every shipped config resolves (full and quick); bad keys are named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from bdi_ppl.config import load_config, resolve_config
+from bdi_ppl.loops.disturbance import DisturbanceLoopConfig
+from bdi_ppl.loops.onpolicy import OnPolicyLoopConfig
+
+CONFIGS = sorted((Path(__file__).parent.parent / "experiments").glob("*.toml"))
+BASE = {"name": "t", "loop": "disturbance", "task": "wall_wide", "seeds": [0, 1], "methods": ["BC", "MHGP-BDI"]}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+@pytest.mark.parametrize("quick", [False, True], ids=["full", "quick"])
+def test_shipped_configs_resolve(path, quick):
+    cfg = load_config(path, quick=quick)
+    loop_cfg = DisturbanceLoopConfig if cfg["loop"] == "disturbance" else OnPolicyLoopConfig
+    loop_cfg(**cfg["loop_config"])  # every loop key exists
+    assert cfg["runs"] and cfg["quick"] is quick
+
+
+def test_thesis_study_sizes():
+    wide = load_config(CONFIGS[[p.stem for p in CONFIGS].index("ch4_wall_wide")])
+    assert wide["loop_config"]["demos_per_iteration"] == 2 and wide["loop_config"]["num_iterations"] == 6
+    assert len(wide["runs"]) == 9 and len(wide["seeds"]) == 5
+    ap = load_config(CONFIGS[[p.stem for p in CONFIGS].index("ch3_aperture")])
+    assert ap["loop_config"]["pairs_per_iteration"] == 100 and len(ap["seeds"]) == 10 and len(ap["runs"]) == 7
+
+
+def test_quick_merges_nested_tables():
+    raw = {**BASE, "loop_config": {"num_iterations": 6, "test_episodes": 100},
+           "quick": {"seeds": [0], "loop_config": {"num_iterations": 2}}}
+    cfg = resolve_config(raw, quick=True)
+    assert cfg["seeds"] == [0] and cfg["loop_config"] == {"num_iterations": 2, "test_episodes": 100}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"colour": 1}, "unknown keys \\['colour'\\]"),
+        ({"loop": "offpolicy"}, "'loop' must be one of"),
+        ({"seeds": []}, "'seeds' must be a non-empty list"),
+        ({"methods": ["NotAMethod"]}, "unknown disturbance method 'NotAMethod'"),
+        ({"methods": [{"method": "BC", "colour": 2}]}, "unknown keys \\['colour'\\]"),
+        ({"hyperparameters": {"BC": {"learning_rate": 1}}}, "has no hyperparameter 'learning_rate'"),
+        ({"hyperparameters": {"DART": {"lr": 1}}}, "names methods not in 'methods'"),
+        ({"methods": ["BC", "BC"]}, "labels must be unique"),
+    ],
+)
+def test_bad_config_names_the_key(change, message):
+    with pytest.raises(ValueError, match=message):
+        resolve_config({**BASE, **change})
+
+
+def test_missing_key_and_file(tmp_path):
+    with pytest.raises(ValueError, match="missing the key 'task'"):
+        resolve_config({k: v for k, v in BASE.items() if k != "task"})
+    with pytest.raises(FileNotFoundError):
+        load_config(tmp_path / "none.toml")
