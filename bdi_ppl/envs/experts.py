@@ -1,0 +1,274 @@
+"""Risk-sensitive algorithmic experts for the 2-D tasks (sections 3.4.1, 3.5, 4.4.1).
+
+A :class:`WaypointExpert` is the thesis's simulated demonstrator: a P(ID) waypoint controller that is
+fast in open space and slow near apertures (the speed–accuracy trade-off [15]) with signal-dependent
+Gaussian motor noise whose standard deviation grows with the commanded speed ([33], section 3.4.1):
+
+.. math::
+    a^*_t = u(s_t) + \\epsilon_t, \\qquad \\epsilon_t \\sim \\mathcal N(0, (κ\\,\\|u(s_t)\\|)^2 I),
+
+where ``u(s)`` is the nominal command and ``κ = noise_scale``. Its nominal speed is
+``slow_speed`` within ``slow_radius`` cm of an aperture, ``fast_speed`` beyond ``fast_radius``, and
+a smoothstep in between.
+
+**Route.** At ``reset`` the expert picks one of ``layout.routes`` (the optimal paths: alternating
+through them episode by episode, or at random from its generator — ``route_choice``), so the wall
+tasks' demonstrations are multi-modal. Each aperture ``j`` of the route gives an approach point
+``A_j`` (``approach_margin`` cm before the wall's near face, on the aperture's centre line) and an
+exit point ``B_j`` (``exit_margin`` cm past the far face).
+
+**Recovering control (stateless given the route).** The active aperture is the one after the last
+aperture the footprint has fully crossed (checked from the end of the route, so it is robust to
+being pushed around). Before ``A_j``'s crossing coordinate the expert heads straight for (just past)
+``A_j`` — every room is convex, so this is collision-free from any free state; from there on it
+tracks the aperture's centre line with a proportional lateral correction
+``u_⊥ = clip(k·e_⊥, ±lateral_max)`` and advances only as fast as it is aligned,
+``u_∥ = speed(s)·max(0, 1 − |e_⊥|/align_tol)``. After the last aperture it steers to the goal
+(``u = clip_norm(goal_gain·(g − s), speed(s))``). So from a disturbed state it steers back through
+the aperture it chose, which is what the disturbance-injection learners need for recovery labels.
+
+**HG-DAgger oracle** (``would_intervene``, section 3.5): the expert takes over iff the state is more
+than ``max_deviation`` cm from its nominal path (the polyline ``s_0 → A_1 → B_1 → … → goal``) or the
+footprint is closer than ``min_clearance`` cm to a wall.
+
+>>> import numpy as np
+>>> from bdi_ppl.envs import make_task
+>>> env = make_task("wall_wide"); obs, _ = env.reset(seed=0)
+>>> ex = make_expert(env, np.random.default_rng(0)); ex.reset(obs)
+>>> ex.route, ex.act(obs).shape, ex.would_intervene(obs)
+((0,), (2,), False)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from bdi_ppl.envs.layouts import Aperture, Layout, get_layout
+
+__all__ = ["ExpertConfig", "EXPERT_CONFIGS", "WaypointExpert", "make_expert"]
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Gains and speeds of a :class:`WaypointExpert` (cm, steps)."""
+
+    fast_speed: float  # nominal speed in open space (cm/step)
+    slow_speed: float  # nominal speed near apertures (cm/step)
+    slow_radius: float  # aperture distance (cm) below which the speed is slow_speed
+    fast_radius: float  # aperture distance (cm) above which the speed is fast_speed
+    approach_margin: float  # gap (cm) between the footprint at A_j and the wall's near face
+    exit_margin: float  # gap (cm) between the footprint at B_j and the wall's far face
+    lateral_gain: float  # P gain on the lateral error in an aperture corridor (1/step)
+    lateral_max: float  # cap on the lateral correction speed (cm/step)
+    align_tol: float  # lateral error (cm) at which forward motion in a corridor stops
+    goal_gain: float  # P gain towards the goal (1/step)
+    noise_scale: float  # κ: motor-noise std per unit commanded speed (signal-dependent noise)
+    max_deviation: float  # would_intervene: distance from the nominal path (cm)
+    min_clearance: float  # would_intervene: footprint–wall gap (cm)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"{f.name} must be a finite number >= 0; got {v!r}")
+        if self.fast_radius <= self.slow_radius:
+            raise ValueError(f"fast_radius ({self.fast_radius}) must exceed slow_radius ({self.slow_radius})")
+        if self.align_tol <= 0:
+            raise ValueError("align_tol must be > 0")
+
+
+EXPERT_CONFIGS: dict[str, ExpertConfig] = {
+    "aperture": ExpertConfig(fast_speed=0.7, slow_speed=0.1, slow_radius=1.0, fast_radius=2.5,
+                             approach_margin=1.0, exit_margin=0.5, lateral_gain=0.5, lateral_max=0.2,
+                             align_tol=0.3, goal_gain=0.5, noise_scale=0.1, max_deviation=1.0,
+                             min_clearance=0.3),
+    "wall_wide": ExpertConfig(fast_speed=0.3, slow_speed=0.05, slow_radius=1.0, fast_radius=2.5,
+                              approach_margin=1.0, exit_margin=0.5, lateral_gain=0.3, lateral_max=0.1,
+                              align_tol=0.3, goal_gain=0.3, noise_scale=0.1, max_deviation=1.0,
+                              min_clearance=0.3),
+    "wall_complex": ExpertConfig(fast_speed=0.3, slow_speed=0.05, slow_radius=1.0, fast_radius=2.5,
+                                 approach_margin=1.0, exit_margin=0.5, lateral_gain=0.3, lateral_max=0.1,
+                                 align_tol=0.2, goal_gain=0.3, noise_scale=0.1, max_deviation=0.5,
+                                 min_clearance=0.1),
+}
+
+ROUTE_CHOICES = ("alternate", "random")
+
+
+def _smoothstep(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    den = float(ab @ ab)
+    t = 0.0 if den == 0.0 else min(max(float((p - a) @ ab) / den, 0.0), 1.0)
+    return float(np.hypot(*(p - a - t * ab)))
+
+
+class WaypointExpert:
+    """The risk-sensitive waypoint expert (see the module docstring); implements ``Expert``.
+
+    :param layout: the task geometry (name or :class:`Layout`).
+    :param rng: the expert's own generator (motor noise, random route choice).
+    :param route_choice: ``"alternate"`` (cycle through ``layout.routes``) or ``"random"``.
+    :param route: a fixed route index (overrides ``route_choice``).
+    :param config: an :class:`ExpertConfig`; defaults to ``EXPERT_CONFIGS[layout.name]``.
+    :param overrides: :class:`ExpertConfig` fields to change, e.g. ``noise_scale=0.0``.
+    """
+
+    def __init__(self, layout: str | Layout, rng: np.random.Generator, *, route_choice: str = "alternate",
+                 route: int | None = None, config: ExpertConfig | None = None, **overrides: Any) -> None:
+        self.layout = get_layout(layout)
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+        if route_choice not in ROUTE_CHOICES:
+            raise ValueError(f"route_choice must be one of {ROUTE_CHOICES}; got {route_choice!r}")
+        if route is not None and not 0 <= route < len(self.layout.routes):
+            raise ValueError(f"route must be in [0, {len(self.layout.routes)}); got {route}")
+        if config is None:
+            if self.layout.name not in EXPERT_CONFIGS:
+                raise ValueError(f"no default ExpertConfig for layout {self.layout.name!r}; pass config=")
+            config = EXPERT_CONFIGS[self.layout.name]
+        bad = sorted(set(overrides) - {f.name for f in fields(ExpertConfig)})
+        if bad:
+            raise ValueError(f"unknown expert option(s) {bad}")
+        self.config = replace(config, **overrides) if overrides else config
+        self.rng, self.route_choice, self.fixed_route = rng, route_choice, route
+        self._episodes = 0
+        self.route_index = 0 if route is None else route
+        self._build(np.array(self.layout.start, dtype=np.float64))
+
+    # ------------------------------------------------------------------ Expert protocol
+    def reset(self, state: np.ndarray) -> None:
+        """Start an episode at ``state`` [2]: choose the route and build the nominal path."""
+        s = self._check(state)
+        n = len(self.layout.routes)
+        if self.fixed_route is not None:
+            self.route_index = self.fixed_route
+        elif self.route_choice == "random":
+            self.route_index = int(self.rng.integers(n))
+        else:
+            self.route_index = self._episodes % n
+        self._episodes += 1
+        self._build(s)
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """The demonstrated action ``a* = u(s) + ε`` (cm/step) with signal-dependent noise."""
+        u = self.nominal_action(state)
+        sd = self.config.noise_scale * float(np.hypot(*u))
+        a = u + sd * self.rng.standard_normal(2) if sd > 0 else u
+        m = self.layout.max_action
+        return np.clip(a, -m, m)
+
+    def would_intervene(self, state: np.ndarray) -> bool:
+        """True iff ``state`` is > ``max_deviation`` cm off the nominal path or the footprint is
+        < ``min_clearance`` cm from a wall."""
+        s = self._check(state)
+        if self.path_deviation(s) > self.config.max_deviation:
+            return True
+        return bool(self.layout.clearance(s)[0] < self.config.min_clearance)
+
+    # ------------------------------------------------------------------ the controller
+    @property
+    def route(self) -> tuple[int, ...]:
+        """The chosen route: indices into ``layout.apertures``."""
+        return self.layout.routes[self.route_index]
+
+    @property
+    def nominal_path(self) -> np.ndarray:
+        """``[K, 2]`` polyline ``s_0 → A_1 → B_1 → … → goal`` (cm)."""
+        return self._path.copy()
+
+    def speed(self, state: np.ndarray) -> float:
+        """Nominal speed (cm/step) at ``state``: slow near apertures, fast in open space."""
+        c = self.config
+        d = float(self.layout.aperture_distance(state)[0])
+        return c.slow_speed + (c.fast_speed - c.slow_speed) * _smoothstep(
+            (d - c.slow_radius) / (c.fast_radius - c.slow_radius))
+
+    def path_deviation(self, state: np.ndarray) -> float:
+        """Distance (cm) from ``state`` to the nominal path."""
+        s = self._check(state)
+        return min(_segment_distance(s, a, b) for a, b in zip(self._path[:-1], self._path[1:], strict=True))
+
+    def active_gate(self, state: np.ndarray) -> int:
+        """Position in the route of the aperture being negotiated (``len(route)`` = heading to goal)."""
+        s = self._check(state)
+        for k in range(len(self.route) - 1, -1, -1):
+            ap, far = self._aps[k], self._far[k]
+            if ap.direction * (s[ap.axis] - far) >= 0.0:
+                return k + 1
+        return 0
+
+    def nominal_action(self, state: np.ndarray) -> np.ndarray:
+        """The noiseless command ``u(s)`` (cm/step)."""
+        s = self._check(state)
+        c, speed = self.config, self.speed(s)
+        k = self.active_gate(s)
+        if k == len(self.route):
+            return _clip_norm(c.goal_gain * (np.asarray(self.layout.goal) - s), speed)
+        ap, A = self._aps[k], self._A[k]
+        a_ax, l_ax = ap.axis, ap.lateral_axis
+        if ap.direction * (A[a_ax] - s[a_ax]) > 0.0:  # still in the room before the approach point
+            target = A.copy()
+            target[a_ax] += ap.direction * min(0.5, c.approach_margin)
+            return _clip_norm(target - s, speed) if speed > 0 else np.zeros(2)
+        err = A[l_ax] - s[l_ax]
+        u = np.zeros(2)
+        u[l_ax] = np.clip(c.lateral_gain * err, -c.lateral_max, c.lateral_max)
+        u[a_ax] = ap.direction * speed * max(0.0, 1.0 - abs(err) / c.align_tol)
+        return u
+
+    # ------------------------------------------------------------------ helpers
+    def _build(self, s0: np.ndarray) -> None:
+        h = self.layout.half_extents
+        c = self.config
+        self._aps: list[Aperture] = [self.layout.apertures[i] for i in self.route]
+        self._A, self._B, self._far = [], [], []
+        for ap in self._aps:
+            lo, hi = (ap.box.xmin, ap.box.xmax) if ap.axis == 0 else (ap.box.ymin, ap.box.ymax)
+            near, far = (lo, hi) if ap.direction > 0 else (hi, lo)
+            ha = h[ap.axis]
+            A, B = np.array(ap.center, dtype=np.float64), np.array(ap.center, dtype=np.float64)
+            A[ap.axis] = near - ap.direction * (ha + c.approach_margin)
+            B[ap.axis] = far + ap.direction * (ha + c.exit_margin)
+            self._A.append(A)
+            self._B.append(B)
+            self._far.append(far + ap.direction * ha)  # footprint fully past the wall
+        pts = [s0]
+        for A, B in zip(self._A, self._B, strict=True):
+            pts += [A, B]
+        pts.append(np.asarray(self.layout.goal, dtype=np.float64))
+        self._path = np.array(pts)
+
+    @staticmethod
+    def _check(state: np.ndarray) -> np.ndarray:
+        s = np.asarray(state, dtype=np.float64)
+        if s.shape != (2,) or not np.all(np.isfinite(s)):
+            raise ValueError(f"state must be a finite (x, y) position of shape (2,); got {s.shape}")
+        return s
+
+
+def _clip_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
+    n = float(np.hypot(*v))
+    return v * (max_norm / n) if n > max_norm and n > 0 else v
+
+
+def make_expert(task: Any, rng: np.random.Generator, **kw: Any) -> WaypointExpert:
+    """A :class:`WaypointExpert` for a task name, a :class:`Layout` or a (wrapped) task env.
+
+    ``kw`` goes to :class:`WaypointExpert` (``route_choice``, ``route``, ``config`` or any
+    :class:`ExpertConfig` field).
+    """
+    if isinstance(task, (str, Layout)):
+        layout = get_layout(task)
+    elif hasattr(task, "unwrapped") and hasattr(task.unwrapped, "layout"):
+        layout = task.unwrapped.layout
+    else:
+        raise TypeError(f"task must be a task name, a Layout or a task env; got {type(task).__name__}")
+    return WaypointExpert(layout, rng, **kw)
