@@ -1,0 +1,83 @@
+r"""Closed-form coordinate updates of the MHGP variational factors (B.2)–(B.14).
+
+Each update is exact coordinate ascent on the bound, so the bound never decreases across them
+(``prune_tol = 0``); :math:`q(\mathbf f)` is always the optimum (B.2)–(B.4) for the current
+responsibilities and :math:`q(\mathbf g)` and is held implicitly as the Cholesky factors of
+:func:`~bdi_ppl.inference.mhgp_terms.f_factor`.
+
+Pruning: after the :math:`q(\mathbf Z)` update, responsibilities below ``prune_tol`` are set to
+exactly zero and the row renormalised. The result is still a valid :math:`q(\mathbf Z)` and the
+bound is evaluated *exactly* for it; points with ``r_nm = 0`` then drop out of component ``m``'s
+factor, and a component with no points is skipped. The truncation changes the bound by at most
+about ``N·M·prune_tol·(|log prune_tol| + ...)``, i.e. ``< 1e-4`` nats for ``prune_tol = 1e-10``
+(tested).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from bdi_ppl.inference.mhgp_terms import QG, FFactor, expected_log_pi, f_marginals
+
+__all__ = ["update_resp", "update_sticks", "expected_sq_residual", "DEFAULT_PRUNE_TOL"]
+
+#: Responsibilities below this are set to zero (exact pruning of the factor; tiny change of q(Z)).
+DEFAULT_PRUNE_TOL = 1e-10
+
+
+def expected_sq_residual(Kf: torch.Tensor, A: torch.Tensor, factors: list[FFactor]) -> torch.Tensor:
+    r""":math:`\mathbb E_{q(f)}[(a_{nd} - f^{(m,d)}_n)^2] = (a_{nd} - \mu_{f,nd}^{(m)})^2 + C^{(m,d)}_{nn}`,
+    ``[N, M, D]``."""
+    out = []
+    for m, fac in enumerate(factors):
+        mean, var = f_marginals(Kf[m], fac)
+        out.append((A - mean) ** 2 + var)
+    return torch.stack(out, dim=1)
+
+
+def update_resp(
+    Kf: torch.Tensor,
+    A: torch.Tensor,
+    factors: list[FFactor],
+    qg: QG,
+    beta_a: torch.Tensor,
+    beta_b: torch.Tensor,
+    prune_tol: float = DEFAULT_PRUNE_TOL,
+) -> torch.Tensor:
+    r""":math:`q^*(\mathbf Z)` (B.8)–(B.10), generalised to ``D`` dimensions sharing one ``z_n``:
+
+    .. math::
+
+        \log\rho_{nm} = \mathbb E\log\pi_m + \sum_d\Big[-\tfrac12\mathbb E[e^{-g_{nd}}]
+           \big((a_{nd}-\mu^{(m,d)}_{f,n})^2 + C^{(m,d)}_{nn}\big) - \tfrac12\log 2\pi - \tfrac12\mu_{gnd}\Big],
+        \qquad r_{nm} = \mathrm{softmax}_m \log\rho_{nm}
+
+    by log-sum-exp. (B.10 writes :math:`\log(2\pi\mathbf H_{nn})` with
+    :math:`\mathbf H_{nn} = e^{\mu_g - \sigma_g^2/2}`; the correct constant is :math:`\mathbb E[g] =
+    \mu_g`, which is the same for every ``m`` and cancels in the softmax.)
+
+    :returns: ``[N, M]`` new responsibilities (pruned at ``prune_tol``, rows sum to one).
+    """
+    esr = expected_sq_residual(Kf, A, factors)  # [N, M, D]
+    log_rho = expected_log_pi(beta_a, beta_b) - 0.5 * (qg.e_inv[:, None, :] * esr).sum(-1)
+    r = torch.softmax(log_rho, dim=1)
+    if prune_tol > 0:
+        r = torch.where(r < prune_tol, torch.zeros_like(r), r)
+        r = r / r.sum(1, keepdim=True)
+    return r
+
+
+def update_sticks(r: torch.Tensor, beta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    r""":math:`q^*(v_m) = \mathrm{Beta}(a_m, b_m)` (B.12)–(B.14) for the ``M − 1`` free sticks:
+
+    .. math::
+
+        a_m = 1 + \sum_n r_{nm},\qquad b_m = \beta + \sum_{j>m}\sum_n r_{nj}.
+
+    :returns: ``(a [M-1], b [M-1])``.
+    """
+    Nm = r.sum(0)
+    tail = torch.flip(torch.cumsum(torch.flip(Nm, [0]), 0), [0])  # sum_{j >= m}
+    a = 1.0 + Nm[:-1]
+    b = beta + tail[1:]
+    return a, b

@@ -1,0 +1,99 @@
+r"""Algorithm 4's inner loops for :class:`~bdi_ppl.models.MHGP`: variational EM.
+
+.. code-block:: text
+
+    while L(q, Ω') not converged:                      # outer loop, max_iter guard
+        while L(q, Ω') not converged:                  # E-step, closed form (B.2)–(B.14)
+            q(f) (factors)  →  q(Z)  →  q(v)
+        Ω' ← Ω' + m_steps Adam steps on ThesisELBO     # M-step through pyro.infer.SVI
+
+The E-step reuses the component factors of the bound evaluation of the previous sweep for the next
+``q(Z)`` update (one factorisation per sweep), prunes responsibilities below ``prune_tol`` (exact for
+the truncated ``q(Z)``; empty components are skipped), and the M-step optimiser keeps its state
+between loops (warm start).
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import pyro
+import pyro.optim
+import torch
+from tqdm.auto import tqdm
+
+from bdi_ppl.inference.mhgp_cavi import update_resp, update_sticks
+from bdi_ppl.inference.thesis_elbo import BoundValue, ThesisELBO, collapsed_bound
+
+__all__ = ["e_step", "m_step", "run_em"]
+
+
+def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tuple[BoundValue, int]:
+    """Closed-form sweeps ``q(f) → q(Z) → q(v)`` until the bound's relative change is below ``tol``.
+
+    :returns: the bound after the last sweep and the number of sweeps.
+    """
+    max_sweeps = model.max_e_sweeps if max_sweeps is None else max_sweeps
+    tol = model.e_tol if tol is None else tol
+    A = model._A
+    with torch.no_grad(), model._hyper_values():
+        Kf = model._gram_f()
+        qg = model._qg()
+        beta = model.beta
+        bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
+        sweeps = 0
+        for sweeps in range(1, max_sweeps + 1):  # noqa: B007
+            old = float(bv.total)
+            model.r = update_resp(Kf, A, bv.factors, qg, model.beta_a, model.beta_b, model.prune_tol)
+            model.beta_a, model.beta_b = update_sticks(model.r, beta)
+            bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
+            if abs(float(bv.total) - old) <= tol * abs(old):
+                break
+    return bv, sweeps
+
+
+def m_step(model, svi: pyro.infer.SVI, steps: int | None = None) -> float:
+    """``steps`` gradient steps of :class:`ThesisELBO` on Ω' (the factors stay fixed)."""
+    steps = model.m_steps if steps is None else steps
+    loss = float("nan")
+    _mark_parameters(model)
+    with pyro.settings.context(module_local_params=True):
+        for _ in range(steps):
+            loss = svi.step()
+    return -loss
+
+
+def _mark_parameters(model) -> None:
+    """``pyro.infer.SVI`` reads ``site["value"].unconstrained()``; in module-local mode Pyro sets it
+    for ``PyroParam`` values but not for plain ``nn.Parameter`` s (the GPyTorch raw kernel
+    parameters), which are their own unconstrained value."""
+    for p in model.parameters():
+        if not hasattr(p, "unconstrained"):
+            p.unconstrained = weakref.ref(p)
+
+
+def make_svi(model) -> pyro.infer.SVI:
+    """The M-step engine: ``SVI(model.model, model.guide, Adam(lr), loss=ThesisELBO())``."""
+    _mark_parameters(model)
+    return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": model.lr}), loss=ThesisELBO())
+
+
+def run_em(model) -> list[float]:
+    """Run variational EM on a model after :meth:`MHGP.setup`; fills ``model.history`` with the bound
+    after each loop's E-step and returns it."""
+    svi = make_svi(model)
+    prev = None
+    bar = tqdm(range(model.max_iter), disable=not model.progress, desc="MHGP fit", leave=False)
+    for _ in bar:
+        bv, _sweeps = e_step(model)
+        value = float(bv.total)
+        model.history.append(value)
+        bar.set_postfix(elbo=f"{value:.4g}")
+        if prev is not None and abs(value - prev) <= model.tol * abs(prev):
+            break
+        prev = value
+        if model.m_steps > 0:
+            m_step(model, svi)
+    bar.close()
+    model.n_iter = len(model.history)
+    return model.history

@@ -1,0 +1,455 @@
+r"""MHGP: a truncated stick-breaking mixture of GPs with a log-GP heteroscedastic disturbance
+(thesis section 4.3.2, Appendix B), as a Pyro/GPyTorch generative model.
+
+.. math::
+
+    v_m \sim \mathrm{Beta}(1, \beta)\ (m < M),\quad v_M = 1,\quad
+    \pi_m = v_m\textstyle\prod_{j<m}(1 - v_j)                         \quad (4.15, 4.16)
+
+    f^{(m,d)} \sim \mathcal{GP}(0, k_f^{(m)}),\qquad
+    g_d \sim \mathcal{GP}(\mu_{0d}, k_g)                               \quad (4.14, 4.17)
+
+    z_n \sim \mathrm{Cat}(\boldsymbol\pi),\qquad
+    a_{nd} \sim \mathcal N\big(f^{(z_n,d)}(\mathbf s_n), e^{g_d(\mathbf s_n)}\big)  \quad (4.18)
+
+One assignment ``z_n`` per point, shared across the ``D`` action dimensions (a component is a whole
+way of acting). Ablations of Table 4.3 are configurations: ``num_components=1`` is the uni-modal GP,
+``heteroscedastic=False`` replaces ``g`` by one learned constant noise per dimension (UGP = 1 + homo,
+UHGP = 1 + hetero, MGP = M + homo, MHGP = M + hetero).
+
+Initialisation (C.2.1): ``β = 100``, ``λ_n = ½``, RBF lengthscales ``|max(S) − min(S)|``, and
+``μ0 = log(0.01 · var(a*))`` per dimension — the thesis says "μ0 = var(a*) × 0.01"; since ``g`` is a
+*log*-variance, the log of that variance is what is meant. Default kernels are
+``ScaleKernel(RBFKernel)`` (outputscale initialised to ``var(a*)`` for ``f`` and ``1`` for ``g``;
+pass ``kernel=gpytorch.kernels.RBFKernel()`` for the thesis's unit-variance RBF). Raw kernel
+parameters of the default kernels use an ``exp`` constraint, so ``raw_lengthscale`` is
+``log lengthscale``.
+
+Priors are attributes (Pyro style): after construction, e.g.
+
+>>> import numpy as np, torch, pyro.distributions as dist, gpytorch
+>>> from pyro.nn import PyroSample
+>>> rng = np.random.default_rng(0)
+>>> S = rng.uniform(0, 6, (60, 1)); A = np.sin(S) + 0.05 * rng.normal(size=S.shape)
+>>> m = MHGP(num_components=2, seed=0, max_iter=5)
+>>> m.beta = PyroSample(dist.Gamma(torch.tensor(2.0, dtype=torch.float64), 0.1))
+>>> m.kernel_f[0].base_kernel.raw_lengthscale = PyroSample(       # LogNormal on the lengthscale
+...     dist.Normal(torch.zeros(1, 1, dtype=torch.float64), 0.3).to_event(2))
+>>> m = m.fit(S, A)
+>>> pred = m.predict(np.array([[1.0], [2.0]]))
+>>> pred.action.shape, pred.mean.shape
+((2, 1), (2, 2, 1))
+
+A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from collections.abc import Sequence
+from contextlib import contextmanager
+
+import gpytorch
+import numpy as np
+import pyro
+import pyro.distributions as dist
+import pyro.poutine as poutine
+import torch
+from pyro.infer.autoguide import AutoDelta
+from pyro.infer.autoguide.initialization import init_to_mean
+from pyro.nn.module import PyroModule, PyroParam, to_pyro_module_
+from torch.distributions import constraints
+
+from bdi_ppl.inference.mhgp_cavi import DEFAULT_PRUNE_TOL
+from bdi_ppl.inference.mhgp_terms import JITTER, QG, qg_homoscedastic, qg_moments
+from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
+from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
+
+__all__ = ["MHGP"]
+
+_DT = torch.float64
+
+
+def _local(fn):
+    """Run a method with Pyro effects in the module's context and module-local parameters."""
+
+    @functools.wraps(fn)
+    def wrapped(self, *args, **kwargs):
+        with pyro.settings.context(module_local_params=True), self._pyro_context:
+            return fn(self, *args, **kwargs)
+
+    return wrapped
+
+
+def _exp_positive() -> gpytorch.constraints.Positive:
+    return gpytorch.constraints.Positive(transform=torch.exp, inv_transform=torch.log)
+
+
+def _default_kernel() -> gpytorch.kernels.Kernel:
+    return gpytorch.kernels.ScaleKernel(
+        gpytorch.kernels.RBFKernel(lengthscale_constraint=_exp_positive()),
+        outputscale_constraint=_exp_positive(),
+    )
+
+
+def _as_2d(name: str, x, n_expected: int | None = None) -> np.ndarray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D array [N, dim]; got shape {arr.shape}")
+    if n_expected is not None and arr.shape[0] != n_expected:
+        raise ValueError(f"{name} has {arr.shape[0]} rows but S has {n_expected} (shape mismatch)")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf (first at row {int(np.argwhere(~np.isfinite(arr))[0, 0])})")
+    return arr
+
+
+class MHGP(PyroModule):
+    r"""Stick-breaking mixture of GPs with a log-GP heteroscedastic disturbance (MHGP-BDI's model).
+
+    :param num_components: truncation level ``M`` of the stick-breaking prior (``≥ 1``).
+    :param heteroscedastic: ``True``: noise ``exp(g_d(s))`` with a GP ``g_d``; ``False``: one learned
+        constant noise variance per action dimension.
+    :param kernel: ``None`` (default ``ScaleKernel(RBFKernel)``), one GPyTorch kernel (deep-copied
+        per component) or a sequence of ``M`` kernels (one per component).
+    :param noise_kernel: GPyTorch kernel ``k_g`` of the disturbance GP (default as ``kernel``).
+    :param beta: initial stick-breaking concentration ``β`` (C.2.1: 100).
+    :param seed: seed of the random initial responsibilities (no global RNG is touched).
+    :param max_iter: max optimisation loops (E-step + M-step) in :meth:`fit`.
+    :param tol: :meth:`fit` stops when the bound's relative change between loops is below ``tol``.
+    :param e_tol: relative tolerance of the E-step (closed-form sweeps).
+    :param max_e_sweeps: max closed-form sweeps per E-step.
+    :param m_steps: gradient steps on :class:`~bdi_ppl.inference.ThesisELBO` per M-step.
+    :param lr: Adam learning rate of the M-step (the optimiser is warm-started across loops).
+    :param prune_tol: responsibilities below this are set to 0 (exact pruning; ``0`` disables).
+    :param max_points: if set and ``N > max_points``, :meth:`fit` keeps ``max_points`` evenly spaced
+        rows (trajectory data is highly redundant). Default ``None``: all points (faithful).
+    :param progress: show a tqdm progress bar in :meth:`fit`.
+    """
+
+    def __init__(
+        self,
+        num_components: int = 5,
+        heteroscedastic: bool = True,
+        kernel: gpytorch.kernels.Kernel | Sequence[gpytorch.kernels.Kernel] | None = None,
+        noise_kernel: gpytorch.kernels.Kernel | None = None,
+        *,
+        beta: float = 100.0,
+        seed: int | None = 0,
+        max_iter: int = 30,
+        tol: float = 1e-4,
+        e_tol: float = 1e-6,
+        max_e_sweeps: int = 30,
+        m_steps: int = 5,
+        lr: float = 0.05,
+        prune_tol: float = DEFAULT_PRUNE_TOL,
+        max_points: int | None = None,
+        progress: bool = False,
+    ) -> None:
+        with pyro.settings.context(module_local_params=True):  # no global param store
+            self._init(num_components, heteroscedastic, kernel, noise_kernel, beta)
+        self.seed = seed
+        self.max_iter, self.tol, self.e_tol, self.max_e_sweeps = int(max_iter), tol, e_tol, int(max_e_sweeps)
+        self.m_steps, self.lr, self.prune_tol = int(m_steps), lr, prune_tol
+        self.max_points, self.progress = max_points, progress
+        self._S: torch.Tensor | None = None
+        self._A: torch.Tensor | None = None
+        self._predictor: MHGPPredictor | None = None
+        self.history: list[float] = []
+
+    def _init(self, num_components, heteroscedastic, kernel, noise_kernel, beta) -> None:
+        super().__init__()
+        if not isinstance(num_components, (int, np.integer)) or num_components < 1:
+            raise ValueError(f"num_components must be an integer >= 1; got {num_components!r}")
+        if beta <= 0:
+            raise ValueError(f"beta must be positive; got {beta}")
+        M = int(num_components)
+        self.num_components = M
+        self.heteroscedastic = bool(heteroscedastic)
+        if kernel is None:
+            kernels = [_default_kernel() for _ in range(M)]
+        elif isinstance(kernel, gpytorch.kernels.Kernel):
+            kernels = [copy.deepcopy(kernel) for _ in range(M)]
+        else:
+            kernels = list(kernel)
+            if len(kernels) != M or not all(isinstance(k, gpytorch.kernels.Kernel) for k in kernels):
+                raise ValueError(f"kernel must be a GPyTorch kernel or a sequence of {M} of them")
+        self._default_f = kernel is None
+        self._default_g = noise_kernel is None
+        kf = torch.nn.ModuleList([k.double() for k in kernels])
+        kg = (_default_kernel() if noise_kernel is None else noise_kernel).double()
+        to_pyro_module_(kf)
+        to_pyro_module_(kg)
+        self.kernel_f = kf
+        self.kernel_g = kg
+        self.beta = PyroParam(torch.tensor(float(beta), dtype=_DT), constraints.positive)
+        self.mu0 = PyroParam(torch.zeros(1, dtype=_DT))
+        self.Lambda = PyroParam(torch.full((1, 1), 0.5, dtype=_DT), constraints.positive)
+        self.noise = PyroParam(torch.ones(1, dtype=_DT), constraints.positive)
+
+    # ------------------------------------------------------------------ data and initialisation
+    def _check_fitted(self) -> None:
+        if self._S is None:
+            raise RuntimeError("MHGP has no data: call fit(S, A) (or setup(S, A)) first")
+
+    def _set_param(self, name: str, value: torch.Tensor, constraint=constraints.real) -> None:
+        if name in self._pyro_samples:  # a user prior: leave it alone
+            return
+        setattr(self, name, PyroParam(value, constraint))
+
+    def setup(self, S: np.ndarray, A: np.ndarray) -> MHGP:
+        """Validate and store the data and initialise all factors and hyperparameters (C.2.1),
+        without optimising. :meth:`fit` calls this.
+
+        :param S: ``[N, Q]`` states (``[N]`` is read as ``Q = 1``).
+        :param A: ``[N, D]`` expert actions (``[N]`` is read as ``D = 1``).
+        """
+        S = _as_2d("S", S)
+        A = _as_2d("A", A, n_expected=S.shape[0])
+        if S.shape[0] < 2:
+            raise ValueError(f"S must hold at least 2 points; got N = {S.shape[0]}")
+        if self.max_points is not None and S.shape[0] > self.max_points:
+            keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
+            S, A = S[keep], A[keep]
+        N, D = A.shape
+        M = self.num_components
+        self._S = torch.as_tensor(S, dtype=_DT)
+        self._A = torch.as_tensor(A, dtype=_DT)
+        var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
+        ls0 = float(max(abs(S.max() - S.min()), 1e-6))
+        with torch.no_grad():
+            for k in list(self.kernel_f) if self._default_f else []:
+                k.base_kernel.lengthscale = ls0
+                k.outputscale = float(var_a.mean())
+            if self._default_g:
+                self.kernel_g.base_kernel.lengthscale = ls0
+                self.kernel_g.outputscale = 1.0
+        self._set_param("mu0", torch.log(0.01 * var_a))
+        self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
+        self._set_param("noise", 0.01 * var_a, constraints.positive)
+        gen = torch.Generator().manual_seed(0 if self.seed is None else int(self.seed))
+        if M > 1:  # a seeded Dirichlet draw without the global RNG
+            e = -torch.log(torch.rand(N, M, generator=gen, dtype=_DT))
+            r = e / e.sum(1, keepdim=True)
+        else:
+            r = torch.ones(N, 1, dtype=_DT)
+        self.r = r
+        from bdi_ppl.inference.mhgp_cavi import update_sticks
+
+        with torch.no_grad(), self._hyper_values():
+            self.beta_a, self.beta_b = update_sticks(r, self.beta.detach())
+        self._predictor = None
+        self.history = []
+        return self
+
+    # ------------------------------------------------------------------ hyperparameter priors
+    def _sample_sites(self) -> list[tuple[PyroModule, str]]:
+        return [(mod, name) for mod in self.modules() if isinstance(mod, PyroModule) for name in mod._pyro_samples]
+
+    @_local
+    def _hyper_model(self) -> None:
+        """The prior over latent (``PyroSample``) hyperparameters only; what the hyper-guide fits."""
+        for mod, name in self._sample_sites():
+            getattr(mod, name)
+
+    def hyper_guide(self) -> AutoDelta | None:
+        """Point-estimate (MAP) guide for the ``PyroSample`` hyperparameters, or ``None``."""
+        names = tuple(sorted(f"{id(m)}.{n}" for m, n in self._sample_sites()))
+        if not names:
+            return None
+        cached = self.__dict__.get("_hyper_guide_cache")
+        if cached is None or cached[0] != names:
+            with pyro.settings.context(module_local_params=True):
+                guide = AutoDelta(self._hyper_model, init_loc_fn=init_to_mean)
+                guide()  # build its parameters now
+            self.__dict__["_hyper_guide_cache"] = (names, guide)
+        return self.__dict__["_hyper_guide_cache"][1]
+
+    @contextmanager
+    def _hyper_values(self):
+        """Hyperparameters read inside this block are the fitted ones (MAP values for priors)."""
+        guide = self.hyper_guide()
+        with pyro.settings.context(module_local_params=True), self._pyro_context:
+            if guide is None:
+                yield
+            else:
+                with poutine.replay(trace=poutine.trace(guide).get_trace()):
+                    yield
+
+    # ------------------------------------------------------------------ Gram matrices and q(g)
+    def _gram_f(self, S: torch.Tensor | None = None) -> torch.Tensor:
+        S = self._S if S is None else S
+        eye = JITTER * torch.eye(S.shape[0], dtype=_DT)
+        return torch.stack([k(S).to_dense() + eye for k in self.kernel_f])
+
+    def _gram_g(self) -> torch.Tensor:
+        return self.kernel_g(self._S).to_dense() + JITTER * torch.eye(self._S.shape[0], dtype=_DT)
+
+    def _qg(self) -> QG:
+        if self.heteroscedastic:
+            return qg_moments(self._gram_g(), self.Lambda, self.mu0)
+        return qg_homoscedastic(self.noise, self._S.shape[0])
+
+    @_local
+    def _bound(self) -> BoundValue:
+        """The bound at the current factors, differentiable in the hyperparameters."""
+        self._check_fitted()
+        return collapsed_bound(self._gram_f(), self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
+
+    def elbo(self) -> float:
+        """The analytic bound :math:`\\mathcal L(q, \\Omega')` (B.15, generalised to ``D``) at the current
+        variational factors and hyperparameters (excluding hyperparameter log priors).
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 3, 15)[:, None]
+        >>> m = MHGP(num_components=2, seed=0, max_iter=3).fit(S, np.cos(S))
+        >>> isinstance(m.elbo(), float)
+        True
+        """
+        with torch.no_grad(), self._hyper_values():
+            return float(self._bound().total)
+
+    # ------------------------------------------------------------------ generative program and guide
+    def _stick_pi(self, v: torch.Tensor | None) -> torch.Tensor:
+        if v is None:
+            return torch.ones(1, dtype=_DT)
+        v_full = torch.cat([v, torch.ones(v.shape[:-1] + (1,), dtype=_DT)], -1)
+        one_minus = torch.cat([torch.ones(v.shape[:-1] + (1,), dtype=_DT), torch.cumprod(1 - v, -1)], -1)
+        return v_full * one_minus
+
+    @_local
+    def model(self) -> None:
+        """The generative program (4.14)–(4.19). Sample sites (ArviZ variable names):
+
+        * ``v`` ``[M-1]`` sticks (absent when ``M = 1``; ``v_M = 1`` is fixed);
+        * ``g`` ``[D, N]`` log noise variances (absent when homoscedastic);
+        * ``f`` ``[M, D, N]`` latent policy functions;
+        * ``z`` ``[N]`` component assignments (in ``plate("data")``; enumerable);
+        * ``a`` ``[N, D]`` observed actions.
+        """
+        self._check_fitted()
+        A = self._A
+        N, D = A.shape
+        M = self.num_components
+        Kf = self._gram_f()
+        v = pyro.sample("v", dist.Beta(torch.ones(M - 1, dtype=_DT), self.beta).to_event(1)) if M > 1 else None
+        pi = self._stick_pi(v)
+        if self.heteroscedastic:
+            Lg = torch.linalg.cholesky(self._gram_g())
+            g = pyro.sample("g", dist.MultivariateNormal(self.mu0[:, None].expand(D, N), scale_tril=Lg).to_event(1))
+            var = torch.exp(g).T
+        else:
+            var = self.noise.expand(N, D)
+        Lf = torch.linalg.cholesky(Kf)[:, None].expand(M, D, N, N)
+        f = pyro.sample("f", dist.MultivariateNormal(torch.zeros(M, D, N, dtype=_DT), scale_tril=Lf).to_event(2))
+        fz = f.transpose(-1, -2)  # [M, N, D]
+        with pyro.plate("data", N):
+            z = pyro.sample("z", dist.Categorical(pi))
+            mean = fz[z, torch.arange(N)]
+            pyro.sample("a", dist.Normal(mean, var.sqrt()).to_event(1), obs=A)
+
+    @_local
+    def guide(self) -> None:
+        """The variational family (4.22)–(4.25), (B.2)–(B.14): ``q(v) q(g) q(f) q(Z)`` at the current
+        factors, with ``q(f)`` the optimum for the current ``r`` and ``q(g)`` (so a Monte-Carlo
+        ``Trace_ELBO`` of ``model``/``guide`` estimates :meth:`elbo`)."""
+        self._check_fitted()
+        hg = self.hyper_guide()
+        if hg is not None:
+            hg()
+        post = self._posterior_tensors(full_cov=True)
+        M = self.num_components
+        if M > 1:
+            pyro.sample("v", dist.Beta(self.beta_a, self.beta_b).to_event(1))
+        eye = 1e-9 * torch.eye(self._S.shape[0], dtype=_DT)
+        if self.heteroscedastic:
+            pyro.sample("g", dist.MultivariateNormal(post["g_mean"].T, post["g_cov"] + eye).to_event(1))
+        f_mean = post["f_mean"].transpose(-1, -2)  # [M, D, N]
+        pyro.sample("f", dist.MultivariateNormal(f_mean, post["f_cov"] + eye).to_event(2))
+        with pyro.plate("data", self._S.shape[0]):
+            pyro.sample("z", dist.Categorical(self.r))
+
+    # ------------------------------------------------------------------ posterior, fit, prediction
+    def _posterior_tensors(self, full_cov: bool = False) -> dict:
+        from bdi_ppl.models.mixture_gp_predict import posterior_tensors
+
+        return posterior_tensors(self, full_cov)
+
+    def posterior(self, full_cov: bool = False) -> MHGPPosterior:
+        """The variational posterior as a record of numpy arrays (see :class:`MHGPPosterior`).
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 3, 12)[:, None]
+        >>> post = MHGP(num_components=3, seed=0, max_iter=2).fit(S, np.sin(S)).posterior()
+        >>> post.resp.shape, post.f_mean.shape, post.g_var.shape
+        ((12, 3), (3, 12, 1), (12, 1))
+        """
+        with torch.no_grad(), self._hyper_values():
+            t = self._posterior_tensors(full_cov)
+        return MHGPPosterior.from_tensors(t)
+
+    def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None) -> MHGP:
+        """Algorithm 4's inner loops: closed-form sweeps to convergence (E-step), then ``m_steps``
+        gradient steps of :class:`~bdi_ppl.inference.ThesisELBO` on Ω' via ``pyro.infer.SVI``
+        (M-step), until the bound's relative change is below ``tol`` or ``max_iter`` loops.
+
+        :param S: ``[N, Q]`` states.
+        :param A: ``[N, D]`` expert actions.
+        :param seed: overrides the constructor's ``seed``.
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 6, 40)[:, None]
+        >>> m = MHGP(num_components=2, max_iter=5).fit(S, np.sin(S))
+        >>> m.predict(S[:3]).action.shape
+        (3, 1)
+        """
+        from bdi_ppl.inference.mhgp_em import run_em
+
+        if seed is not None:
+            self.seed = seed
+        self.setup(S, A)
+        run_em(self)
+        self._predictor = None
+        return self
+
+    def predictor(self) -> MHGPPredictor:
+        """Cached factors for prediction (built once per fit)."""
+        self._check_fitted()
+        if self._predictor is None:
+            with torch.no_grad(), self._hyper_values():
+                self._predictor = MHGPPredictor.build(self)
+        return self._predictor
+
+    def predict(self, S_new: np.ndarray) -> MHGPPrediction:
+        """Predictive distribution (4.27)–(4.34) at ``S_new [N*, Q]`` (see :class:`MHGPPrediction`).
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 6, 30)[:, None]
+        >>> p = MHGP(num_components=2, max_iter=3).fit(S, np.sin(S)).predict(np.array([[0.5]]))
+        >>> p.mean.shape, p.var.shape, p.selected.shape, p.disturbance.shape
+        ((2, 1, 1), (2, 1, 1), (1,), (1, 1))
+        """
+        return self.predictor().predict(S_new)
+
+    def as_policy(self):
+        """A :class:`~bdi_ppl.protocols.Policy` and :class:`~bdi_ppl.protocols.DisturbanceModel` view on
+        the fitted model (numpy on cached factors).
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 6, 30)[:, None]
+        >>> pol = MHGP(num_components=2, max_iter=3).fit(S, np.sin(S)).as_policy()
+        >>> pol.act(np.array([0.5])).shape, pol.variance(S[:4]).shape
+        ((1,), (4, 1))
+        """
+        from bdi_ppl.models.mixture_gp_predict import MHGPPolicy
+
+        return MHGPPolicy(self.predictor())
+
+    def to_inference_data(self, num_samples: int = 200, seed: int | None = None):
+        """An ``arviz.InferenceData`` (posterior, log_likelihood, posterior_predictive, observed_data);
+        see :func:`bdi_ppl.inference.mhgp_arviz.to_inference_data`."""
+        from bdi_ppl.inference.mhgp_arviz import to_inference_data
+
+        return to_inference_data(self, num_samples=num_samples, seed=self.seed if seed is None else seed)

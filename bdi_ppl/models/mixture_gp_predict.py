@@ -1,0 +1,335 @@
+r"""Posterior records, cached predictive factors and the policy view of :class:`~bdi_ppl.models.MHGP`.
+
+Prediction (4.27)–(4.34) at a new state :math:`\mathbf s_*`, per component ``m`` and dimension ``d``:
+
+.. math::
+
+    \mu_*^{(m)} = \mathbf k_{f*}^{(m)\top}(\mathbf K_f^{(m)} + \mathbf B^{-1})^{-1}\mathbf a
+                = \mathbf k_{f*}^{(m)\top}\boldsymbol\alpha^{(m)},                       \quad (4.31)
+
+    c_*^{2(m)} = k_{f**}^{(m)} - \|\mathbf L^{-1}\mathbf B^{1/2}\mathbf k_{f*}^{(m)}\|^2,       \quad (4.33)
+
+    \mu_{g*} = \mathbf k_{g*}^\top(\boldsymbol\lambda - \tfrac12) + \mu_0,\qquad
+    \sigma^2_{g*} = k_{g**} - \|\mathbf L_g^{-1}\boldsymbol\Lambda^{1/2}\mathbf k_{g*}\|^2,   \quad (4.28, 4.29)
+
+    \sigma_*^{2(m)} = c_*^{2(m)} + \exp(\mu_{g*} + \sigma^2_{g*}/2),\qquad
+    \hat m = \arg\max_m 1/\textstyle\sum_d\sigma_*^{2(m,d)}.                                \quad (4.32, 4.34)
+
+(The thesis writes :math:`\mathbf R^{-1}` in (4.31)/(4.33) for the :math:`\mathbf B^{-1}` of (B.4).)
+For ``D > 1`` the selection uses the summed variance over dimensions. Components holding less than
+one point's worth of responsibility (``Σ_n r_nm < 1``) are never selected. The next iteration's
+disturbance is :math:`\sigma^2_{k+1}(\mathbf s_*) = e^{\mu_{g*}}` (homoscedastic: the learned noise).
+
+Everything is cached after ``fit`` (``α``, ``L^{-1}B^{1/2}`` on each component's active points,
+``L_g^{-1}Λ^{1/2}``), so a prediction costs ``O(M·N·D)`` for the means plus one triangular product
+per component for the variances; nothing ``O(N³)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gpytorch
+import numpy as np
+import torch
+
+from bdi_ppl.inference.mhgp_terms import f_marginals
+from bdi_ppl.inference.thesis_elbo import collapsed_bound
+
+__all__ = ["MHGPPosterior", "MHGPPrediction", "MHGPPredictor", "MHGPPolicy", "posterior_tensors", "kernel_hypers"]
+
+
+def kernel_hypers(kernel: torch.nn.Module, prefix: str) -> dict[str, np.ndarray]:
+    """Constrained hyperparameter values of a GPyTorch kernel (``lengthscale``, ``outputscale``, ...)."""
+    out: dict[str, np.ndarray] = {}
+    for mod_name, mod in kernel.named_modules():
+        names = [n for n, _ in mod.named_parameters(recurse=False)] + list(getattr(mod, "_pyro_samples", {}))
+        for raw in names:
+            name = raw[4:] if raw.startswith("raw_") else raw
+            try:
+                val = getattr(mod, name)
+            except AttributeError:
+                val = getattr(mod, raw)
+            key = ".".join(p for p in (prefix, mod_name, name) if p)
+            out[key] = val.detach().cpu().numpy().copy()
+    return out
+
+
+def posterior_tensors(model, full_cov: bool = False) -> dict:
+    """The variational posterior at the current factors (call inside ``model._hyper_values()``)."""
+    A, r = model._A, model.r
+    Kf = model._gram_f()
+    qg = model._qg()
+    bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta)
+    means, vars_, covs = [], [], []
+    for m, fac in enumerate(bv.factors):
+        mean, var = f_marginals(Kf[m], fac)
+        means.append(mean)
+        vars_.append(var)
+        if full_cov:
+            D, N = A.shape[1], A.shape[0]
+            C = Kf[m].expand(D, N, N).clone()
+            if fac.idx.numel():
+                V = torch.linalg.solve_triangular(fac.L, fac.sb[:, :, None] * Kf[m][fac.idx], upper=False)
+                C = C - V.mT @ V
+            covs.append(C)
+    M = model.num_components
+    one = torch.ones(1, dtype=A.dtype)
+    out = {
+        "resp": r,
+        "beta_a": torch.cat([model.beta_a, one]),
+        "beta_b": torch.cat([model.beta_b, 0 * one]),
+        "f_mean": torch.stack(means),
+        "f_var": torch.stack(vars_),
+        "g_mean": qg.mean,
+        "g_var": qg.var,
+        "elbo": bv.total,
+    }
+    hyper: dict[str, np.ndarray] = {}
+    for m in range(M):
+        hyper.update(kernel_hypers(model.kernel_f[m], f"kernel_f.{m}"))
+    if model.heteroscedastic:
+        hyper.update(kernel_hypers(model.kernel_g, "kernel_g"))
+        hyper["mu0"] = model.mu0.detach().numpy().copy()
+        hyper["Lambda"] = model.Lambda.detach().numpy().copy()
+    else:
+        hyper["noise"] = model.noise.detach().numpy().copy()
+    hyper["beta"] = model.beta.detach().numpy().copy()
+    out["hyper"] = hyper
+    if full_cov:
+        out["f_cov"] = torch.stack(covs)
+        out["Kf"] = Kf
+        if model.heteroscedastic:
+            Kg = model._gram_g()
+            sl = model.Lambda.T.sqrt()
+            P = torch.cholesky_inverse(qg.L)
+            KS = Kg * sl[:, None, :]  # K Λ½, [D, N, N]
+            out["g_cov"] = Kg - KS @ P @ KS.mT
+            out["Kg"] = Kg
+        else:
+            out["g_cov"] = torch.zeros(A.shape[1], A.shape[0], A.shape[0], dtype=A.dtype)
+    return out
+
+
+def _np(x):
+    return x.detach().cpu().numpy().copy() if isinstance(x, torch.Tensor) else x
+
+
+@dataclass(frozen=True)
+class MHGPPosterior:
+    """Variational posterior record (numpy). ``resp [N,M]`` r_nm; ``beta_a, beta_b [M]`` of q(v_m)
+    (the last, fixed stick ``v_M = 1`` is reported as ``(1, 0)``); ``f_mean, f_var [M,N,D]`` of the
+    optimal q(f); ``g_mean, g_var [N,D]`` of q(g); ``hyper`` (kernel hyperparameters, ``mu0``,
+    ``beta``, ``Lambda`` / ``noise``); with ``full_cov``: ``f_cov [M,D,N,N]``, ``g_cov [D,N,N]``,
+    ``Kf [M,N,N]``, ``Kg [N,N]`` (jitter included); ``elbo`` the bound."""
+
+    resp: np.ndarray
+    beta_a: np.ndarray
+    beta_b: np.ndarray
+    f_mean: np.ndarray
+    f_var: np.ndarray
+    g_mean: np.ndarray
+    g_var: np.ndarray
+    hyper: dict
+    elbo: float
+    f_cov: np.ndarray | None = None
+    g_cov: np.ndarray | None = None
+    Kf: np.ndarray | None = None
+    Kg: np.ndarray | None = None
+
+    @classmethod
+    def from_tensors(cls, t: dict) -> MHGPPosterior:
+        kw = {k: _np(v) for k, v in t.items() if k not in ("hyper", "elbo")}
+        return cls(hyper=t["hyper"], elbo=float(t["elbo"]), **kw)
+
+
+@dataclass(frozen=True)
+class MHGPPrediction:
+    """Prediction record: ``mean, var [M,N*,D]`` per component (4.31, 4.32); ``selected [N*]``
+    (4.34); ``action [N*,D]`` the selected component's mean; ``disturbance [N*,D]`` = exp(μ_g*);
+    ``g_mean, g_var [N*,D]`` of q(g*) (4.28, 4.29); ``weights [M]`` = E_q[π_m]."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    selected: np.ndarray
+    action: np.ndarray
+    disturbance: np.ndarray
+    g_mean: np.ndarray
+    g_var: np.ndarray
+    weights: np.ndarray
+
+
+def _rbf_params(kernel) -> tuple[np.ndarray, float] | None:
+    """``(lengthscale [Q or 1], outputscale)`` if ``kernel`` is a plain (Scale)RBF, else ``None``."""
+    scale = 1.0
+    k = kernel
+    if isinstance(k, gpytorch.kernels.ScaleKernel):
+        if k.active_dims is not None:
+            return None
+        scale = float(k.outputscale)
+        k = k.base_kernel
+    if not isinstance(k, gpytorch.kernels.RBFKernel) or k.active_dims is not None:
+        return None
+    return k.lengthscale.detach().numpy().reshape(-1).copy(), scale
+
+
+class MHGPPredictor:
+    """Cached predictive factors of a fitted :class:`MHGP` (numpy)."""
+
+    @classmethod
+    def build(cls, model) -> MHGPPredictor:
+        self = cls()
+        self.model = model
+        A, r = model._A, model.r
+        Kf = model._gram_f()
+        qg = model._qg()
+        bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta)
+        self.S = model._S.numpy().copy()
+        self.D = A.shape[1]
+        self.M = model.num_components
+        self.idx, self.alpha, self.W = [], [], []
+        for fac in bv.factors:
+            self.idx.append(fac.idx.numpy())
+            self.alpha.append(fac.alpha.numpy())
+            if fac.idx.numel():
+                eye = torch.eye(fac.idx.numel(), dtype=A.dtype).expand_as(fac.L)
+                Linv = torch.linalg.solve_triangular(fac.L, eye, upper=False)
+                self.W.append((Linv * fac.sb[:, None, :]).numpy())
+            else:
+                self.W.append(np.zeros((self.D, 0, 0)))
+        self.rbf = [_rbf_params(k) for k in model.kernel_f]
+        self.S_scaled = [
+            None if p is None else self.S[i] / p[0] for p, i in zip(self.rbf, self.idx, strict=True)
+        ]
+        Nm = r.sum(0).numpy()
+        self.active = Nm >= 1.0 if np.any(Nm >= 1.0) else np.ones(self.M, bool)
+        a, b = model.beta_a.numpy(), model.beta_b.numpy()
+        ev = np.append(a / (a + b), 1.0)
+        self.weights = ev * np.concatenate([[1.0], np.cumprod(1 - ev[:-1])])
+        self.het = model.heteroscedastic
+        if self.het:
+            self.u = (model.Lambda - 0.5).detach().numpy()  # [N, D]
+            self.mu0 = model.mu0.detach().numpy()
+            sl = model.Lambda.T.sqrt()
+            eye = torch.eye(self.S.shape[0], dtype=A.dtype).expand_as(qg.L)
+            self.Wg = (torch.linalg.solve_triangular(qg.L, eye, upper=False) * sl[:, None, :]).numpy()
+            self.rbf_g = _rbf_params(model.kernel_g)
+        else:
+            self.noise = model.noise.detach().numpy().copy()
+        return self
+
+    # -------------------------------------------------------------- kernels
+    def _kf(self, m: int, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``k(X, S_A) [N*, n]`` and ``k(X, X)`` diagonal ``[N*]`` of component ``m``."""
+        p = self.rbf[m]
+        if p is not None:
+            Xs = X / p[0]
+            d2 = ((Xs[:, None, :] - self.S_scaled[m][None, :, :]) ** 2).sum(-1)
+            return p[1] * np.exp(-0.5 * d2), np.full(X.shape[0], p[1])
+        return self._torch_kernel(self.model.kernel_f[m], X, self.S[self.idx[m]])
+
+    def _torch_kernel(self, kernel, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        with torch.no_grad(), self.model._hyper_values():
+            Xt, Yt = torch.as_tensor(X, dtype=torch.float64), torch.as_tensor(Y, dtype=torch.float64)
+            return kernel(Xt, Yt).to_dense().numpy(), kernel(Xt, diag=True).numpy()
+
+    def _kg(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.rbf_g
+        if p is not None:
+            d2 = (((X[:, None, :] - self.S[None, :, :]) / p[0]) ** 2).sum(-1)
+            return p[1] * np.exp(-0.5 * d2), np.full(X.shape[0], p[1])
+        return self._torch_kernel(self.model.kernel_g, X, self.S)
+
+    # -------------------------------------------------------------- prediction
+    def _check(self, X) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.S.shape[1]:
+            raise ValueError(f"S_new must be [N*, {self.S.shape[1]}]; got shape {X.shape}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError("S_new contains NaN or inf")
+        return X
+
+    def components(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-component mean and latent variance ``c²`` ``[M, N*, D]``."""
+        n = X.shape[0]
+        mean = np.zeros((self.M, n, self.D))
+        c2 = np.zeros((self.M, n, self.D))
+        for m in range(self.M):
+            k, kss = self._kf(m, X)
+            mean[m] = k @ self.alpha[m].T
+            if k.shape[1]:
+                V = self.W[m] @ k.T  # [D, n_m, N*]
+                c2[m] = np.maximum(kss[:, None] - (V * V).sum(1).T, 0.0)
+            else:
+                c2[m] = kss[:, None]
+        return mean, c2
+
+    def disturbance(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``q(g*)`` mean and variance ``[N*, D]`` (4.28, 4.29)."""
+        if not self.het:
+            return np.log(self.noise)[None, :].repeat(X.shape[0], 0), np.zeros((X.shape[0], self.D))
+        k, kss = self._kg(X)
+        mu = k @ self.u + self.mu0
+        V = self.Wg @ k.T  # [D, N, N*]
+        return mu, np.maximum(kss[:, None] - (V * V).sum(1).T, 0.0)
+
+    def predict(self, S_new: np.ndarray) -> MHGPPrediction:
+        X = self._check(S_new)
+        mean, c2 = self.components(X)
+        g_mean, g_var = self.disturbance(X)
+        var = c2 + np.exp(g_mean + 0.5 * g_var)[None]
+        total = np.where(self.active[:, None], var.sum(-1), np.inf)
+        sel = np.argmin(total, axis=0)
+        action = mean[sel, np.arange(X.shape[0])]
+        return MHGPPrediction(
+            mean=mean, var=var, selected=sel, action=action, disturbance=np.exp(g_mean),
+            g_mean=g_mean, g_var=g_var, weights=self.weights.copy(),
+        )
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """Selected component's mean at one state (4.34); the disturbance term is common to all
+        components, so selection needs only the ``c²``."""
+        x = np.asarray(state, dtype=np.float64).reshape(1, -1)
+        best, best_v, best_mean = -1, np.inf, None
+        for m in range(self.M):
+            if not self.active[m]:
+                continue
+            p = self.rbf[m]
+            if p is not None:
+                d = self.S_scaled[m] - x[0] / p[0]
+                k = p[1] * np.exp(-0.5 * np.einsum("nq,nq->n", d, d))
+                kss = p[1]
+            else:
+                k2, kss2 = self._kf(m, x)
+                k, kss = k2[0], kss2[0]
+            v = kss * self.D - np.einsum("dn,dn->", *(2 * [self.W[m] @ k])) if k.size else kss * self.D
+            if v < best_v:
+                best, best_v, best_mean = m, v, self.alpha[m] @ k
+        return best_mean if best >= 0 else np.zeros(self.D)
+
+
+class MHGPPolicy:
+    """``Policy`` + ``DisturbanceModel`` over a fitted :class:`MHGP` (see ``bdi_ppl.protocols``)."""
+
+    def __init__(self, predictor: MHGPPredictor) -> None:
+        self._p = predictor
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """No per-episode latent: a no-op."""
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """Action ``[D]``: the selected component's predictive mean (4.31, 4.34)."""
+        return self._p.act(state)
+
+    def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variance ``[N, D]`` of the selected component (4.31, 4.32)."""
+        pr = self._p.predict(states)
+        n = np.arange(pr.selected.shape[0])
+        return pr.action, pr.var[pr.selected, n]
+
+    def variance(self, states: np.ndarray) -> np.ndarray:
+        """Next iteration's disturbance variance ``[N, D]``: ``exp(μ_g*)`` (learned noise if homoscedastic)."""
+        X = self._p._check(states)
+        return np.exp(self._p.disturbance(X)[0])
