@@ -26,6 +26,7 @@ __all__ = [
     "sweep_contact_time",
     "exit_time",
     "point_box_distance",
+    "points_boxes_distance",
     "box_box_distance",
 ]
 
@@ -66,14 +67,17 @@ class Box:
         return (self.xmin, self.ymin, self.xmax, self.ymax)
 
 
-def segment_box_entry(p: Sequence[float], d: Sequence[float], box: Box) -> float | None:
+def segment_box_entry(p: Sequence[float], d: Sequence[float], box: Box | Sequence[float]) -> float | None:
     """First ``t ∈ [0, 1]`` at which ``p + t·d`` lies in the closed ``box`` (slab test), else None.
+
+    ``box`` is a :class:`Box` or a tuple ``(xmin, ymin, xmax, ymax)``.
 
     >>> segment_box_entry((0.0, 0.0), (2.0, 0.0), Box(1.0, 0.0, 3.0, 1.0))   # grazes the bottom edge
     0.5
     """
+    xmin, ymin, xmax, ymax = box.as_tuple() if isinstance(box, Box) else box
     t_enter, t_exit = 0.0, 1.0
-    for pi, di, lo, hi in ((p[0], d[0], box.xmin, box.xmax), (p[1], d[1], box.ymin, box.ymax)):
+    for pi, di, lo, hi in ((p[0], d[0], xmin, xmax), (p[1], d[1], ymin, ymax)):
         if di == 0.0:
             if pi < lo or pi > hi:
                 return None
@@ -81,8 +85,10 @@ def segment_box_entry(p: Sequence[float], d: Sequence[float], box: Box) -> float
         t1, t2 = (lo - pi) / di, (hi - pi) / di
         if t1 > t2:
             t1, t2 = t2, t1
-        t_enter = max(t_enter, t1)
-        t_exit = min(t_exit, t2)
+        if t1 > t_enter:
+            t_enter = t1
+        if t2 < t_exit:
+            t_exit = t2
         if t_enter > t_exit:
             return None
     return t_enter
@@ -125,7 +131,8 @@ def sweep_contact_time(
     best: float | None = None
     for w in walls:
         if radius is None:
-            t = segment_box_entry(p, d, w.expanded(half_extents[0], half_extents[1]))
+            t = segment_box_entry(p, d, (w.xmin - half_extents[0], w.ymin - half_extents[1],
+                                         w.xmax + half_extents[0], w.ymax + half_extents[1]))
         else:
             t = _rounded_box_entry(p, d, w, float(radius))
         if t is not None and (best is None or t < best):
@@ -137,8 +144,8 @@ def sweep_contact_time(
 
 def _rounded_box_entry(p: Sequence[float], d: Sequence[float], w: Box, r: float) -> float | None:
     cands = [
-        segment_box_entry(p, d, w.expanded(r, 0.0)),
-        segment_box_entry(p, d, w.expanded(0.0, r)),
+        segment_box_entry(p, d, (w.xmin - r, w.ymin, w.xmax + r, w.ymax)),
+        segment_box_entry(p, d, (w.xmin, w.ymin - r, w.xmax, w.ymax + r)),
     ]
     if r > 0.0:
         for cx in (w.xmin, w.xmax):
@@ -174,6 +181,16 @@ def point_box_distance(points: np.ndarray, box: Box) -> np.ndarray:
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
     dx = np.maximum(np.maximum(box.xmin - pts[:, 0], pts[:, 0] - box.xmax), 0.0)
     dy = np.maximum(np.maximum(box.ymin - pts[:, 1], pts[:, 1] - box.ymax), 0.0)
+    return np.hypot(dx, dy)
+
+
+def points_boxes_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Distances ``[N, M]`` (cm) from ``points [N, 2]`` to boxes ``[M, 4]`` rows ``(xmin, ymin, xmax, ymax)``."""
+    pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    b = np.asarray(boxes, dtype=np.float64)
+    x, y = pts[:, :1], pts[:, 1:2]
+    dx = np.maximum(np.maximum(b[None, :, 0] - x, x - b[None, :, 2]), 0.0)
+    dy = np.maximum(np.maximum(b[None, :, 1] - y, y - b[None, :, 3]), 0.0)
     return np.hypot(dx, dy)
 
 

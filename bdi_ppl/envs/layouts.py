@@ -28,10 +28,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 
 import numpy as np
 
-from bdi_ppl.envs.geometry import Box, box_box_distance, point_box_distance, sweep_contact_time
+from bdi_ppl.envs.geometry import Box, points_boxes_distance, sweep_contact_time
 
 __all__ = ["Aperture", "Layout", "LAYOUTS", "TASK_NAMES", "get_layout"]
 
@@ -137,18 +138,26 @@ class Layout:
             return sweep_contact_time(p, d, self.walls, radius=self.radius)
         return sweep_contact_time(p, d, self.walls, half_extents=self.half_extents)
 
+    @cached_property
+    def _wall_array(self) -> np.ndarray:
+        return np.array([w.as_tuple() for w in self.walls], dtype=np.float64).reshape(-1, 4)
+
+    @cached_property
+    def _aperture_array(self) -> np.ndarray:
+        return np.array([a.box.as_tuple() for a in self.apertures], dtype=np.float64).reshape(-1, 4)
+
     def wall_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance ``[N]`` (cm) from points ``[N, 2]`` (or one ``[2]``) to the nearest wall box."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        return np.min([point_box_distance(pts, w) for w in self.walls], axis=0)
+        return points_boxes_distance(points, self._wall_array).min(axis=1)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Gap ``[N]`` (cm) between the agent's footprint centred at ``points`` and the nearest wall
         (0 in contact). The task boundary is not a wall (leaving it is ``out_of_bounds``)."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
         if self.agent_shape == "disc":
-            return np.maximum(self.wall_distance(pts) - self.radius, 0.0)
-        return np.min([box_box_distance(pts, self.half_extents, w) for w in self.walls], axis=0)
+            return np.maximum(self.wall_distance(points) - self.radius, 0.0)
+        hx, hy = self.half_extents
+        grown = self._wall_array + np.array([-hx, -hy, hx, hy])
+        return points_boxes_distance(points, grown).min(axis=1)
 
     def in_contact(self, point: Sequence[float]) -> bool:
         """True if the footprint at ``point`` touches or overlaps a wall (closed sets)."""
@@ -156,8 +165,7 @@ class Layout:
 
     def aperture_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance ``[N]`` (cm) from the agent centre to the nearest aperture box (0 inside one)."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        return np.min([point_box_distance(pts, a.box) for a in self.apertures], axis=0)
+        return points_boxes_distance(points, self._aperture_array).min(axis=1)
 
     def near_aperture(self, points: np.ndarray, margin: float = 1.0) -> np.ndarray:
         """Bool ``[N]``: the agent centre is within ``margin`` cm of an aperture box.
