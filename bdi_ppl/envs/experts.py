@@ -186,8 +186,11 @@ class WaypointExpert:
 
     def speed(self, state: np.ndarray) -> float:
         """Nominal speed (cm/step) at ``state``: slow near apertures, fast in open space."""
+        return self._speed(self._check(state))
+
+    def _speed(self, s: np.ndarray) -> float:
         c = self.config
-        d = float(self.layout.aperture_distance(state)[0])
+        d = float(self.layout.aperture_distance(s)[0])
         return c.slow_speed + (c.fast_speed - c.slow_speed) * _smoothstep(
             (d - c.slow_radius) / (c.fast_radius - c.slow_radius))
 
@@ -198,7 +201,9 @@ class WaypointExpert:
 
     def active_gate(self, state: np.ndarray) -> int:
         """Position in the route of the aperture being negotiated (``len(route)`` = heading to goal)."""
-        s = self._check(state)
+        return self._active_gate(self._check(state))
+
+    def _active_gate(self, s: np.ndarray) -> int:
         for k in range(len(self.route) - 1, -1, -1):
             ap, far = self._aps[k], self._far[k]
             if ap.direction * (s[ap.axis] - far) >= 0.0:
@@ -208,8 +213,8 @@ class WaypointExpert:
     def nominal_action(self, state: np.ndarray) -> np.ndarray:
         """The noiseless command ``u(s)`` (cm/step)."""
         s = self._check(state)
-        c, speed = self.config, self.speed(s)
-        k = self.active_gate(s)
+        c, speed = self.config, self._speed(s)
+        k = self._active_gate(s)
         if k == len(self.route):
             return _clip_norm(c.goal_gain * (np.asarray(self.layout.goal) - s), speed)
         ap, A = self._aps[k], self._A[k]
@@ -249,7 +254,7 @@ class WaypointExpert:
     @staticmethod
     def _check(state: np.ndarray) -> np.ndarray:
         s = np.asarray(state, dtype=np.float64)
-        if s.shape != (2,) or not np.all(np.isfinite(s)):
+        if s.shape != (2,) or not (np.isfinite(s[0]) and np.isfinite(s[1])):
             raise ValueError(f"state must be a finite (x, y) position of shape (2,); got {s.shape}")
         return s
 

@@ -128,8 +128,15 @@ def sweep_contact_time(
     """
     if (half_extents is None) == (radius is None):
         raise ValueError("give exactly one of half_extents (rectangle agent) or radius (disc agent)")
+    hx, hy = (radius, radius) if radius is not None else (half_extents[0], half_extents[1])
+    q0, q1 = p[0] + d[0], p[1] + d[1]
+    # broad phase: the swept footprint lies inside this box, so walls outside it cannot be touched
+    bx0, bx1 = min(p[0], q0) - hx, max(p[0], q0) + hx
+    by0, by1 = min(p[1], q1) - hy, max(p[1], q1) + hy
     best: float | None = None
     for w in walls:
+        if w.xmin > bx1 or w.xmax < bx0 or w.ymin > by1 or w.ymax < by0:
+            continue
         if radius is None:
             t = segment_box_entry(p, d, (w.xmin - half_extents[0], w.ymin - half_extents[1],
                                          w.xmax + half_extents[0], w.ymax + half_extents[1]))

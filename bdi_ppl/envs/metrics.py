@@ -1,0 +1,56 @@
+"""Summary numbers of rolled-out episodes on the 2-D tasks (success, length, the speed ratio).
+
+The *speed ratio* measures the speed–accuracy trade-off the risk-sensitive experts exhibit
+(section 3.4.1): the mean step length ``||s_{t+1} − s_t||`` (cm/step, not squared) over states whose
+centre is within ``margin`` cm of an aperture, divided by the mean over all other states.
+
+>>> import numpy as np
+>>> from bdi_ppl.data import Demonstrations
+>>> from bdi_ppl.envs.layouts import get_layout
+>>> s = np.array([[15.0, 17.0], [7.5, 10.0]]); ns = s + np.array([[0.3, 0.0], [0.0, -0.03]])
+>>> d = Demonstrations.from_arrays(s, ns - s, next_states=ns)
+>>> round(speed_ratio(d, get_layout("wall_wide")), 3)
+0.1
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bdi_ppl.data import Demonstrations
+from bdi_ppl.envs.layouts import Layout
+
+__all__ = ["step_lengths", "speed_ratio", "episode_stats"]
+
+
+def step_lengths(demos: Demonstrations) -> np.ndarray:
+    """``[N]`` step lengths ``||s_{t+1} − s_t||`` over the position coordinates (cm/step)."""
+    return np.linalg.norm(demos.next_states[:, :2] - demos.states[:, :2], axis=1)
+
+
+def speed_ratio(demos: Demonstrations, layout: Layout, margin: float = 1.0) -> float:
+    """Mean speed within ``margin`` cm of an aperture / mean speed elsewhere (NaN if either set is
+    empty)."""
+    if not isinstance(demos, Demonstrations):
+        raise TypeError(f"demos must be a Demonstrations; got {type(demos).__name__}")
+    near = layout.near_aperture(demos.states[:, :2], margin)
+    v = step_lengths(demos)
+    if not near.any() or near.all():
+        return float("nan")
+    return float(v[near].mean() / v[~near].mean())
+
+
+def episode_stats(demos: Demonstrations, layout: Layout) -> dict[str, float]:
+    """Success rate, mean episode length (steps), mean speeds near/away from apertures
+    (cm/step) and their ratio."""
+    lengths = np.bincount(demos.episode, minlength=demos.num_episodes)
+    near = layout.near_aperture(demos.states[:, :2])
+    v = step_lengths(demos)
+    return {
+        "episodes": float(demos.num_episodes),
+        "success_rate": float(np.mean(demos.success)),
+        "mean_length": float(lengths.mean()),
+        "speed_near": float(v[near].mean()) if near.any() else float("nan"),
+        "speed_open": float(v[~near].mean()) if (~near).any() else float("nan"),
+        "speed_ratio": speed_ratio(demos, layout),
+    }

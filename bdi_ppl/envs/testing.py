@@ -1,0 +1,184 @@
+"""Shared contract tests for task environments (DESIGN.md example 6, like GPyTorch's
+``base_kernel_test_case``). Subclass :class:`TaskEnvContract` in a test module (the subclass's name
+must start with ``Test``) and set ``task_name``; every task then gets the same checks: Gymnasium's
+``check_env``, spaces and dtypes, reset noise modes, seeded determinism, ``get_state``/``reset_to``
+replay exactness, the termination flags, and input validation. Uses plain ``assert`` only, so the
+package does not depend on pytest.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+
+__all__ = ["TaskEnvContract"]
+
+
+class TaskEnvContract:
+    """Mixin of ``test_*`` methods for one task; subclasses set ``task_name``."""
+
+    task_name: str = ""
+
+    # ------------------------------------------------------------------ hooks
+    def make_env(self, **overrides: Any) -> Any:
+        from bdi_ppl.envs import make_task
+
+        return make_task(self.task_name, **overrides)
+
+    def _random_actions(self, env: Any, n: int, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        m = env.layout.max_action
+        return rng.uniform(-0.3 * m, 0.3 * m, size=(n, 2))
+
+    def _roll(self, env: Any, actions: np.ndarray) -> tuple[list[np.ndarray], list[dict]]:
+        obs_list, infos = [], []
+        for a in actions:
+            obs, _, term, trunc, info = env.step(a)
+            obs_list.append(obs)
+            infos.append(info)
+            if term or trunc:
+                break
+        return obs_list, infos
+
+    # ------------------------------------------------------------------ contract
+    def test_check_env(self) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(self.make_env(), skip_render_check=True)
+
+    def test_registered_id(self) -> None:
+        from bdi_ppl.envs import task_id
+
+        env = gym.make(task_id(self.task_name))
+        assert env.unwrapped.layout.name == self.task_name
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+
+    def test_spaces_and_dtypes(self) -> None:
+        env = self.make_env()
+        obs, info = env.reset(seed=1)
+        assert obs.dtype == np.float64 and obs.shape == (2,)
+        assert env.observation_space.dtype == np.float64 and env.action_space.shape == (2,)
+        assert env.observation_space.contains(obs)
+        assert info["termination"] is None and info["is_success"] is False
+
+    def test_reset_noise_modes(self) -> None:
+        env = self.make_env()
+        lay = env.layout
+        obs, _ = env.reset(seed=3, options={"noise": "none"})
+        assert np.array_equal(obs, np.asarray(lay.start))
+        for mode, half in (("train", lay.train_noise), ("test", lay.test_noise)):
+            starts = np.array([env.reset(seed=s, options={"noise": mode})[0] for s in range(30)])
+            assert np.all(np.abs(starts - np.asarray(lay.start)) <= half + 1e-12)
+            if half > 0:
+                assert np.ptp(starts[:, 0]) > 0.5 * half
+        obs_default = env.reset(seed=5)[0]
+        assert np.array_equal(obs_default, env.reset(seed=5, options={"noise": "train"})[0])
+        try:
+            env.reset(seed=0, options={"noise": "loud"})
+        except ValueError as e:
+            assert "noise" in str(e)
+        else:
+            raise AssertionError("an unknown noise mode must raise ValueError")
+
+    def test_seeded_determinism(self) -> None:
+        env_a, env_b = self.make_env(), self.make_env()
+        acts = self._random_actions(env_a, 60, seed=11)
+        env_a.reset(seed=7)
+        env_b.reset(seed=7)
+        oa, ia = self._roll(env_a, acts)
+        ob, ib = self._roll(env_b, acts)
+        assert len(oa) == len(ob) and all(np.array_equal(x, y) for x, y in zip(oa, ob, strict=True))
+        assert [i["termination"] for i in ia] == [i["termination"] for i in ib]
+        assert not np.array_equal(env_a.reset(seed=7)[0], env_a.reset(seed=8)[0]) or env_a.layout.train_noise == 0
+
+    def test_get_state_reset_to_replay_is_exact(self) -> None:
+        env = self.make_env()
+        env.reset(seed=2)
+        acts = self._random_actions(env, 40, seed=4)
+        self._roll(env, acts[:10])
+        snap = env.get_state()
+        assert set(snap) >= {"position", "velocity", "step"}
+        first, _ = self._roll(env, acts[10:])
+        after = env.get_state()
+        env.reset(seed=99)  # scramble
+        obs = env.reset_to(snap)
+        assert np.array_equal(obs, snap["position"])
+        second, _ = self._roll(env, acts[10:])
+        assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second, strict=True))
+        end = env.get_state()
+        assert np.array_equal(end["velocity"], after["velocity"]) and end["step"] == after["step"]
+
+    def test_timeout_is_truncation(self) -> None:
+        env = self.make_env(max_steps=5)
+        env.reset(seed=0, options={"noise": "none"})
+        for t in range(5):
+            _, _, term, trunc, info = env.step(np.zeros(2))
+            assert not term
+            assert trunc == (t == 4)
+        assert info["termination"] == "timeout" and info["is_success"] is False
+        try:
+            env.step(np.zeros(2))
+        except RuntimeError:
+            pass
+        else:
+            raise AssertionError("stepping an ended episode must raise RuntimeError")
+
+    def test_wall_contact_terminates(self) -> None:
+        env = self.make_env()
+        lay = env.layout
+        # drive straight at the first aperture's wall, 0.5 cm beside the gap
+        ap = lay.apertures[0]
+        start = np.array(lay.start, dtype=np.float64)
+        lo = ap.box.xmin if ap.lateral_axis == 0 else ap.box.ymin
+        start[ap.lateral_axis] = lo - lay.half_extents[ap.lateral_axis] - 0.5
+        env.reset(seed=0, options={"noise": "none", "start": start})
+        direction = np.zeros(2)
+        direction[ap.axis] = ap.direction * 0.5 * lay.max_action
+        for _ in range(lay.max_steps):
+            obs, reward, term, trunc, info = env.step(direction)
+            if term or trunc:
+                break
+        assert term and info["termination"] == "collision" and reward < 0
+        assert lay.clearance(obs)[0] < 1e-9  # stopped at the contact point
+        assert not lay.in_contact(obs - 1e-6 * direction / np.linalg.norm(direction))
+
+    def test_leaving_the_task_space(self) -> None:
+        env = self.make_env()
+        env.reset(seed=0, options={"noise": "none"})
+        lay = env.layout
+        # move away from every wall: towards the bound the start is nearest to
+        c, s = lay.center_bounds, np.asarray(lay.start)
+        gaps = {(0, -1): s[0] - c.xmin, (0, 1): c.xmax - s[0], (1, -1): s[1] - c.ymin, (1, 1): c.ymax - s[1]}
+        (axis, sign), _ = min(gaps.items(), key=lambda kv: kv[1])
+        u = np.zeros(2)
+        u[axis] = sign * lay.max_action
+        for _ in range(lay.max_steps):
+            obs, _, term, trunc, info = env.step(u)
+            if term or trunc:
+                break
+        assert info["termination"] == "out_of_bounds"
+        assert env.observation_space.contains(obs)
+
+    def test_bad_actions_raise(self) -> None:
+        env = self.make_env()
+        env.reset(seed=0)
+        for bad in (np.zeros(3), np.array([np.nan, 0.0])):
+            try:
+                env.step(bad)
+            except ValueError as e:
+                assert "action" in str(e)
+            else:
+                raise AssertionError(f"action {bad} must raise ValueError")
+
+    def test_layout_is_consistent(self) -> None:
+        lay = self.make_env().layout
+        assert not lay.in_contact(lay.start) and lay.center_bounds.contains(lay.start)
+        assert not lay.in_contact(lay.goal)
+        for a in lay.apertures:  # the footprint fits through every aperture's centre line
+            assert lay.clearance(np.array(a.center))[0] > 0
+        assert lay.routes
