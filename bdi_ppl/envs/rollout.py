@@ -30,6 +30,17 @@ def _is_expert(actor: Any) -> bool:
     return callable(getattr(actor, "would_intervene", None))
 
 
+def _has_intervention(env: gym.Env) -> bool:
+    from bdi_ppl.envs.wrappers import Intervention
+
+    while True:
+        if isinstance(env, Intervention):
+            return True
+        if not isinstance(env, gym.Wrapper):
+            return False
+        env = env.env
+
+
 def _task_name(env: gym.Env) -> str | None:
     layout = getattr(env.unwrapped, "layout", None)
     return getattr(layout, "name", None)
@@ -63,6 +74,9 @@ def run_episode(
         raise TypeError(f"seed must be an int; got {type(seed).__name__}")
     if actor is not None and not callable(getattr(actor, "act", None)):
         raise TypeError(f"actor must be an Expert, a Policy or None; got {type(actor).__name__}")
+    if actor is None and not _has_intervention(env):
+        raise ValueError("actor is None but env is not wrapped in Intervention (which picks the actions); "
+                         "pass an Expert or a Policy")
     obs, info = env.reset(seed=int(seed), options={"noise": noise})
     if actor is not None:
         if _is_expert(actor):
@@ -78,10 +92,7 @@ def run_episode(
         s = np.asarray(obs, dtype=np.float64).copy()
         action = None if actor is None else np.asarray(actor.act(s), dtype=np.float64)
         obs, reward, terminated, truncated, info = env.step(action)
-        sent = action if action is not None else info.get("executed_action")
-        if sent is None:
-            raise ValueError("actor is None but the env did not report info['executed_action']; "
-                             "wrap it in Intervention or pass an actor")
+        sent = action if action is not None else info["executed_action"]
         states.append(s)
         labels.append(np.asarray(info.get("label", sent), dtype=np.float64))
         executed.append(np.asarray(info.get("executed_action", sent), dtype=np.float64))
