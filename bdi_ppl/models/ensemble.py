@@ -1,0 +1,216 @@
+"""Ensemble policy ``π_θ`` with epistemic uncertainty ``σ²_θ(s)`` (thesis section 3.4.2, Table A.1/A.2).
+
+``H`` heads (default 5 MLPs of 2 × 64 Hardswish, identity output) live in one
+:class:`~bdi_ppl.models.nets.BatchedMLP` and are evaluated as one batched computation. Each head
+``h`` is trained by BC (2.3) on its own bootstrap resample of the data (``bootstrap=True``, as in
+EnsembleDAgger / ThriftyDAgger; with ``bootstrap=False`` on its own shuffle of the full data) and
+from its own random initialisation. The generative program is
+
+.. math::  a_n \\mid s_n, h \\sim \\mathcal{N}(f_h(s_n), \\tfrac12 I) \\quad\\Rightarrow\\quad
+           -\\log p = \\|a_n - f_h(s_n)\\|_2^2 + \\text{const}
+
+(in standardised action units), so maximum likelihood is the squared-error BC objective (2.2)–(2.3),
+averaged over each minibatch. The policy's action is the head mean and
+
+.. math::  \\sigma^2_\\theta(s) = \\frac1D \\sum_{d=1}^D \\operatorname{Var}_h[f_{h,d}(s)]
+
+(:meth:`EnsemblePolicy.uncertainty`, original action units²); :meth:`~EnsemblePolicy.predict` returns
+the per-dimension across-head variance. States and actions are standardised inside the model
+(``x_scaler``, ``y_scaler``).
+
+>>> import numpy as np
+>>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
+>>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
+>>> pi.act(np.array([0.5])).shape, pi.uncertainty(s).shape
+((1,), (100,))
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+import pyro
+import pyro.distributions as dist
+import torch
+from pyro import poutine
+
+from bdi_ppl.models.nets import (
+    BatchedMLP,
+    NeuralModel,
+    Scaler,
+    as_float_array,
+    local_params,
+    make_guide,
+    numpy_mlp,
+    snapshot,
+    train_elbo,
+)
+
+__all__ = ["BatchedPolicy", "EnsemblePolicy"]
+
+_OBS_SCALE = math.sqrt(0.5)  # N(f, ½) ⇒ −log p = squared error + const
+_LOG_NORM = math.log(_OBS_SCALE) + 0.5 * math.log(2 * math.pi)
+
+
+class BatchedPolicy(NeuralModel):
+    """A policy of ``heads`` batched regression MLPs (base of :class:`EnsemblePolicy` and
+    :class:`~bdi_ppl.models.mlp.MLPPolicy`). See the module docstring for the model.
+
+    :param heads: number of heads ``H``.
+    :param hidden: hidden sizes.
+    :param activation: ``"hardswish"``, ``"tanh"`` or ``"relu"``.
+    :param lr: Adam learning rate.
+    :param weight_decay: Adam weight decay (L2, on the per-datum mean loss).
+    :param batch_size: minibatch size.
+    :param max_epochs: epoch budget (early stopping with ``patience``).
+    :param patience: epochs without improvement before stopping.
+    :param bootstrap: each head trains on its own bootstrap resample (else on a reshuffle of all data).
+    :param warm_start: keep the previous fit's weights instead of re-initialising.
+    :param seed: seed of the model's ``torch.Generator``.
+    """
+
+    def __init__(
+        self,
+        heads: int,
+        hidden: Sequence[int],
+        activation: str,
+        lr: float,
+        weight_decay: float,
+        batch_size: int,
+        max_epochs: int,
+        patience: int,
+        bootstrap: bool,
+        warm_start: bool = False,
+        seed: int = 0,
+    ):
+        super().__init__(seed)
+        if not isinstance(heads, (int, np.integer)) or heads < 1:
+            raise ValueError(f"heads must be a positive int; got {heads!r}")
+        if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1:
+            raise ValueError("lr must be > 0, weight_decay >= 0, batch_size and max_epochs >= 1; got "
+                             f"{lr}, {weight_decay}, {batch_size}, {max_epochs}")
+        self.heads, self.hidden, self.activation = int(heads), tuple(hidden), activation
+        self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
+        self.max_epochs, self.patience = int(max_epochs), int(patience)
+        self.bootstrap, self.warm_start = bool(bootstrap), bool(warm_start)
+        self.state_dim: int | None = None
+        self.action_dim: int | None = None
+        self.x_scaler: Scaler | None = None
+        self.y_scaler: Scaler | None = None
+
+    # ------------------------------------------------------------------ the Pyro model
+    def forward(self, x: torch.Tensor, a: torch.Tensor | None = None, n_total: int | None = None):
+        """``a[h, b] ~ N(f_h(x[h, b]), ½ I)`` for standardised ``x [H, B, Q]``, ``a [H, B, D]``."""
+        out = self.net(x)
+        h, b = out.shape[0], out.shape[1]
+        with pyro.plate("heads", h, dim=-2), pyro.plate("data", b, dim=-1), \
+                poutine.scale(scale=(n_total or b) / b):
+            return pyro.sample("a", dist.Normal(out, _OBS_SCALE).to_event(1), obs=a)
+
+    def _nll(self, x: torch.Tensor, a: torch.Tensor, n_total: int) -> torch.Tensor:
+        """Plain-torch ``−log p(a | x) / n_total`` of :meth:`forward` (equals ``Trace_ELBO`` / n)."""
+        out = self.net.raw_forward(x)
+        sq = ((a - out) ** 2).sum(-1) + out.shape[-1] * _LOG_NORM  # [H, B]
+        return sq.sum() / x.shape[1]
+
+    # ------------------------------------------------------------------ fitting
+    def _head_indices(self, n: int, g: torch.Generator) -> torch.Tensor:
+        if self.bootstrap and self.heads > 1:
+            return torch.randint(0, n, (self.heads, n), generator=g)
+        return torch.arange(n).expand(self.heads, n)
+
+    def _epoch(self, x: torch.Tensor, a: torch.Tensor, base: torch.Tensor,
+               g: torch.Generator) -> Iterator[tuple]:
+        n = base.shape[1]
+        order = torch.argsort(torch.rand(base.shape, generator=g), dim=1)
+        idx = torch.gather(base, 1, order)
+        for k in range(0, n, self.batch_size):
+            i = idx[:, k : k + self.batch_size]
+            yield x[i], a[i], n
+
+    def fit(self, states: np.ndarray, actions: np.ndarray) -> BatchedPolicy:
+        """BC (2.3) of every head on ``states [N, Q]`` → ``actions [N, D]``; returns ``self``."""
+        s = as_float_array("states", states, 2, self.state_dim)
+        a = as_float_array("actions", actions, 2, self.action_dim)
+        if a.shape[0] != s.shape[0]:
+            raise ValueError(f"actions has {a.shape[0]} rows but states has {s.shape[0]}")
+        with local_params():
+            if not hasattr(self, "net"):
+                self.state_dim, self.action_dim = s.shape[1], a.shape[1]
+                self.net = BatchedMLP(self.heads, self.state_dim, self.action_dim, self.hidden,
+                                      self.activation, self._generator())
+            g = self._generator(1)
+            if not self.warm_start:
+                self._reinit(self.net, g)
+            self.x_scaler, self.y_scaler = Scaler.fit(s), Scaler.fit(a)
+            x = torch.as_tensor(self.x_scaler.transform(s), dtype=torch.float32)
+            y = torch.as_tensor(self.y_scaler.transform(a), dtype=torch.float32)
+            n = x.shape[0]
+            base = self._head_indices(n, g)
+            first = next(self._epoch(x, y, base[:, :2], g))
+            self._guide = make_guide(self, *first, generator=g)
+            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=n,
+                                         lr=self.lr, weight_decay=self.weight_decay,
+                                         max_epochs=self.max_epochs, patience=self.patience,
+                                         fast_loss=self._nll)
+            self._weights = snapshot(self.net, self._guide)
+        self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std)
+        return self
+
+    # ------------------------------------------------------------------ the Policy protocol
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Episode start: a deterministic policy has nothing to draw."""
+
+    def heads_predict(self, states: np.ndarray) -> np.ndarray:
+        """Every head's action ``[H, N, D]`` (original units)."""
+        self._check_fitted()
+        s = as_float_array("states", states, 2, self.state_dim)
+        out = numpy_mlp(self._weights, self.net.activation, self.x_scaler.transform(s))
+        return self.y_scaler.inverse(out)
+
+    def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Head mean ``[N, D]`` and per-dimension across-head variance ``[N, D]`` (original units)."""
+        out = self.heads_predict(states)
+        return out.mean(axis=0), out.var(axis=0)
+
+    def uncertainty(self, states: np.ndarray) -> np.ndarray:
+        """``σ²_θ(s)`` ``[N]``: across-head variance averaged over action dimensions (3.4)."""
+        return self.predict(states)[1].mean(axis=1)
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """The head-mean action ``[D]`` at one state ``[Q]`` (numpy, no autograd: ~tens of µs)."""
+        if self._weights is None:
+            self._check_fitted()
+        xm, xs, ym, ys = self._act_cache
+        x = np.asarray(state, dtype=np.float64)
+        if x.shape != xm.shape:
+            raise ValueError(f"state must have shape {xm.shape}; got {x.shape}")
+        out = numpy_mlp(self._weights, self.net.activation, ((x - xm) / xs)[None, :])
+        return out[:, 0, :].mean(axis=0) * ys + ym
+
+
+class EnsemblePolicy(BatchedPolicy):
+    """EnsembleDAgger / DP-OnIL policy: 5 bootstrap heads, 2 × 64 Hardswish (Table A.1, aperture task).
+
+    Defaults: Adam lr 1e-3, weight decay 1e-5, minibatch 100, identity output; see
+    :class:`BatchedPolicy` for the arguments.
+    """
+
+    def __init__(
+        self,
+        heads: int = 5,
+        hidden: Sequence[int] = (64, 64),
+        activation: str = "hardswish",
+        lr: float = 1e-3,
+        weight_decay: float = 1e-5,
+        batch_size: int = 100,
+        max_epochs: int = 300,
+        patience: int = 30,
+        bootstrap: bool = True,
+        warm_start: bool = False,
+        seed: int = 0,
+    ):
+        super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
+                         bootstrap, warm_start, seed)

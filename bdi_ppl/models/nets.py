@@ -1,0 +1,399 @@
+"""Shared neural building blocks: a batched multi-head MLP as a :class:`~pyro.nn.PyroModule`, input /
+output scalers, and the SVI training loop every neural model of the package uses.
+
+**Batched heads.** :class:`BatchedMLP` holds ``H`` independent MLPs as stacked weights
+``W_l ∈ R^{H × in × out}`` and evaluates all of them in one batched computation
+
+.. math::  h_{l+1} = \\phi(h_l W_l + b_l), \\qquad h_l ∈ R^{H × N × d_l},
+
+(``torch.baddbmm``), never a Python loop over heads. Weights are ordinary ``nn.Parameter`` s, so a user
+can replace any of them by a prior after construction, e.g.
+``model.net.layers[0].weight = PyroSample(dist.Normal(0., 1.).expand([H, i, o]).to_event(3))``.
+
+**Parameter store.** Nothing in this package touches Pyro's global parameter store: every model is built,
+trained and evaluated inside :func:`local_params` (``pyro.settings.context(module_local_params=True)``),
+and trained by a plain ``torch.optim.Adam`` over the module's (and its guide's) own ``.parameters()``
+with the loss ``Trace_ELBO().differentiable_loss(model, guide, ...)`` — the pattern Pyro recommends in
+:class:`pyro.infer.elbo.ELBO`. Two instances of the same model therefore never share weights.
+
+**Randomness.** Weight initialisation, minibatch order and bootstrap draws come from an explicit
+``torch.Generator``; :class:`~pyro.infer.autoguide.AutoDelta` initialisation (only used when a user put
+priors on weights) runs under ``torch.random.fork_rng`` with a seed drawn from that generator, so the
+global RNG is neither used nor changed.
+
+>>> import torch
+>>> g = torch.Generator().manual_seed(0)
+>>> net = BatchedMLP(heads=3, in_dim=2, out_dim=1, hidden=(8, 8), activation="tanh", generator=g)
+>>> tuple(net(torch.zeros(5, 2)).shape)
+(3, 5, 1)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pyro
+import torch
+from pyro import poutine
+from pyro.infer import Trace_ELBO
+from pyro.infer.autoguide import AutoDelta, init_to_sample
+from pyro.nn import PyroModule, pyro_method
+from pyro.poutine.util import site_is_subsample
+
+__all__ = [
+    "ACTIVATIONS",
+    "BatchedLinear",
+    "BatchedMLP",
+    "Scaler",
+    "FitReport",
+    "local_params",
+    "as_float_array",
+    "has_latent_sites",
+    "make_guide",
+    "train_elbo",
+    "numpy_mlp",
+    "snapshot",
+    "NeuralModel",
+    "empty_guide",
+]
+
+#: activation name -> (torch module class, numpy implementation)
+ACTIVATIONS: dict[str, tuple[type[torch.nn.Module], Callable[[np.ndarray], np.ndarray]]] = {
+    "hardswish": (torch.nn.Hardswish, lambda x: x * np.clip(x + 3.0, 0.0, 6.0) / 6.0),
+    "tanh": (torch.nn.Tanh, np.tanh),
+    "relu": (torch.nn.ReLU, lambda x: np.maximum(x, 0.0)),
+}
+
+
+_FUNCTIONAL: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
+    "hardswish": torch.nn.functional.hardswish,
+    "tanh": torch.tanh,
+    "relu": torch.relu,
+}
+
+
+def _activation_name(activation: str) -> str:
+    if not isinstance(activation, str):
+        raise TypeError(f"activation must be a string; got {type(activation).__name__}")
+    name = activation.lower()
+    if name not in ACTIVATIONS:
+        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}; got {activation!r}")
+    return name
+
+
+def local_params() -> contextlib.AbstractContextManager:
+    """Context in which PyroModules keep their parameters locally (no global param store)."""
+    return pyro.settings.context(module_local_params=True)
+
+
+def as_float_array(name: str, x: object, ndim: int, cols: int | None = None) -> np.ndarray:
+    """``x`` as a finite float64 array of ``ndim`` dims (and ``cols`` columns), else ``ValueError``."""
+    if isinstance(x, torch.Tensor):
+        x = x.detach().cpu().numpy()
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a numeric array; got {type(x).__name__}") from err
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must be a {ndim}-D array; got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty")
+    if cols is not None and ndim >= 2 and arr.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+@dataclass(frozen=True)
+class Scaler:
+    """Per-column standardisation ``z = (x − mean) / std`` (``std`` floored at 1e-8 → 1).
+
+    Models standardise inputs (and regression outputs) with a scaler fitted on their training data and
+    undo it on prediction; the scaler is stored on the model (``model.x_scaler``, ``model.y_scaler``).
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @classmethod
+    def fit(cls, x: np.ndarray) -> Scaler:
+        x = np.asarray(x, dtype=np.float64)
+        std = x.std(axis=0)
+        std = np.where(std < 1e-8, 1.0, std)
+        return cls(mean=x.mean(axis=0), std=std)
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        return (x - self.mean) / self.std
+
+    def inverse(self, z: np.ndarray) -> np.ndarray:
+        return z * self.std + self.mean
+
+    def inverse_var(self, v: np.ndarray) -> np.ndarray:
+        return v * self.std**2
+
+
+class BatchedLinear(PyroModule):
+    """``H`` affine maps ``y_h = x_h W_h + b_h`` with ``W: [H, in, out]``, ``b: [H, 1, out]``.
+
+    Initialised like ``torch.nn.Linear`` (``U(−1/√in, 1/√in)``) from the given generator.
+    """
+
+    def __init__(self, heads: int, in_dim: int, out_dim: int, generator: torch.Generator | None = None):
+        super().__init__()
+        self.in_dim = int(in_dim)
+        bound = 1.0 / math.sqrt(in_dim)
+        u = lambda *shape: (torch.rand(*shape, generator=generator) * 2 - 1) * bound  # noqa: E731
+        self.weight = torch.nn.Parameter(u(heads, in_dim, out_dim))
+        self.bias = torch.nn.Parameter(u(heads, 1, out_dim))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class BatchedMLP(PyroModule):
+    """``H`` MLPs ``in → hidden… → out`` evaluated as one batched computation.
+
+    :param heads: number of heads ``H``.
+    :param in_dim: input dimension.
+    :param out_dim: output dimension (identity output activation).
+    :param hidden: hidden layer sizes, e.g. ``(64, 64)``.
+    :param activation: ``"hardswish"``, ``"tanh"`` or ``"relu"``.
+    :param generator: ``torch.Generator`` for the initial weights.
+
+    ``forward(x)`` takes ``[N, in]`` (shared by all heads) or ``[H, N, in]`` and returns ``[H, N, out]``.
+    """
+
+    def __init__(
+        self,
+        heads: int,
+        in_dim: int,
+        out_dim: int,
+        hidden: Sequence[int] = (64, 64),
+        activation: str = "hardswish",
+        generator: torch.Generator | None = None,
+    ):
+        super().__init__()
+        for name, v in (("heads", heads), ("in_dim", in_dim), ("out_dim", out_dim)):
+            if not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{name} must be a positive int; got {v!r}")
+        hidden = tuple(int(h) for h in hidden)
+        if any(h < 1 for h in hidden):
+            raise ValueError(f"hidden sizes must be positive; got {hidden}")
+        self.heads, self.in_dim, self.out_dim, self.hidden = int(heads), int(in_dim), int(out_dim), hidden
+        self.activation = _activation_name(activation)
+        dims = (self.in_dim, *hidden, self.out_dim)
+        self.layers = PyroModule[torch.nn.ModuleList](
+            [BatchedLinear(self.heads, i, o, generator) for i, o in zip(dims[:-1], dims[1:], strict=True)]
+        )
+        self.act = ACTIVATIONS[self.activation][0]()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(self.heads, *x.shape)
+        n = len(self.layers)
+        for i, layer in enumerate(self.layers):
+            x = layer(x)
+            if i < n - 1:
+                x = self.act(x)
+        return x
+
+    def raw_forward(self, x: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` on the raw ``nn.Parameter`` s, bypassing PyroModule attribute handling
+        (≈3× faster; only valid while no weight has a prior — used by the maximum-likelihood fast path)."""
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(self.heads, *x.shape)
+        n = len(self.layers)
+        act = _FUNCTIONAL[self.activation]
+        for i, layer in enumerate(self.layers._modules.values()):
+            p = layer._parameters
+            x = torch.baddbmm(p["bias"], x, p["weight"])
+            if i < n - 1:
+                x = act(x)
+        return x
+
+    @pyro_method
+    def weights(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """The current ``(W, b)`` of every layer, read inside the Pyro context (so a conditioned /
+        replayed value of a weight with a prior is returned)."""
+        return [(layer.weight, layer.bias) for layer in self.layers]
+
+
+def numpy_mlp(weights: Sequence[tuple[np.ndarray, np.ndarray]], activation: str, x: np.ndarray) -> np.ndarray:
+    """The same computation as :meth:`BatchedMLP.forward` in numpy (the low-overhead ``act`` path).
+
+    :param weights: ``[(W [H, in, out], b [H, 1, out]), ...]``.
+    :param x: ``[N, in]`` or ``[H, N, in]``.
+    :returns: ``[H, N, out]``.
+    """
+    phi = ACTIVATIONS[activation][1]
+    n = len(weights)
+    for i, (w, b) in enumerate(weights):
+        x = np.matmul(x, w) + b
+        if i < n - 1:
+            x = phi(x)
+    return x
+
+
+def has_latent_sites(model: Callable, *args: object) -> bool:
+    """True if ``model(*args)`` has unobserved sample sites (e.g. a ``PyroSample`` prior on a weight)."""
+    with torch.no_grad():
+        tr = poutine.trace(model).get_trace(*args)
+    return any(
+        s["type"] == "sample" and not s["is_observed"] and not site_is_subsample(s)
+        and not s["infer"].get("_deterministic", False)
+        for s in tr.nodes.values()
+    )
+
+
+def _empty_guide(*args: object, **kwargs: object) -> None:
+    """The guide of a model without latent sites (SVI on it is maximum likelihood)."""
+    return None
+
+
+def make_guide(model: PyroModule, *args: object, generator: torch.Generator | None = None) -> Callable:
+    """A point-estimate guide: :class:`AutoDelta` if ``model`` has latent sites, else an empty guide
+    (the ELBO is then the log-likelihood and SVI is maximum likelihood). AutoDelta starts from a prior
+    sample drawn under ``fork_rng`` with a seed from ``generator``."""
+    if not has_latent_sites(model, *args):
+        return _empty_guide
+    seed = int(torch.randint(0, 2**62, (1,), generator=generator)) if generator is not None else 0
+    guide = AutoDelta(model, init_loc_fn=init_to_sample)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        guide(*args)  # materialise the guide's parameters
+    return guide
+
+
+empty_guide = _empty_guide
+
+
+@dataclass
+class FitReport:
+    """What a fit did: epochs run, final epoch loss (per datum), wall time in seconds."""
+
+    epochs: int
+    loss: float
+    seconds: float
+    losses: list[float]
+
+
+def train_elbo(
+    model: PyroModule,
+    guide: Callable,
+    batches: Callable[[], Iterator[tuple]],
+    *,
+    n_total: int,
+    lr: float,
+    weight_decay: float,
+    max_epochs: int,
+    patience: int = 20,
+    rel_tol: float = 1e-3,
+    fast_loss: Callable[..., torch.Tensor] | None = None,
+    batch_scale: float = 1.0,
+) -> FitReport:
+    """Minimise ``−ELBO · batch_scale / n_total`` by ``torch.optim.Adam(lr, weight_decay)`` over
+    minibatches. ``batch_scale = 1`` gives the per-datum mean loss (the usual BC convention);
+    ``batch_scale = B`` gives the minibatch *sum* of (3.2). The scale fixes how strongly Adam's
+    (L2-coupled) ``weight_decay`` acts relative to the data term.
+
+    :param batches: called once per epoch; yields argument tuples for ``model`` / ``guide``.
+    :param n_total: number of training points (the loss is divided by it).
+    :param max_epochs: epoch budget; training stops earlier when the epoch loss has not improved by
+        ``rel_tol`` (relative, or absolutely if the loss is near 0) for ``patience`` epochs.
+    :param fast_loss: optional plain-torch ``−log p(obs | args) / n_total`` used instead of
+        ``Trace_ELBO`` when ``guide`` is the empty guide (no latent sites: the ELBO *is* this
+        log-likelihood); each model's tests check the two agree.
+    """
+    elbo = Trace_ELBO()
+    params = list(model.parameters())
+    if isinstance(guide, torch.nn.Module):
+        params += list(guide.parameters())
+    use_fast = fast_loss is not None and guide is _empty_guide
+    opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+    best, since, losses = math.inf, 0, []
+    t0 = time.perf_counter()
+    for _epoch in range(max_epochs):
+        tot, cnt = 0.0, 0.0
+        for args in batches():
+            opt.zero_grad()
+            if use_fast:
+                loss = fast_loss(*args) * batch_scale
+            else:
+                loss = elbo.differentiable_loss(model, guide, *args) * (batch_scale / n_total)
+            loss.backward()
+            opt.step()
+            tot += loss.item()
+            cnt += batch_scale
+        ep = tot / max(cnt, 1)
+        losses.append(ep)
+        if not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
+            best, since = ep, 0
+        else:
+            since += 1
+            if since >= patience:
+                break
+    return FitReport(epochs=len(losses), loss=losses[-1], seconds=time.perf_counter() - t0, losses=losses)
+
+
+def snapshot(net: BatchedMLP, guide: Callable) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Point-estimate weights of ``net`` as float64 numpy arrays (conditioned on an AutoDelta guide's
+    values when the weights have priors)."""
+    with torch.no_grad():
+        if isinstance(guide, AutoDelta):
+            with poutine.condition(data=guide.median()):
+                ws = net.weights()
+        else:
+            ws = net.weights()
+        return [(w.detach().double().numpy().copy(), b.detach().double().numpy().copy()) for w, b in ws]
+
+
+
+class NeuralModel(PyroModule):
+    """Shared plumbing of the package's neural models: seeding, lazy construction of the
+    :class:`BatchedMLP` once the data dimensions are known, re-initialisation at every fit (a fit is a
+    pure function of data and seed unless ``warm_start``), minibatch index streams, and the numpy
+    point-estimate weights used by ``act`` / ``predict``.
+
+    :param seed: seed of the model's ``torch.Generator`` (init, minibatch order, bootstrap, latents).
+    """
+
+    def __init__(self, seed: int = 0):
+        with local_params():  # the module's Pyro context must be created in local-param mode
+            super().__init__()
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+            raise TypeError(f"seed must be an int; got {type(seed).__name__}")
+        self.seed = int(seed)
+        self.fit_report: FitReport | None = None
+        self._weights: list[tuple[np.ndarray, np.ndarray]] | None = None
+        self._guide: Callable = _empty_guide
+
+    def _generator(self, offset: int = 0) -> torch.Generator:
+        return torch.Generator().manual_seed(self.seed * 1_000_003 + offset)
+
+    @staticmethod
+    def _reinit(module: torch.nn.Module, generator: torch.Generator) -> None:
+        """Redraw every (non-prior) weight of every :class:`BatchedLinear` like ``nn.Linear``."""
+        with torch.no_grad():
+            for m in module.modules():
+                if isinstance(m, BatchedLinear):
+                    for name in ("weight", "bias"):
+                        p = m._parameters.get(name)
+                        if p is not None:
+                            bound = 1.0 / math.sqrt(m.in_dim)
+                            p.copy_((torch.rand(p.shape, generator=generator) * 2 - 1) * bound)
+
+    @staticmethod
+    def _batches(n: int, batch_size: int, generator: torch.Generator) -> Iterator[torch.Tensor]:
+        perm = torch.randperm(n, generator=generator)
+        for k in range(0, n, batch_size):
+            yield perm[k : k + batch_size]
+
+    def _check_fitted(self) -> None:
+        if self._weights is None:
+            raise RuntimeError(f"{type(self).__name__} is not fitted: call fit(...) first")
