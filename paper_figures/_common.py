@@ -64,9 +64,8 @@ def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> 
 
 def draw_layout(ax: plt.Axes, task: str) -> None:
     """The task's walls, start and goal (from :mod:`bdi_ppl.envs.render`)."""
-    from bdi_ppl.envs.render import draw_layout as _draw
-
     from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.render import draw_layout as _draw
 
     env = make_task(task)
     _draw(ax, env.unwrapped.layout)
