@@ -27,9 +27,16 @@ tracks the aperture's centre line with a proportional lateral correction
 (``u = clip_norm(goal_gain·(g − s), speed(s))``). So from a disturbed state it steers back through
 the aperture it chose, which is what the disturbance-injection learners need for recovery labels.
 
-**HG-DAgger oracle** (``would_intervene``, section 3.5): the expert takes over iff the state is more
-than ``max_deviation`` cm from its nominal path (the polyline ``s_0 → A_1 → B_1 → … → goal``) or the
-footprint is closer than ``min_clearance`` cm to a wall.
+**HG-DAgger oracle** (``would_intervene``, section 3.5): the expert takes over iff (a) the state is
+more than ``max_deviation`` cm from its nominal path (the polyline ``s_0 → A_1 → B_1 → … → goal``),
+or (b) the footprint is closer than ``min_clearance`` cm to a wall, or (c) *given its heading* it
+would be: the displacement ``Δ`` since the previous query is extrapolated by ``Δ/α`` (one step plus
+the inertial stopping distance, α = ``layout.inertia_alpha``) and (b) is checked along that swept
+move (a displacement longer than one step can be — a jump between unrelated queries — is ignored).
+Once it has taken over it keeps control (hysteresis) until the state is back within
+``max_deviation / 2`` of the path with at least ``2 · min_clearance`` clearance, so it does not
+hand a barely-rescued state straight back. The rule is stateful: a gate should query it
+once per step, in order; ``reset`` clears the memory.
 
 >>> import numpy as np
 >>> from bdi_ppl.envs import make_task
@@ -140,6 +147,8 @@ class WaypointExpert:
         self.config = replace(config, **overrides) if overrides else config
         self.rng, self.route_choice, self.fixed_route = rng, route_choice, route
         self._episodes = 0
+        self._last_query: np.ndarray | None = None
+        self._intervening = False
         self.route_index = 0 if route is None else route
         self._build(np.array(self.layout.start, dtype=np.float64))
 
@@ -155,6 +164,7 @@ class WaypointExpert:
         else:
             self.route_index = self._episodes % n
         self._episodes += 1
+        self._last_query, self._intervening = None, False
         self._build(s)
 
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -166,12 +176,24 @@ class WaypointExpert:
         return np.clip(a, -m, m)
 
     def would_intervene(self, state: np.ndarray) -> bool:
-        """True iff ``state`` is > ``max_deviation`` cm off the nominal path or the footprint is
-        < ``min_clearance`` cm from a wall."""
+        """HG-DAgger's oracle: True iff ``state`` is > ``max_deviation`` cm off the nominal path,
+        or the footprint is (or, extrapolating the last displacement one step, would be) within
+        ``min_clearance`` cm of a wall; with hysteresis. See the module docstring."""
         s = self._check(state)
-        if self.path_deviation(s) > self.config.max_deviation:
-            return True
-        return bool(self.layout.clearance(s)[0] < self.config.min_clearance)
+        prev, self._last_query = self._last_query, s.copy()
+        c, lay = self.config, self.layout
+        dev, clear = self.path_deviation(s), float(lay.clearance(s)[0])
+        if self._intervening:  # keep control until comfortably safe again
+            self._intervening = dev > 0.5 * c.max_deviation or clear < 2.0 * c.min_clearance
+            return self._intervening
+        risky = dev > c.max_deviation or clear < c.min_clearance
+        if not risky and prev is not None:
+            v = s - prev
+            if 0.0 < float(np.hypot(*v)) <= np.sqrt(2.0) * lay.max_action:
+                w = v / lay.inertia_alpha  # the step plus the inertial stopping distance
+                risky = float(lay.clearance(s + w)[0]) < c.min_clearance or lay.sweep(s, w) is not None
+        self._intervening = bool(risky)
+        return self._intervening
 
     # ------------------------------------------------------------------ the controller
     @property

@@ -149,3 +149,55 @@ def test_bad_inputs() -> None:
         make_expert(3.0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="route"):
         make_expert("wall_wide", np.random.default_rng(0), route=7)
+
+
+def test_would_intervene_uses_heading_and_hysteresis() -> None:
+    lay = get_layout("wall_wide")
+    # heading alone (path deviation switched off): 0.15 cm of the footprint overhangs the wall
+    # beside the left gap; the footprint is 1.3 cm above the wall top
+    ex = make_expert(lay, np.random.default_rng(0), route=0, max_deviation=100.0)
+    ex.reset(np.array([7.5, 16.0]))
+    assert not ex.would_intervene(np.array([9.6, 12.5]))
+    assert not ex.would_intervene(np.array([9.6, 12.45]))  # slow: Δ/α = 0.1 cm down, still clear
+    assert ex.would_intervene(np.array([9.6, 11.85]))  # fast: Δ/α = 1.2 cm down reaches the wall
+    # hysteresis: the nominal path is the vertical line x = 7.5 (max_deviation = 1 cm)
+    ex = make_expert(lay, np.random.default_rng(0), route=0)
+    ex.reset(np.array([7.5, 16.0]))
+    assert not ex.would_intervene(np.array([8.2, 13.0]))  # 0.7 cm off: fine
+    ex.reset(np.array([7.5, 16.0]))
+    assert ex.would_intervene(np.array([8.8, 13.0]))  # 1.3 cm off: take over
+    assert ex.would_intervene(np.array([8.2, 13.0]))  # 0.7 cm: not risky, but not back within 0.5
+    assert not ex.would_intervene(np.array([7.9, 13.0]))  # 0.4 cm: hand back
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_oracle_gate_rescues_a_naive_robot(name: str) -> None:
+    """HG-DAgger's expert intervenes in time (section 3.5): a goal-seeking robot that would crash
+    on its own succeeds under the oracle gate."""
+    from bdi_ppl.envs.wrappers import Intervention
+
+    class Seeker:
+        def reset(self, rng=None) -> None: ...
+
+        def act(self, s: np.ndarray) -> np.ndarray:
+            d = np.asarray(env.layout.goal) - s
+            return ex.config.fast_speed * d / np.linalg.norm(d)
+
+        def predict(self, states):
+            raise NotImplementedError
+
+    class Oracle:
+        def reset(self) -> None: ...
+
+        def __call__(self, s: np.ndarray) -> bool:
+            return ex.would_intervene(s)
+
+    env = make_task(name)
+    ex = make_expert(env, np.random.default_rng(0))
+    alone = [run_episode(env, Seeker(), seed=s)[1]["success"] for s in range(5)]
+    meta = Intervention(env, Seeker(), ex, Oracle(), np.random.default_rng(1))
+    runs = [run_episode(meta, None, seed=s) for s in range(30)]
+    assert not any(alone)
+    assert np.mean([r[1]["success"] for r in runs]) >= 0.95
+    modes = np.concatenate([r[0].expert_mode for r in runs])
+    assert 0.05 < modes.mean() < 0.95  # both modes are used

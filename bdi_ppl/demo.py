@@ -1,0 +1,248 @@
+"""``make demo`` / ``bdi-ppl demo``: a short tour that writes pictures and prints markdown tables.
+
+The demo is a list of steps, :data:`DEMO_STEPS`; each step is ``fn(ctx: DemoContext) -> None`` that
+writes figures into ``ctx.out`` and adds a markdown section with :meth:`DemoContext.add_section`.
+Later code appends its own steps (``add_demo_step("dp_onil", fn)``). Everything is seeded from
+``seed``; each step gets its own generator from :meth:`DemoContext.rng`.
+
+Current steps (chapter 3 / 4 tasks, section 3.5.1 and 4.4.1):
+
+1. ``tasks`` — the three layouts with a few expert demonstrations coloured by speed (``tasks.png``).
+2. ``experts`` — expert success rate, episode length and the speed ratio near apertures (within
+   1 cm) vs open space.
+3. ``disturbance`` — expert success under a constant injected disturbance ``ε ~ N(0, std² I)``
+   (``disturbance.png``): the wide task tolerates it, the complex task does not (Figure 4.7).
+4. ``intervention`` — the HG-DAgger oracle (``expert.would_intervene`` as the gate) rescuing a
+   naive goal-seeking robot, states coloured by mode (``intervention.png``, Figure 3.3 style).
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DemoContext", "DemoStep", "DEMO_STEPS", "add_demo_step", "run_demo", "markdown_table",
+           "draw_tasks", "DISTURBANCE_STDS"]
+
+DISTURBANCE_STDS = (0.05, 0.1, 0.2)  # cm/step, per action dimension
+
+
+@dataclass
+class DemoContext:
+    """What every demo step gets: the output folder, the seed, the size and the collected output."""
+
+    out: Path
+    seed: int
+    quick: bool
+    sections: list[str] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+
+    def rng(self, name: str) -> np.random.Generator:
+        """A generator for the step ``name``, derived from ``seed`` (stable across runs)."""
+        return np.random.default_rng([self.seed, zlib.crc32(name.encode())])
+
+    def episodes(self, quick: int, full: int) -> int:
+        return quick if self.quick else full
+
+    def add_section(self, title: str, body: str) -> None:
+        text = f"## {title}\n\n{body.strip()}\n"
+        self.sections.append(text)
+        print(text, flush=True)
+
+    def add_figure(self, path: Path) -> None:
+        self.figures.append(Path(path))
+
+
+DemoStep = Callable[[DemoContext], None]
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub markdown table; floats get 3 significant decimals."""
+    def fmt(v: Any) -> str:
+        return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- steps
+def draw_tasks(path: str | Path, *, seed: int = 0, episodes: int = 4) -> Path:
+    """Draw the three layouts with ``episodes`` expert demonstrations each, coloured by speed."""
+    from bdi_ppl.envs import TASK_NAMES, make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.render import new_figure, plot_trajectories, save_figure
+    from bdi_ppl.envs.rollout import collect
+
+    fig, axes = new_figure(len(TASK_NAMES), size=4.6)
+    for k, (ax, name) in enumerate(zip(axes, TASK_NAMES, strict=True)):
+        env = make_task(name)
+        demos = collect(env, make_expert(env, np.random.default_rng([seed, k])), episodes,
+                        np.random.default_rng([seed, k, 1]))
+        lay = env.layout
+        title = f"{name}: {', '.join(f'{a.width:g}' for a in lay.apertures)} cm, {lay.max_steps} steps"
+        plot_trajectories(lay, demos, ax=ax, title=title)
+    return save_figure(fig, path)
+
+
+def step_tasks(ctx: DemoContext) -> None:
+    path = draw_tasks(ctx.out / "tasks.png", seed=ctx.seed)
+    ctx.add_figure(path)
+    ctx.add_section("Tasks", f"Layouts with expert demonstrations coloured by speed: `{path}`")
+
+
+def step_experts(ctx: DemoContext) -> None:
+    from bdi_ppl.envs import TASK_NAMES, make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.metrics import episode_stats
+    from bdi_ppl.envs.rollout import collect
+
+    n = ctx.episodes(100, 200)
+    rows = []
+    for name in TASK_NAMES:
+        rng = ctx.rng(f"experts/{name}")
+        env = make_task(name)
+        demos = collect(env, make_expert(env, rng.spawn(1)[0]), n, rng)
+        st = episode_stats(demos, env.layout)
+        ctx.results[f"experts/{name}"] = st
+        rows.append([name, n, st["success_rate"], st["mean_length"], st["speed_near"], st["speed_open"],
+                     st["speed_ratio"]])
+    ctx.add_section("Experts (train start noise, no disturbance)", markdown_table(
+        ["task", "episodes", "success", "mean length (steps)", "speed ≤1 cm of aperture (cm/step)",
+         "speed elsewhere (cm/step)", "ratio"], rows))
+
+
+def step_disturbance(ctx: DemoContext) -> None:
+    from bdi_ppl.envs import TASK_NAMES, make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.render import new_figure, plot_trajectories, save_figure
+    from bdi_ppl.envs.rollout import collect
+    from bdi_ppl.envs.wrappers import DisturbanceInjection
+
+    n = ctx.episodes(50, 200)
+    rows, drawn = [], {}
+    for name in TASK_NAMES:
+        row = [name]
+        for std in DISTURBANCE_STDS:
+            rng = ctx.rng(f"disturbance/{name}/{std}")
+            env = DisturbanceInjection(make_task(name), std**2, rng.spawn(1)[0])
+            demos = collect(env, make_expert(env, rng.spawn(1)[0]), n, rng)
+            rate = float(demos.success.mean())
+            ctx.results[f"disturbance/{name}/{std}"] = rate
+            row.append(rate)
+            if std == 0.1 and name != "aperture":
+                drawn[name] = demos.select(demos.episode < 10)
+        rows.append(row)
+    ctx.add_section(f"Expert success under a constant disturbance ({n} episodes each)", markdown_table(
+        ["task", *[f"std {s} cm/step" for s in DISTURBANCE_STDS]], rows))
+    fig, axes = new_figure(len(drawn), size=4.6)
+    for ax, (name, demos) in zip(axes, drawn.items(), strict=True):
+        ok = int(demos.success[:10].sum())
+        plot_trajectories(make_task(name).layout, demos, ax=ax, title=f"{name}, std 0.1: {ok}/10 succeed")
+    ctx.add_figure(save_figure(fig, ctx.out / "disturbance.png"))
+
+
+class _GoalSeeker:
+    """A naive robot policy for the intervention demo: straight at the goal at ``speed`` cm/step."""
+
+    def __init__(self, goal: Sequence[float], speed: float) -> None:
+        self.goal, self.speed = np.asarray(goal, dtype=np.float64), speed
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        pass
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        d = self.goal - state
+        return self.speed * d / max(float(np.linalg.norm(d)), 1e-9)
+
+    def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mean = np.stack([self.act(s) for s in np.atleast_2d(states)])
+        return mean, np.zeros_like(mean)
+
+
+class _OracleGate:
+    """HG-DAgger's gate: expert mode iff the expert would intervene (section 3.5)."""
+
+    def __init__(self, expert: Any) -> None:
+        self.expert = expert
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, state: np.ndarray) -> bool:
+        return bool(self.expert.would_intervene(state))
+
+
+def step_intervention(ctx: DemoContext) -> None:
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import EXPERT_CONFIGS, make_expert
+    from bdi_ppl.envs.render import new_figure, plot_trajectories, save_figure
+    from bdi_ppl.envs.rollout import collect
+    from bdi_ppl.envs.wrappers import Intervention
+
+    n = ctx.episodes(20, 100)
+    names = ("aperture", "wall_wide", "wall_complex")
+    fig, axes = new_figure(len(names), size=4.6)
+    rows = []
+    for ax, name in zip(axes, names, strict=True):
+        rng = ctx.rng(f"intervention/{name}")
+        env = make_task(name)
+        expert = make_expert(env, rng.spawn(1)[0])
+        robot = _GoalSeeker(env.layout.goal, speed=0.5 * EXPERT_CONFIGS[name].fast_speed)
+        meta = Intervention(env, robot, expert, _OracleGate(expert), rng.spawn(1)[0])
+        demos = collect(meta, None, n, rng)
+        ints = [e["interventions"] for e in demos.metadata["episodes"]]
+        rows.append([name, n, float(demos.success.mean()), float(demos.expert_mode.mean()), float(np.mean(ints))])
+        plot_trajectories(env.layout, demos.select(demos.episode < 3), ax=ax, color_by="mode",
+                          title=f"{name}: HG-DAgger oracle + goal-seeking robot")
+    ctx.add_figure(save_figure(fig, ctx.out / "intervention.png"))
+    ctx.add_section("Intervention (HG-DAgger oracle gate, naive goal-seeking robot)", markdown_table(
+        ["task", "episodes", "success", "expert-mode fraction", "interventions / episode"], rows))
+
+
+DEMO_STEPS: list[tuple[str, DemoStep]] = [
+    ("tasks", step_tasks),
+    ("experts", step_experts),
+    ("disturbance", step_disturbance),
+    ("intervention", step_intervention),
+]
+
+
+def add_demo_step(name: str, fn: DemoStep) -> None:
+    """Append a step to the demo (names must be unique)."""
+    if not callable(fn):
+        raise TypeError(f"fn must be callable (DemoContext -> None); got {type(fn).__name__}")
+    if any(n == name for n, _ in DEMO_STEPS):
+        raise ValueError(f"name {name!r} is already a demo step")
+    DEMO_STEPS.append((name, fn))
+
+
+def run_demo(out: str | Path = "runs/demo", seed: int = 0, quick: bool = True, *,
+             steps: Sequence[str] | None = None) -> DemoContext:
+    """Run the demo steps (all, or those named in ``steps``), print their tables, and write
+    ``out/summary.md`` next to the figures. Takes about a minute with ``quick=True``."""
+    known = [n for n, _ in DEMO_STEPS]
+    if steps is not None:
+        bad = sorted(set(steps) - set(known))
+        if bad:
+            raise ValueError(f"steps has unknown name(s) {bad}; known: {known}")
+    ctx = DemoContext(out=Path(out), seed=int(seed), quick=bool(quick))
+    ctx.out.mkdir(parents=True, exist_ok=True)
+    timings = []
+    for name, fn in DEMO_STEPS:
+        if steps is not None and name not in steps:
+            continue
+        t0 = time.perf_counter()
+        fn(ctx)
+        timings.append([name, round(time.perf_counter() - t0, 1)])
+    ctx.add_section("Timing", markdown_table(["step", "seconds"], timings)
+                    + "\n\nFigures: " + ", ".join(f"`{p}`" for p in ctx.figures))
+    (ctx.out / "summary.md").write_text(f"# bdi_ppl demo (seed {seed}, quick={quick})\n\n" + "\n".join(ctx.sections))
+    return ctx
