@@ -41,6 +41,7 @@ from bdi_ppl.models.nets import (
     NeuralModel,
     Scaler,
     as_float_array,
+    empty_guide,
     local_params,
     make_guide,
     numpy_mlp,
@@ -154,7 +155,7 @@ class BatchedPolicy(NeuralModel):
             self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=n,
                                          lr=self.lr, weight_decay=self.weight_decay,
                                          max_epochs=self.max_epochs, patience=self.patience,
-                                         fast_loss=self._nll)
+                                         fast_loss=self._nll if self._guide is empty_guide else None)
             self._weights = snapshot(self.net, self._guide)
         self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std)
         return self

@@ -145,7 +145,8 @@ class BatchedLinear(PyroModule):
     """
 
     def __init__(self, heads: int, in_dim: int, out_dim: int, generator: torch.Generator | None = None):
-        super().__init__()
+        with local_params():
+            super().__init__()
         self.in_dim = int(in_dim)
         bound = 1.0 / math.sqrt(in_dim)
         u = lambda *shape: (torch.rand(*shape, generator=generator) * 2 - 1) * bound  # noqa: E731
@@ -178,7 +179,8 @@ class BatchedMLP(PyroModule):
         activation: str = "hardswish",
         generator: torch.Generator | None = None,
     ):
-        super().__init__()
+        with local_params():
+            super().__init__()
         for name, v in (("heads", heads), ("in_dim", in_dim), ("out_dim", out_dim)):
             if not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive int; got {v!r}")
@@ -192,6 +194,10 @@ class BatchedMLP(PyroModule):
             [BatchedLinear(self.heads, i, o, generator) for i, o in zip(dims[:-1], dims[1:], strict=True)]
         )
         self.act = ACTIVATIONS[self.activation][0]()
+
+    def __call__(self, *args: object, **kwargs: object) -> torch.Tensor:
+        with local_params():  # never touch the global param store, whoever calls
+            return super().__call__(*args, **kwargs)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.dim() == 2:
@@ -296,6 +302,9 @@ def train_elbo(
     rel_tol: float = 1e-3,
     fast_loss: Callable[..., torch.Tensor] | None = None,
     batch_scale: float = 1.0,
+    elbo: pyro.infer.ELBO | None = None,
+    on_epoch: Callable[[int], None] | None = None,
+    min_epochs: int = 0,
 ) -> FitReport:
     """Minimise ``−ELBO · batch_scale / n_total`` by ``torch.optim.Adam(lr, weight_decay)`` over
     minibatches. ``batch_scale = 1`` gives the per-datum mean loss (the usual BC convention);
@@ -306,19 +315,25 @@ def train_elbo(
     :param n_total: number of training points (the loss is divided by it).
     :param max_epochs: epoch budget; training stops earlier when the epoch loss has not improved by
         ``rel_tol`` (relative, or absolutely if the loss is near 0) for ``patience`` epochs.
-    :param fast_loss: optional plain-torch ``−log p(obs | args) / n_total`` used instead of
-        ``Trace_ELBO`` when ``guide`` is the empty guide (no latent sites: the ELBO *is* this
-        log-likelihood); each model's tests check the two agree.
+    :param fast_loss: optional plain-torch ``−ELBO(args) / n_total`` used instead of the Pyro
+        ``elbo`` (3-10× faster on small networks). Callers pass it only where it is the same estimator:
+        with the empty guide (no latent sites: the ELBO *is* the log-likelihood) or, for the CVAE, the
+        mean-field ELBO with the same reparameterised draw; each model's tests check the two agree.
+    :param on_epoch: optional ``epoch -> None`` hook called before each epoch (e.g. KL annealing).
+    :param min_epochs: epochs before early stopping may trigger.
+    :param elbo: the Pyro ELBO (default ``Trace_ELBO()``).
     """
-    elbo = Trace_ELBO()
+    elbo = Trace_ELBO() if elbo is None else elbo
     params = list(model.parameters())
     if isinstance(guide, torch.nn.Module):
         params += list(guide.parameters())
-    use_fast = fast_loss is not None and guide is _empty_guide
+    use_fast = fast_loss is not None
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
     best, since, losses = math.inf, 0, []
     t0 = time.perf_counter()
-    for _epoch in range(max_epochs):
+    for epoch in range(max_epochs):
+        if on_epoch is not None:
+            on_epoch(epoch)
         tot, cnt = 0.0, 0.0
         for args in batches():
             opt.zero_grad()
@@ -332,7 +347,7 @@ def train_elbo(
             cnt += batch_scale
         ep = tot / max(cnt, 1)
         losses.append(ep)
-        if not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
+        if epoch < min_epochs or not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
             best, since = ep, 0
         else:
             since += 1
@@ -344,7 +359,7 @@ def train_elbo(
 def snapshot(net: BatchedMLP, guide: Callable) -> list[tuple[np.ndarray, np.ndarray]]:
     """Point-estimate weights of ``net`` as float64 numpy arrays (conditioned on an AutoDelta guide's
     values when the weights have priors)."""
-    with torch.no_grad():
+    with torch.no_grad(), local_params():
         if isinstance(guide, AutoDelta):
             with poutine.condition(data=guide.median()):
                 ws = net.weights()
@@ -372,6 +387,10 @@ class NeuralModel(PyroModule):
         self.fit_report: FitReport | None = None
         self._weights: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._guide: Callable = _empty_guide
+
+    def __call__(self, *args: object, **kwargs: object) -> object:
+        with local_params():  # never touch the global param store, whoever calls
+            return super().__call__(*args, **kwargs)
 
     def _generator(self, offset: int = 0) -> torch.Generator:
         return torch.Generator().manual_seed(self.seed * 1_000_003 + offset)

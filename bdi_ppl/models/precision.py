@@ -45,6 +45,7 @@ from bdi_ppl.models.nets import (
     NeuralModel,
     Scaler,
     as_float_array,
+    empty_guide,
     local_params,
     make_guide,
     numpy_mlp,
@@ -158,7 +159,7 @@ class PrecisionEstimator(NeuralModel):
             n = x.shape[0]
             self._guide = make_guide(self, x[:2], vt[:2], n, generator=g)
             batches = lambda: ((x[i], vt[i], n) for i in self._batches(n, self.batch_size, g))  # noqa: E731
-            kw = dict(n_total=n, lr=self.lr, fast_loss=self._nll, batch_scale=float(min(self.batch_size, n)))
+            kw = dict(n_total=n, lr=self.lr, fast_loss=self._nll if self._guide is empty_guide else None, batch_scale=float(min(self.batch_size, n)))
             try:  # warm-up without weight decay, so the (gradient-free) σ head is left untouched
                 if self.warmup_epochs:
                     self._frozen_sigma = float(max(vs.std(), 1e-3))

@@ -1,0 +1,59 @@
+"""EnsemblePolicy: contract, batched heads, σ²_θ grows away from the data, ELBO consistency."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from pyro.infer import Trace_ELBO
+
+from bdi_ppl.models.ensemble import EnsemblePolicy
+from bdi_ppl.models.nets import empty_guide, local_params
+
+try:
+    from tests.models.test_mlp import PolicyContract, toy_data
+except ImportError:  # rootdir-relative import mode
+    from test_mlp import PolicyContract, toy_data
+
+
+class TestEnsembleContract(PolicyContract):
+    def make(self, seed):
+        return EnsemblePolicy(max_epochs=60, seed=seed)
+
+
+def test_uncertainty_grows_away_from_the_data():
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (200, 1))
+    pi = EnsemblePolicy(max_epochs=80, seed=0).fit(s, np.sin(3 * s))
+    inside = pi.uncertainty(np.linspace(-0.8, 0.8, 9)[:, None]).mean()
+    far = pi.uncertainty(np.array([[3.0], [4.0], [-3.0], [-4.0]]))
+    assert np.all(far > 10 * inside)
+    assert pi.uncertainty(np.array([[6.0]]))[0] > pi.uncertainty(np.array([[2.0]]))[0]
+
+
+def test_predict_is_head_mean_and_variance_and_uncertainty_averages_dims():
+    s, a = toy_data()
+    pi = EnsemblePolicy(max_epochs=10, seed=0).fit(s, a)
+    heads = pi.heads_predict(s[:4])
+    assert heads.shape == (5, 4, 2)
+    mean, var = pi.predict(s[:4])
+    np.testing.assert_allclose(mean, heads.mean(0))
+    np.testing.assert_allclose(var, heads.var(0))
+    np.testing.assert_allclose(pi.uncertainty(s[:4]), var.mean(1))
+    assert np.all(var > 0)  # bootstrap + separate inits ⇒ heads disagree
+
+
+def test_fast_loss_equals_pyro_elbo():
+    s, a = toy_data(30)
+    pi = EnsemblePolicy(max_epochs=2, seed=0).fit(s, a)
+    x = torch.randn(5, 8, 2)
+    y = torch.randn(5, 8, 2)
+    with local_params():
+        pyro_loss = Trace_ELBO().differentiable_loss(pi, empty_guide, x, y, 30) / 30
+        fast = pi._nll(x, y, 30)
+    torch.testing.assert_close(fast, pyro_loss, rtol=1e-5, atol=1e-5)
+
+
+def test_defaults_follow_table_a1():
+    pi = EnsemblePolicy()
+    assert (pi.heads, pi.hidden, pi.activation, pi.lr, pi.weight_decay, pi.batch_size) == (
+        5, (64, 64), "hardswish", 1e-3, 1e-5, 100)

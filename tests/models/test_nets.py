@@ -1,0 +1,68 @@
+"""BatchedMLP: one batched computation equal to a per-head loop; numpy / raw paths agree."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from bdi_ppl.models.nets import BatchedMLP, Scaler, local_params, numpy_mlp, snapshot, train_elbo
+
+
+@pytest.mark.parametrize("activation", ["hardswish", "tanh", "relu"])
+def test_batched_heads_equal_a_per_head_loop(activation):
+    g = torch.Generator().manual_seed(0)
+    with local_params():
+        net = BatchedMLP(4, 3, 2, (16, 8), activation, g)
+        x = torch.randn(10, 3, generator=g)
+        out = net(x)
+    phi = {"hardswish": torch.nn.functional.hardswish, "tanh": torch.tanh, "relu": torch.relu}[activation]
+    for h in range(4):
+        z = x
+        for i, layer in enumerate(net.layers):
+            z = z @ layer.weight[h] + layer.bias[h, 0]
+            if i < 2:
+                z = phi(z)
+        torch.testing.assert_close(out[h], z, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(net.raw_forward(x), out)
+    np.testing.assert_allclose(numpy_mlp(snapshot(net, None), activation, x.double().numpy()),
+                               out.detach().double().numpy(), rtol=1e-5, atol=1e-6)
+
+
+def test_per_head_inputs_and_shapes():
+    with local_params():
+        net = BatchedMLP(3, 2, 1, (8,), "tanh", torch.Generator().manual_seed(1))
+        assert net(torch.zeros(3, 5, 2)).shape == (3, 5, 1)
+
+
+def test_same_generator_seed_same_weights():
+    mk = lambda: BatchedMLP(2, 2, 1, (8,), "relu", torch.Generator().manual_seed(7))  # noqa: E731
+    with local_params():
+        a, b = mk(), mk()
+    for p, q in zip(a.parameters(), b.parameters(), strict=True):
+        assert torch.equal(p, q)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="activation"):
+        BatchedMLP(1, 2, 1, activation="sigmoidish")
+    with pytest.raises(ValueError, match="heads"):
+        BatchedMLP(0, 2, 1)
+    with pytest.raises(TypeError, match="activation"):
+        BatchedMLP(1, 2, 1, activation=torch.nn.ReLU)
+
+
+def test_scaler_round_trip_and_constant_columns():
+    x = np.array([[1.0, 5.0], [3.0, 5.0]])
+    sc = Scaler.fit(x)
+    np.testing.assert_allclose(sc.transform(x), [[-1.0, 0.0], [1.0, 0.0]])
+    np.testing.assert_allclose(sc.inverse(sc.transform(x)), x)
+
+
+def test_train_elbo_early_stopping_respects_patience():
+    with local_params():
+        net = BatchedMLP(1, 1, 1, (4,), "tanh", torch.Generator().manual_seed(0))
+    x = torch.zeros(4, 1)
+    rep = train_elbo(net, lambda *a: None, lambda: iter([()]), n_total=1, lr=1e-3, weight_decay=0.0,
+                     max_epochs=100, patience=3, fast_loss=lambda: (net.raw_forward(x) * 0).sum())
+    assert rep.epochs == 4  # first epoch sets the best; three non-improving epochs stop it
