@@ -16,6 +16,7 @@ between loops (warm start).
 from __future__ import annotations
 
 import weakref
+from contextlib import contextmanager
 
 import pyro
 import pyro.optim
@@ -78,9 +79,33 @@ def make_svi(model) -> pyro.infer.SVI:
     return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": model.lr}), loss=ThesisELBO())
 
 
+@contextmanager
+def torch_threads(n: int | None):
+    """Temporarily use ``n`` intra-op threads (``None``: unchanged). Small LAPACK calls are much
+    faster single-threaded, especially on a loaded machine."""
+    old = torch.get_num_threads()
+    if n is not None:
+        torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
+
+def default_threads(N: int) -> int | None:
+    """1 thread below ``N = 800`` (factorisations too small to parallelise), else torch's default."""
+    return 1 if N < 800 else None
+
+
 def run_em(model) -> list[float]:
     """Run variational EM on a model after :meth:`MHGP.setup`; fills ``model.history`` with the bound
     after each loop's E-step and returns it."""
+    n = model.num_threads if model.num_threads is not None else default_threads(model._S.shape[0])
+    with torch_threads(n):
+        return _run_em(model)
+
+
+def _run_em(model) -> list[float]:
     svi = make_svi(model)
     prev = None
     bar = tqdm(range(model.max_iter), disable=not model.progress, desc="MHGP fit", leave=False)

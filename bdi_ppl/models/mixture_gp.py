@@ -62,6 +62,7 @@ from pyro.nn.module import PyroModule, PyroParam, to_pyro_module_
 from torch.distributions import constraints
 
 from bdi_ppl.inference.mhgp_cavi import DEFAULT_PRUNE_TOL
+from bdi_ppl.inference.mhgp_em import default_threads, torch_threads
 from bdi_ppl.inference.mhgp_terms import JITTER, QG, qg_homoscedastic, qg_moments
 from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
@@ -76,7 +77,7 @@ def _local(fn):
 
     @functools.wraps(fn)
     def wrapped(self, *args, **kwargs):
-        with pyro.settings.context(module_local_params=True), self._pyro_context:
+        with pyro.settings.context(module_local_params=True), self._pyro_context, torch_threads(self._threads()):
             return fn(self, *args, **kwargs)
 
     return wrapped
@@ -106,6 +107,38 @@ def _as_2d(name: str, x, n_expected: int | None = None) -> np.ndarray:
     return arr
 
 
+def _init_resp(S: np.ndarray, A: np.ndarray, M: int, how: str, seed: int | None) -> np.ndarray:
+    """Initial responsibilities ``[N, M]`` (seeded; no global RNG).
+
+    ``"kmeans"``: k-means++ then 10 Lloyd steps on the z-scored ``[S, A]``, softened to
+    ``0.9·onehot + 0.1/M`` — breaks the symmetry between components, which a uniform or purely random
+    start cannot do reliably (every component then fits the average of the branches). ``"random"``:
+    a flat-Dirichlet draw per row (the OMGP convention).
+    """
+    N = S.shape[0]
+    if M == 1:
+        return np.ones((N, 1))
+    rng = np.random.default_rng(seed)
+    if how == "random":
+        e = rng.exponential(size=(N, M))
+        return e / e.sum(1, keepdims=True)
+    if how != "kmeans":
+        raise ValueError(f"init must be 'kmeans' or 'random'; got {how!r}")
+    X = np.concatenate([S, A], 1)
+    X = (X - X.mean(0)) / np.maximum(X.std(0), 1e-12)
+    centres = [X[rng.integers(N)]]
+    for _ in range(1, min(M, N)):
+        d2 = np.min(((X[:, None, :] - np.array(centres)[None]) ** 2).sum(-1), 1)
+        centres.append(X[rng.choice(N, p=d2 / d2.sum())] if d2.sum() > 0 else X[rng.integers(N)])
+    C = np.array(centres)
+    for _ in range(10):
+        lab = np.argmin(((X[:, None, :] - C[None]) ** 2).sum(-1), 1)
+        C = np.array([X[lab == k].mean(0) if np.any(lab == k) else C[k] for k in range(len(C))])
+    onehot = np.zeros((N, M))
+    onehot[np.arange(N), lab] = 1.0
+    return 0.9 * onehot + 0.1 / M
+
+
 class MHGP(PyroModule):
     r"""Stick-breaking mixture of GPs with a log-GP heteroscedastic disturbance (MHGP-BDI's model).
 
@@ -126,6 +159,9 @@ class MHGP(PyroModule):
     :param prune_tol: responsibilities below this are set to 0 (exact pruning; ``0`` disables).
     :param max_points: if set and ``N > max_points``, :meth:`fit` keeps ``max_points`` evenly spaced
         rows (trajectory data is highly redundant). Default ``None``: all points (faithful).
+    :param init: initial responsibilities, ``"kmeans"`` (default) or ``"random"`` (see ``_init_resp``).
+    :param num_threads: torch intra-op threads during :meth:`fit` (``None``: 1 below ``N = 800``,
+        else unchanged; restored afterwards).
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -146,6 +182,8 @@ class MHGP(PyroModule):
         lr: float = 0.05,
         prune_tol: float = DEFAULT_PRUNE_TOL,
         max_points: int | None = None,
+        init: str = "kmeans",
+        num_threads: int | None = None,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -153,7 +191,8 @@ class MHGP(PyroModule):
         self.seed = seed
         self.max_iter, self.tol, self.e_tol, self.max_e_sweeps = int(max_iter), tol, e_tol, int(max_e_sweeps)
         self.m_steps, self.lr, self.prune_tol = int(m_steps), lr, prune_tol
-        self.max_points, self.progress = max_points, progress
+        self.max_points, self.progress, self.init = max_points, progress, init
+        self.num_threads = num_threads
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
         self._predictor: MHGPPredictor | None = None
@@ -189,6 +228,11 @@ class MHGP(PyroModule):
         self.Lambda = PyroParam(torch.full((1, 1), 0.5, dtype=_DT), constraints.positive)
         self.noise = PyroParam(torch.ones(1, dtype=_DT), constraints.positive)
 
+    def _threads(self) -> int | None:
+        if self.num_threads is not None:
+            return self.num_threads
+        return None if self._S is None else default_threads(self._S.shape[0])
+
     # ------------------------------------------------------------------ data and initialisation
     def _check_fitted(self) -> None:
         if self._S is None:
@@ -219,23 +263,20 @@ class MHGP(PyroModule):
         self._A = torch.as_tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
         ls0 = float(max(abs(S.max() - S.min()), 1e-6))
+        free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
         with torch.no_grad():
-            for k in list(self.kernel_f) if self._default_f else []:
-                k.base_kernel.lengthscale = ls0
-                k.outputscale = float(var_a.mean())
-            if self._default_g:
-                self.kernel_g.base_kernel.lengthscale = ls0
-                self.kernel_g.outputscale = 1.0
+            for k, os0 in [(k, float(var_a.mean())) for k in self.kernel_f] * self._default_f + [
+                (self.kernel_g, 1.0)
+            ] * self._default_g:
+                if free(k.base_kernel, "raw_lengthscale"):
+                    k.base_kernel.lengthscale = ls0
+                if free(k, "raw_outputscale"):
+                    k.outputscale = os0
         self._set_param("mu0", torch.log(0.01 * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
         self._set_param("noise", 0.01 * var_a, constraints.positive)
-        gen = torch.Generator().manual_seed(0 if self.seed is None else int(self.seed))
-        if M > 1:  # a seeded Dirichlet draw without the global RNG
-            e = -torch.log(torch.rand(N, M, generator=gen, dtype=_DT))
-            r = e / e.sum(1, keepdim=True)
-        else:
-            r = torch.ones(N, 1, dtype=_DT)
-        self.r = r
+        self.r = torch.as_tensor(_init_resp(S, A, M, self.init, self.seed), dtype=_DT)
+        r = self.r
         from bdi_ppl.inference.mhgp_cavi import update_sticks
 
         with torch.no_grad(), self._hyper_values():
@@ -271,7 +312,7 @@ class MHGP(PyroModule):
     def _hyper_values(self):
         """Hyperparameters read inside this block are the fitted ones (MAP values for priors)."""
         guide = self.hyper_guide()
-        with pyro.settings.context(module_local_params=True), self._pyro_context:
+        with pyro.settings.context(module_local_params=True), self._pyro_context, torch_threads(self._threads()):
             if guide is None:
                 yield
             else:

@@ -1,0 +1,186 @@
+"""MHGP: recovery of branches and of a varying noise level, records and shapes, bad input, priors,
+the Policy/DisturbanceModel view."""
+
+from __future__ import annotations
+
+import gpytorch
+import numpy as np
+import pyro.distributions as dist
+import pytest
+import torch
+from pyro.nn import PyroSample
+
+from bdi_ppl.models.mixture_gp import MHGP
+from bdi_ppl.protocols import DisturbanceModel, Policy
+
+DT = torch.float64
+
+
+def two_branches(n: int = 60, seed: int = 0):
+    """a = +sin(s) and a = −sin(s) at the same inputs (s in [0.2, π − 0.2], branches never cross)."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.2, np.pi - 0.2, n)[:, None]
+    S = np.concatenate([s, s])
+    A = np.concatenate([np.sin(s), -np.sin(s)]) + 0.05 * rng.normal(size=(2 * n, 1))
+    return S, A
+
+
+@pytest.fixture(scope="module")
+def branches_fit():
+    S, A = two_branches()
+    return S, A, MHGP(3, seed=0).fit(S, A)
+
+
+def test_mixture_recovers_two_branches(branches_fit):
+    S, A, m = branches_fit
+    r = m.posterior().resp
+    big = np.argsort(r.sum(0))[-2:]
+    assert r.sum(0)[big].min() > 50  # two components hold the data
+    top = r.max(1)
+    assert np.mean(top > 0.99) > 0.95  # well-separated responsibilities
+    branch = np.r_[np.zeros(60), np.ones(60)]
+    lab = r.argmax(1)
+    assert len(set(lab[branch == 0])) == 1 and len(set(lab[branch == 1])) == 1 and lab[0] != lab[-1]
+    s_test = np.array([[0.8], [1.5], [2.3]])
+    pred = m.predict(s_test)
+    for sign in (+1, -1):
+        err = [np.abs(pred.mean[k, :, 0] - sign * np.sin(s_test[:, 0])).max() for k in big]
+        assert min(err) < 0.1, (sign, err)
+
+
+def test_unimodal_predicts_the_mean_of_the_branches():
+    S, A = two_branches()
+    m = MHGP(1, seed=0, max_iter=10).fit(S, A)
+    pred = m.predict(np.array([[0.8], [1.5], [2.3]]))
+    assert np.abs(pred.action).max() < 0.15
+
+
+def test_disturbance_follows_a_tenfold_noise_level():
+    rng = np.random.default_rng(1)
+    s = rng.uniform(0, 1, (300, 1))
+    true_var = 0.01 * 10 ** s[:, 0]
+    A = np.sin(3 * s) + np.sqrt(true_var)[:, None] * rng.normal(size=s.shape)
+    m = MHGP(1, seed=0, max_iter=60, m_steps=10).fit(s, A)
+    grid = np.linspace(0.05, 0.95, 10)[:, None]
+    est = m.predict(grid).disturbance[:, 0]
+    ratio = est / (0.01 * 10 ** grid[:, 0])
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    assert est[-1] / est[0] > 3  # it varies, not a constant
+
+
+def test_records_and_shapes(branches_fit):
+    S, A, m = branches_fit
+    N, M, D = 120, 3, 1
+    post = m.posterior(full_cov=True)
+    assert post.resp.shape == (N, M) and np.allclose(post.resp.sum(1), 1)
+    assert post.beta_a.shape == (M,) and post.beta_b.shape == (M,)
+    assert post.f_mean.shape == (M, N, D) and post.f_var.shape == (M, N, D)
+    assert post.f_cov.shape == (M, D, N, N) and post.g_cov.shape == (D, N, N)
+    assert post.Kf.shape == (M, N, N) and post.Kg.shape == (N, N)
+    assert np.allclose(np.diagonal(post.f_cov, axis1=-2, axis2=-1).transpose(0, 2, 1), post.f_var, atol=1e-10)
+    assert {"mu0", "beta", "Lambda"} <= set(post.hyper)
+    p = m.predict(S[:7])
+    assert p.mean.shape == (M, 7, D) and p.var.shape == (M, 7, D)
+    assert p.selected.shape == (7,) and p.action.shape == (7, D) and p.disturbance.shape == (7, D)
+    assert p.weights.shape == (M,) and abs(p.weights.sum() - 1) < 1e-8
+    assert np.allclose(p.action, p.mean[p.selected, np.arange(7)])
+
+
+def test_predict_matches_posterior_at_training_points(branches_fit):
+    S, A, m = branches_fit
+    post, pred = m.posterior(), m.predict(S)
+    # differs only by the JITTER on the training Gram diagonal (JITTER · alpha_n)
+    assert np.allclose(pred.mean, post.f_mean, atol=1e-4)
+    assert np.allclose(pred.g_mean, post.g_mean, atol=1e-6)
+    assert np.allclose(pred.g_var, post.g_var, atol=1e-6)
+
+
+def test_policy_protocols(branches_fit):
+    S, A, m = branches_fit
+    pol = m.as_policy()
+    assert isinstance(pol, Policy) and isinstance(pol, DisturbanceModel)
+    pol.reset(np.random.default_rng(0))
+    pred = m.predict(S[:5])
+    for i in range(5):
+        assert np.allclose(pol.act(S[i]), pred.action[i], atol=1e-9)
+    mean, var = pol.predict(S[:5])
+    assert mean.shape == (5, 1) and var.shape == (5, 1) and np.all(var > 0)
+    assert np.allclose(pol.variance(S[:5]), pred.disturbance)
+
+
+def test_homoscedastic_switch_and_variance():
+    S, A = two_branches(30)
+    m = MHGP(2, heteroscedastic=False, seed=0, max_iter=10).fit(S, A)
+    post = m.posterior()
+    assert "noise" in post.hyper and "Lambda" not in post.hyper
+    v = m.as_policy().variance(S[:3])
+    assert np.allclose(v, post.hyper["noise"][None].repeat(3, 0))
+
+
+@pytest.mark.parametrize(
+    "S,A,msg",
+    [
+        (np.array([[0.0], [np.nan]]), np.zeros((2, 1)), "NaN"),
+        (np.zeros((3, 1)), np.zeros((4, 1)), "shape mismatch"),
+        (np.zeros((1, 1)), np.zeros((1, 1)), "at least 2"),
+        (np.zeros((3, 1, 1)), np.zeros((3, 1)), "2-D"),
+        (np.zeros((3, 1)), np.array([[0.0], [np.inf], [1.0]]), "NaN or inf"),
+    ],
+    ids=["nan-S", "mismatch", "N<2", "3-D", "inf-A"],
+)
+def test_bad_input(S, A, msg):
+    with pytest.raises(ValueError, match=msg):
+        MHGP(2).fit(S, A)
+
+
+@pytest.mark.parametrize("M", [0, -1, 2.5])
+def test_bad_num_components(M):
+    with pytest.raises(ValueError, match="num_components"):
+        MHGP(M)
+
+
+def test_unfitted_model_errors():
+    with pytest.raises(RuntimeError, match="fit"):
+        MHGP(2).elbo()
+
+
+def test_priors_change_the_fit():
+    """PyroSample priors on a lengthscale (LogNormal) and on β (Gamma) make the fit MAP for them."""
+    rng = np.random.default_rng(0)
+    S = rng.uniform(0, 6, (30, 1))
+    A = np.sin(S) + 0.3 * rng.normal(size=S.shape)
+    free = MHGP(2, seed=0, max_iter=15, m_steps=10).fit(S, A)
+    m = MHGP(2, seed=0, max_iter=15, m_steps=10)
+    m.kernel_f[0].base_kernel.raw_lengthscale = PyroSample(  # LogNormal(log 0.3, 0.05) on the lengthscale
+        dist.Normal(torch.full((1, 1), np.log(0.3), dtype=DT), 0.05).to_event(2)
+    )
+    m.beta = PyroSample(dist.Gamma(torch.tensor(1000.0, dtype=DT), torch.tensor(1000.0, dtype=DT)))  # β ≈ 1
+    m.fit(S, A)
+    key = "kernel_f.0.base_kernel.lengthscale"
+    ls_free, ls_map = float(free.posterior().hyper[key].squeeze()), float(m.posterior().hyper[key].squeeze())
+    assert abs(np.log(ls_map / ls_free)) > np.log(2) and abs(np.log(ls_map / 0.3)) < abs(np.log(ls_free / 0.3))
+    assert float(free.posterior().hyper["beta"]) > 20 and abs(float(m.posterior().hyper["beta"]) - 1) < 0.1
+    assert np.isfinite(m.elbo())
+
+
+def test_per_component_kernels():
+    S, A = two_branches(25)
+    kernels = [gpytorch.kernels.MaternKernel(nu=2.5), gpytorch.kernels.RBFKernel()]
+    m = MHGP(2, kernel=kernels, seed=0, max_iter=5).fit(S, A)
+    assert isinstance(m.kernel_f[0], gpytorch.kernels.MaternKernel)
+    p = m.predict(S[:4])
+    assert np.all(np.isfinite(p.mean)) and np.all(p.var > 0)
+    assert np.allclose(m.as_policy().act(S[0]), p.action[0], atol=1e-9)
+
+
+def test_fit_is_seeded():
+    S, A = two_branches(20)
+    a = MHGP(3, seed=4, max_iter=3).fit(S, A).elbo()
+    b = MHGP(3, seed=4, max_iter=3).fit(S, A).elbo()
+    assert a == b
+
+
+def test_max_points_thins():
+    S, A = two_branches(50)
+    m = MHGP(2, max_points=40, max_iter=2).fit(S, A)
+    assert m.posterior().resp.shape[0] == 40
