@@ -87,7 +87,9 @@ def draw_tasks(path: str | Path, *, seed: int = 0, episodes: int = 4) -> Path:
         demos = collect(env, make_expert(env, np.random.default_rng([seed, k])), episodes,
                         np.random.default_rng([seed, k, 1]))
         lay = env.layout
-        title = f"{name}: {', '.join(f'{a.width:g}' for a in lay.apertures)} cm, {lay.max_steps} steps"
+        widths = [a.width for a in lay.apertures]
+        ws = " + ".join(f"{w:g}" for w in widths) if len(set(widths)) > 1 else f"{len(widths)}×{widths[0]:g}"
+        title = f"{name}: {ws} cm apertures, T = {lay.max_steps}"
         plot_trajectories(lay, demos, ax=ax, title=title)
     return save_figure(fig, path)
 
@@ -201,7 +203,7 @@ def step_intervention(ctx: DemoContext) -> None:
         ints = [e["interventions"] for e in demos.metadata["episodes"]]
         rows.append([name, n, float(demos.success.mean()), float(demos.expert_mode.mean()), float(np.mean(ints))])
         plot_trajectories(env.layout, demos.select(demos.episode < 3), ax=ax, color_by="mode",
-                          title=f"{name}: HG-DAgger oracle + goal-seeking robot")
+                          title=f"{name}: oracle gate, naive robot")
     ctx.add_figure(save_figure(fig, ctx.out / "intervention.png"))
     ctx.add_section("Intervention (HG-DAgger oracle gate, naive goal-seeking robot)", markdown_table(
         ["task", "episodes", "success", "expert-mode fraction", "interventions / episode"], rows))

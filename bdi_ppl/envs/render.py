@@ -71,7 +71,7 @@ def plot_layout(layout: Layout, ax: Axes | None = None, *, title: str | None = N
     ax.set_aspect("equal")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
-    ax.set_title(title if title is not None else layout.name)
+    ax.set_title(title if title is not None else layout.name, fontsize=10)
     return fig, ax
 
 

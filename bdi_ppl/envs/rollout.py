@@ -74,9 +74,9 @@ def run_episode(
         raise TypeError(f"seed must be an int; got {type(seed).__name__}")
     if actor is not None and not callable(getattr(actor, "act", None)):
         raise TypeError(f"actor must be an Expert, a Policy or None; got {type(actor).__name__}")
-    if actor is None and not _has_intervention(env):
-        raise ValueError("actor is None but env is not wrapped in Intervention (which picks the actions); "
-                         "pass an Expert or a Policy")
+    if (actor is None) != _has_intervention(env):
+        raise ValueError("pass actor=None exactly when env is wrapped in Intervention (which picks the "
+                         "actions and resets its own expert and policy); otherwise pass an Expert or a Policy")
     obs, info = env.reset(seed=int(seed), options={"noise": noise})
     if actor is not None:
         if _is_expert(actor):

@@ -80,6 +80,13 @@ def test_none_actor_needs_an_intervention_env() -> None:
         run_episode(make_task("aperture"), None, seed=0)
     with pytest.raises(TypeError, match="actor"):
         run_episode(make_task("aperture"), object(), seed=0)
+    from bdi_ppl.envs.wrappers import Intervention
+
+    env = make_task("aperture")
+    ex = make_expert(env, np.random.default_rng(0))
+    meta = Intervention(env, GoalSeeker(env.layout.goal), ex, lambda s: True, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="Intervention"):
+        run_episode(meta, ex, seed=0)  # would reset the expert twice
 
 
 def test_collect_concatenates_and_is_seeded() -> None:
