@@ -41,7 +41,8 @@ class DisturbanceInjection(gym.Wrapper):
     ``step(a_star)`` records ``info["label"] = a*``, ``info["executed_action"] = a* + ε``,
     ``info["disturbance"] = ε`` (computed as executed − label, so that identity is exact in
     floating point; zero variance gives ε = 0 exactly) and ``info["disturbance_variance"] = σ²(s)``, where ``s`` is the
-    state the action was taken in.
+    state the action was taken in. The task env clips what it applies to its action bounds
+    (``info["applied_action"]``); ``executed_action`` is recorded before that clip.
     """
 
     def __init__(self, env: gym.Env, variance_fn: VarianceLike, rng: np.random.Generator) -> None:
