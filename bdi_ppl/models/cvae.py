@@ -2,7 +2,8 @@
 
 Generative model (``Z = 5`` latent dimensions, standardised actions)
 
-.. math::  z_n \\sim \\mathcal N(0, I_Z), \\qquad a_n \\mid s_n, z_n \\sim \\mathcal N(f_\\theta(s_n, z_n), \\operatorname{diag}\\, \\sigma_a^2)
+.. math::  z_n \\sim \\mathcal N(0, I_Z), \\qquad
+           a_n \\mid s_n, z_n \\sim \\mathcal N(f_\\theta(s_n, z_n), \\operatorname{diag}\\, \\sigma_a^2)
 
 and amortised guide ``q_φ(z | s, a) = N(μ_φ(s, a), diag σ_φ²(s, a))``, a genuine Pyro model / guide
 pair trained by SVI on ``TraceMeanField_ELBO`` (analytic KL). ``f_θ`` and the encoder are 2 × 64 ReLU

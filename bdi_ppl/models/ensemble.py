@@ -151,7 +151,7 @@ class BatchedPolicy(NeuralModel):
             n = x.shape[0]
             base = self._head_indices(n, g)
             first = next(self._epoch(x, y, base[:, :2], g))
-            self._guide = make_guide(self, *first, generator=g)
+            self._set_guide(make_guide(self, *first, generator=g))
             self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=n,
                                          lr=self.lr, weight_decay=self.weight_decay,
                                          max_epochs=self.max_epochs, patience=self.patience,

@@ -60,6 +60,7 @@ __all__ = [
     "snapshot",
     "NeuralModel",
     "empty_guide",
+    "single_thread",
 ]
 
 #: activation name -> (torch module class, numpy implementation)
@@ -89,6 +90,21 @@ def _activation_name(activation: str) -> str:
 def local_params() -> contextlib.AbstractContextManager:
     """Context in which PyroModules keep their parameters locally (no global param store)."""
     return pyro.settings.context(module_local_params=True)
+
+
+@contextlib.contextmanager
+def single_thread() -> Iterator[None]:
+    """Run torch single-threaded, restoring the previous thread count after.
+
+    The package's networks are tiny (2 × 64): intra-op threads gain nothing and, on a busy 2-core
+    machine, cost 2-5× in synchronisation, so every fit runs inside this context.
+    """
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 def as_float_array(name: str, x: object, ndim: int, cols: int | None = None) -> np.ndarray:
@@ -331,28 +347,29 @@ def train_elbo(
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
     best, since, losses = math.inf, 0, []
     t0 = time.perf_counter()
-    for epoch in range(max_epochs):
-        if on_epoch is not None:
-            on_epoch(epoch)
-        tot, cnt = 0.0, 0.0
-        for args in batches():
-            opt.zero_grad()
-            if use_fast:
-                loss = fast_loss(*args) * batch_scale
+    with single_thread():
+        for epoch in range(max_epochs):
+            if on_epoch is not None:
+                on_epoch(epoch)
+            tot, cnt = 0.0, 0.0
+            for args in batches():
+                opt.zero_grad()
+                if use_fast:
+                    loss = fast_loss(*args) * batch_scale
+                else:
+                    loss = elbo.differentiable_loss(model, guide, *args) * (batch_scale / n_total)
+                loss.backward()
+                opt.step()
+                tot += loss.item()
+                cnt += batch_scale
+            ep = tot / max(cnt, 1)
+            losses.append(ep)
+            if epoch < min_epochs or not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
+                best, since = ep, 0
             else:
-                loss = elbo.differentiable_loss(model, guide, *args) * (batch_scale / n_total)
-            loss.backward()
-            opt.step()
-            tot += loss.item()
-            cnt += batch_scale
-        ep = tot / max(cnt, 1)
-        losses.append(ep)
-        if epoch < min_epochs or not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
-            best, since = ep, 0
-        else:
-            since += 1
-            if since >= patience:
-                break
+                since += 1
+                if since >= patience:
+                    break
     return FitReport(epochs=len(losses), loss=losses[-1], seconds=time.perf_counter() - t0, losses=losses)
 
 
@@ -386,7 +403,12 @@ class NeuralModel(PyroModule):
         self.seed = int(seed)
         self.fit_report: FitReport | None = None
         self._weights: list[tuple[np.ndarray, np.ndarray]] | None = None
-        self._guide: Callable = _empty_guide
+        self._set_guide(_empty_guide)
+
+    def _set_guide(self, guide: Callable) -> None:
+        """Keep the guide out of the module tree (an AutoDelta is itself a PyroModule: registering it
+        as a submodule would make Pyro treat it as part of the model)."""
+        self.__dict__["_guide"] = guide
 
     def __call__(self, *args: object, **kwargs: object) -> object:
         with local_params():  # never touch the global param store, whoever calls

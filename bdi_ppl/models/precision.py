@@ -157,9 +157,10 @@ class PrecisionEstimator(NeuralModel):
             x = torch.as_tensor(self.x_scaler.transform(s), dtype=torch.float32)
             vt = torch.as_tensor(vs, dtype=torch.float32)
             n = x.shape[0]
-            self._guide = make_guide(self, x[:2], vt[:2], n, generator=g)
+            self._set_guide(make_guide(self, x[:2], vt[:2], n, generator=g))
             batches = lambda: ((x[i], vt[i], n) for i in self._batches(n, self.batch_size, g))  # noqa: E731
-            kw = dict(n_total=n, lr=self.lr, fast_loss=self._nll if self._guide is empty_guide else None, batch_scale=float(min(self.batch_size, n)))
+            fast = self._nll if self._guide is empty_guide else None
+            kw = dict(n_total=n, lr=self.lr, fast_loss=fast, batch_scale=float(min(self.batch_size, n)))
             try:  # warm-up without weight decay, so the (gradient-free) σ head is left untouched
                 if self.warmup_epochs:
                     self._frozen_sigma = float(max(vs.std(), 1e-3))

@@ -34,7 +34,16 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from bdi_ppl.models.nets import BatchedMLP, FitReport, NeuralModel, Scaler, as_float_array, local_params, snapshot
+from bdi_ppl.models.nets import (
+    BatchedMLP,
+    FitReport,
+    NeuralModel,
+    Scaler,
+    as_float_array,
+    local_params,
+    single_thread,
+    snapshot,
+)
 from bdi_ppl.models.nets import numpy_mlp as _numpy_mlp
 
 __all__ = ["QFunction"]
@@ -118,7 +127,7 @@ class QFunction(NeuralModel):
         if self.target == "td" and policy is None:
             raise ValueError("policy is required for target='td' (the TD target needs π(s'))")
         t0 = time.perf_counter()
-        with local_params():
+        with local_params(), single_thread():
             if not hasattr(self, "net"):
                 self.state_dim, self.action_dim = s.shape[1], a.shape[1]
                 self.net = BatchedMLP(2, s.shape[1] + a.shape[1], 1, self.hidden, self.activation,
