@@ -177,7 +177,7 @@ class WaypointExpert:
 
     def would_intervene(self, state: np.ndarray) -> bool:
         """HG-DAgger's oracle: True iff ``state`` is > ``max_deviation`` cm off the nominal path,
-        or the footprint is (or, extrapolating the last displacement one step, would be) within
+        or the footprint is (or, moving on by the last displacement over ``α``, would be) within
         ``min_clearance`` cm of a wall; with hysteresis. See the module docstring."""
         s = self._check(state)
         prev, self._last_query = self._last_query, s.copy()
