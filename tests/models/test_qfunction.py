@@ -27,7 +27,8 @@ def episodes(n_ep: int = 40, seed: int = 0):
             a = pi.predict(np.array([[x]]))[0][0, 0]
             x2 = x + a + 0.01 * rng.standard_normal()
             end = x2 >= 1.0 or x2 <= 0.0
-            S.append([x]); A.append([a]); S2.append([x2]); succ.append(x2 >= 1.0); done.append(end)
+            for lst, val in ((S, [x]), (A, [a]), (S2, [x2]), (succ, x2 >= 1.0), (done, end)):
+                lst.append(val)
             x = x2
             if end:
                 break
