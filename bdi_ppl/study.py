@@ -74,7 +74,7 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
 
     env = make_task(cfg["task"], **cfg["task_options"])
     rng_expert, = spawn(seed, 1)
-    expert = make_expert(cfg["task"], rng_expert, **cfg["expert"])
+    expert = make_expert(env, rng_expert, **cfg["expert"])  # the env carries task_options overrides
     method = build_method(cfg["loop"], run["method"], run["hyperparameters"])
     saver = ArtifactSaver(artifact_dir, env, cfg["loop"]) if artifact_dir is not None else None
     start = time.perf_counter()

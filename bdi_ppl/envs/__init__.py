@@ -1,7 +1,9 @@
 """Gymnasium tasks, risk-sensitive algorithmic experts, wrappers and drawing.
 
 The 2-D clearance-limited tasks are registered as ``bdi_ppl/aperture-v0``,
-``bdi_ppl/wall_wide-v0`` and ``bdi_ppl/wall_complex-v0`` (importing this package registers them).
+``bdi_ppl/wall_wide-v0`` and ``bdi_ppl/wall_complex-v0`` (importing this package registers them), and
+metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
+(:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert).
 
 >>> from bdi_ppl.envs import make_task
 >>> env = make_task("wall_wide")
@@ -55,6 +57,11 @@ def _register() -> None:
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point="bdi_ppl.envs.task:ClearanceTaskEnv",
                          kwargs={"layout": name}, disable_env_checker=False)
+    # metaworld's peg-insert-side (MuJoCo) behind the same contract; a string entry point keeps
+    # `import bdi_ppl.envs` from importing metaworld.
+    if "bdi_ppl/peg_insert_side-v0" not in gym.registry:
+        gym.register(id="bdi_ppl/peg_insert_side-v0",
+                     entry_point="bdi_ppl.envs.metaworld_insertion:MetaworldInsertionEnv")
 
 
 _register()
