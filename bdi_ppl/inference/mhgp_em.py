@@ -93,8 +93,10 @@ def torch_threads(n: int | None):
 
 
 def default_threads(N: int) -> int | None:
-    """1 thread below ``N = 800`` (factorisations too small to parallelise), else torch's default."""
-    return 1 if N < 800 else None
+    """1 thread. Measured on the 2-core benchmark machine: at N = 700 one bound evaluation takes
+    0.14 s single-threaded and 1.1 s with 2 OpenMP threads when another process shares the cores
+    (and the factorisations are too small to gain much when it does not)."""
+    return 1
 
 
 def run_em(model) -> list[float]:

@@ -43,6 +43,8 @@ from dataclasses import dataclass
 
 import torch
 
+from bdi_ppl.inference.mhgp_linalg import gauss_logdet_quad, logdet_and_inv_diag
+
 __all__ = [
     "JITTER",
     "LOG_2PI",
@@ -122,7 +124,7 @@ class QG:
     L: torch.Tensor | None = None
 
 
-def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor) -> QG:
+def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor, fast: bool = True) -> QG:
     r""":math:`q(\mathbf g_d)` of (4.23)–(4.25) and its KL to the prior (B.17), for every ``d``.
 
     .. math::
@@ -144,19 +146,24 @@ def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor) -> QG:
     :param Kg: ``[N, N]`` prior Gram matrix (jitter included).
     :param Lambda: ``[N, D]`` positive variational parameters :math:`\lambda_{nd}`.
     :param mu0: ``[D]`` prior means :math:`\mu_{0d}`.
+    :param fast: use the hand-written backward of :mod:`~bdi_ppl.inference.mhgp_linalg` (no gradient
+        through the returned factor ``L``); ``False``: plain autograd.
     """
     N = Kg.shape[-1]
     lam = Lambda.T  # [D, N]
     sl = lam.sqrt()
     eye = torch.eye(N, dtype=Kg.dtype)
-    L = torch.linalg.cholesky(eye + sl[:, :, None] * Kg * sl[:, None, :])
-    P = torch.cholesky_inverse(L)
-    diagP = P.diagonal(dim1=-2, dim2=-1)  # [D, N]
+    C = eye + sl[:, :, None] * Kg * sl[:, None, :]
+    if fast:
+        logdet, diagP, L = logdet_and_inv_diag(C)
+    else:
+        L = torch.linalg.cholesky(C)
+        diagP = torch.cholesky_inverse(L).diagonal(dim1=-2, dim2=-1)  # [D, N]
+        logdet = 2.0 * torch.log(L.diagonal(dim1=-2, dim2=-1)).sum(-1)
     var = ((1.0 - diagP) / lam).clamp_min(0.0)
     u = Lambda - 0.5  # [N, D]
     Ku = Kg @ u
     mean = Ku + mu0
-    logdet = 2.0 * torch.log(L.diagonal(dim1=-2, dim2=-1)).sum(-1)
     kl = 0.5 * (logdet - N + diagP.sum(-1) + (u * Ku).sum(0))
     var = var.T
     return QG(mean=mean, var=var, e_inv=torch.exp(-mean + 0.5 * var), kl=kl, L=L)
@@ -188,7 +195,7 @@ class FFactor:
     term: torch.Tensor
 
 
-def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor) -> FFactor:
+def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor, fast: bool = True) -> FFactor:
     r"""Factor component ``m`` on the points with ``b_nm > 0`` and return its collapsed bound term.
 
     .. math::
@@ -201,6 +208,8 @@ def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor) -> FFactor:
     :param Kf_m: ``[N, N]`` prior Gram matrix of component ``m`` (jitter included).
     :param A: ``[N, D]`` actions.
     :param b_m: ``[N, D]`` precisions :math:`b_{nmd}` (all entries of a row zero or all positive).
+    :param fast: hand-written backward (:func:`~bdi_ppl.inference.mhgp_linalg.gauss_logdet_quad`);
+        the returned ``L`` then carries no gradient.
     """
     idx = torch.nonzero(b_m[:, 0] > 0).squeeze(-1)
     D = A.shape[1]
@@ -211,9 +220,13 @@ def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor) -> FFactor:
     K = Kf_m[idx][:, idx]
     sb = b_m[idx].T.sqrt()  # [D, n]
     eye = torch.eye(n, dtype=K.dtype)
-    L = torch.linalg.cholesky(eye + sb[:, :, None] * K * sb[:, None, :])
-    y = (sb * A[idx].T).unsqueeze(-1)  # [D, n, 1]
-    c = torch.linalg.solve_triangular(L, y, upper=False)
+    C = eye + sb[:, :, None] * K * sb[:, None, :]
+    y = sb * A[idx].T  # [D, n]
+    if fast:
+        value, L, Cinv_y = gauss_logdet_quad(C, y)
+        return FFactor(idx=idx, sb=sb, L=L, alpha=sb * Cinv_y, term=value.sum())
+    L = torch.linalg.cholesky(C)
+    c = torch.linalg.solve_triangular(L, y.unsqueeze(-1), upper=False)
     alpha = sb * torch.linalg.solve_triangular(L.mT, c, upper=True).squeeze(-1)
     term = -0.5 * (c * c).sum() - torch.log(L.diagonal(dim1=-2, dim2=-1)).sum()
     return FFactor(idx=idx, sb=sb, L=L, alpha=alpha, term=term)

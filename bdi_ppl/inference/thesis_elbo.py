@@ -52,6 +52,7 @@ def collapsed_bound(
     beta_b: torch.Tensor,
     qg: QG,
     beta: torch.Tensor,
+    fast: bool = True,
 ) -> BoundValue:
     r"""The bound with :math:`q(\mathbf f)` at its optimum for the given ``r`` and :math:`q(\mathbf g)`.
 
@@ -62,9 +63,10 @@ def collapsed_bound(
     :param beta_b: ``[M-1]`` :math:`b_m` of :math:`q(v_m)`.
     :param qg: moments and KL of :math:`q(\mathbf g)` (or the homoscedastic constant).
     :param beta: scalar stick-breaking concentration :math:`\beta`.
+    :param fast: hand-written backward passes for the factors (see ``mhgp_linalg``).
     """
     M = Kf.shape[0]
-    factors = [f_factor(Kf[m], A, r[:, m : m + 1] * qg.e_inv) for m in range(M)]
+    factors = [f_factor(Kf[m], A, r[:, m : m + 1] * qg.e_inv, fast=fast) for m in range(M)]
     f_term = torch.stack([fac.term for fac in factors]).sum()
     lik_const = (-0.5 * LOG_2PI - 0.5 * qg.mean).sum()
     z_term = z_terms(r, expected_log_pi(beta_a, beta_b))

@@ -160,8 +160,8 @@ class MHGP(PyroModule):
     :param max_points: if set and ``N > max_points``, :meth:`fit` keeps ``max_points`` evenly spaced
         rows (trajectory data is highly redundant). Default ``None``: all points (faithful).
     :param init: initial responsibilities, ``"kmeans"`` (default) or ``"random"`` (see ``_init_resp``).
-    :param num_threads: torch intra-op threads during :meth:`fit` (``None``: 1 below ``N = 800``,
-        else unchanged; restored afterwards).
+    :param num_threads: torch intra-op threads while the model computes (``None``: 1, see
+        ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -176,8 +176,8 @@ class MHGP(PyroModule):
         seed: int | None = 0,
         max_iter: int = 30,
         tol: float = 1e-4,
-        e_tol: float = 1e-6,
-        max_e_sweeps: int = 30,
+        e_tol: float = 1e-5,
+        max_e_sweeps: int = 10,
         m_steps: int = 5,
         lr: float = 0.05,
         prune_tol: float = DEFAULT_PRUNE_TOL,
@@ -328,9 +328,9 @@ class MHGP(PyroModule):
     def _gram_g(self) -> torch.Tensor:
         return self.kernel_g(self._S).to_dense() + JITTER * torch.eye(self._S.shape[0], dtype=_DT)
 
-    def _qg(self) -> QG:
+    def _qg(self, fast: bool = True) -> QG:
         if self.heteroscedastic:
-            return qg_moments(self._gram_g(), self.Lambda, self.mu0)
+            return qg_moments(self._gram_g(), self.Lambda, self.mu0, fast=fast)
         return qg_homoscedastic(self.noise, self._S.shape[0])
 
     @_local

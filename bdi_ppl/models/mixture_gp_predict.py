@@ -59,8 +59,8 @@ def posterior_tensors(model, full_cov: bool = False) -> dict:
     """The variational posterior at the current factors (call inside ``model._hyper_values()``)."""
     A, r = model._A, model.r
     Kf = model._gram_f()
-    qg = model._qg()
-    bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta)
+    qg = model._qg(fast=False)  # plain autograd: the guide's q(f), q(g) may be differentiated
+    bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta, fast=False)
     means, vars_, covs = [], [], []
     for m, fac in enumerate(bv.factors):
         mean, var = f_marginals(Kf[m], fac)

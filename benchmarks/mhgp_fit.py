@@ -1,0 +1,139 @@
+"""MHGP speed benchmark: the grid of thesis Table C.1 (N ≈ 700 / 1400 × M ∈ {2, 5, 10}).
+
+Synthetic wall-avoidance data (the env is written elsewhere): a 2-D agent (cm) goes from a start to a
+goal through one of two apertures in a wall, with a P-controller that slows down near the aperture;
+states are positions, actions the 2-D velocities (cm/step). Each cell runs in its own subprocess so
+peak memory (max RSS) is per cell.
+
+Per cell it prints: the mean time of one optimisation loop (one E-step run to convergence plus one
+M-step), the total fit time and loop count, peak RSS, the mean time of one ``predict`` of one state
+(all components) over a 10-step rollout, and the mean ``as_policy().act`` latency, next to the thesis's
+numbers (Intel i9-9900K).
+
+    .venv/bin/python benchmarks/mhgp_fit.py            # full grid
+    .venv/bin/python benchmarks/mhgp_fit.py --quick    # N ≈ 700 only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+THESIS = {  # (N, M): (optimisation loop [s], prediction [s])
+    (713, 2): (2.3, 0.0055), (711, 5): (5.2, 0.013), (719, 10): (9.9, 0.022),
+    (1409, 2): (12.3, 0.022), (1407, 5): (27.0, 0.053), (1415, 10): (49.2, 0.10),
+}
+
+
+def wall_demos(n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Trajectories through two apertures (alternating), until ``n_target`` transitions."""
+    rng = np.random.default_rng(seed)
+    start, goal = np.array([0.0, 0.0]), np.array([60.0, 0.0])
+    apertures = [np.array([30.0, 12.0]), np.array([30.0, -12.0])]
+    S, A = [], []
+    k = 0
+    while sum(len(s) for s in S) < n_target:
+        pos = start + rng.uniform(-0.05, 0.05, 2)
+        wps = [apertures[k % 2] - np.array([4.0, 0.0]), apertures[k % 2] + np.array([4.0, 0.0]), goal]
+        s_ep, a_ep = [], []
+        for wp in wps:
+            for _ in range(400):
+                d = wp - pos
+                if np.linalg.norm(d) < 0.5:
+                    break
+                near = np.linalg.norm(pos - apertures[k % 2])
+                gain = 0.05 + 0.15 * np.tanh(near / 10.0)  # cautious near the aperture
+                a = gain * d + 0.02 * rng.normal(size=2)
+                s_ep.append(pos.copy())
+                a_ep.append(a)
+                pos = pos + a
+        S.append(np.array(s_ep))
+        A.append(np.array(a_ep))
+        k += 1
+    S, A = np.concatenate(S), np.concatenate(A)
+    return S[:n_target], A[:n_target]
+
+
+def run_cell(N: int, M: int, seed: int = 0) -> dict:
+    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_svi, torch_threads
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    S, A = wall_demos(N, seed)
+    model = MHGP(M, seed=seed)
+    t0 = time.perf_counter()
+    model.fit(S, A)
+    fit_time = time.perf_counter() - t0
+    n_loops = len(model.history)
+    # one extra optimisation loop at the converged state, timed on its own
+    svi = make_svi(model)
+    t0 = time.perf_counter()
+    with torch_threads(default_threads(N)):
+        e_step(model)
+        m_step(model, svi)
+    loop_time = time.perf_counter() - t0
+    model._predictor = None
+    t0 = time.perf_counter()
+    model.predictor()
+    cache_time = time.perf_counter() - t0
+    pol = model.as_policy()
+    x = S[0].copy()
+    ts = []
+    for _ in range(10):  # a 10-step rollout, one state at a time, all components
+        t = time.perf_counter()
+        p = model.predict(x[None])
+        ts.append(time.perf_counter() - t)
+        x = x + p.action[0]
+    acts = []
+    x = S[0].copy()
+    for _ in range(200):
+        t = time.perf_counter()
+        a = pol.act(x)
+        acts.append(time.perf_counter() - t)
+        x = x + a
+    resp = model.posterior().resp
+    return {
+        "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops,
+        "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,
+        "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "used_components": int((resp.sum(0) >= 1).sum()), "elbo": model.elbo(),
+    }
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="only N ≈ 700")
+    ap.add_argument("--cell", nargs=2, type=int, metavar=("N", "M"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.cell:
+        print(json.dumps(run_cell(*args.cell)))
+        return []
+    grid = [(n, m) for n in ((700,) if args.quick else (700, 1400)) for m in (2, 5, 10)]
+    rows = []
+    for N, M in grid:
+        out = subprocess.run([sys.executable, __file__, "--cell", str(N), str(M)], capture_output=True, text=True)
+        if out.returncode:
+            print(out.stderr, file=sys.stderr)
+            continue
+        rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        print(f"done N={N} M={M}", file=sys.stderr)
+    thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
+    print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
+          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        tl, tp = thesis[(r["N"], r["M"])]
+        print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
+              f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
+              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} |")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
