@@ -45,12 +45,14 @@ from pyro.infer import TraceMeanField_ELBO
 from pyro.nn import pyro_method
 
 from bdi_ppl.models.nets import (
+    ACTIVATIONS,
     BatchedMLP,
     NeuralModel,
     Scaler,
     as_float_array,
     local_params,
     numpy_mlp,
+    numpy_mlp_single,
     snapshot,
     train_elbo,
 )
@@ -215,13 +217,22 @@ class CVAEPolicy(NeuralModel):
         """Draw this episode's latent ``z ~ N(0, I)`` from ``rng`` (or the model's own generator)."""
         g = self._episode_rng if rng is None else rng
         self.z = g.standard_normal(self.latent_dim)
+        if self._weights is not None:  # fold z into the first layer's bias for a cheap act
+            (w0, b0), rest = self._weights[0], self._weights[1:]
+            q = self.state_dim
+            self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std,
+                               [(w0[0, :q], (self.z @ w0[0, q:] + b0[0, 0])), *rest],
+                               ACTIVATIONS[self.decoder.activation][1])
 
     def act(self, state: np.ndarray) -> np.ndarray:
         """``f_θ(s, z_episode)`` ``[D]`` for one state ``[Q]``."""
+        if self._weights is None:
+            self._check_fitted()
+        xm, xs, ym, ys, dense, phi = self._act_cache
         x = np.asarray(state, dtype=np.float64)
-        if x.ndim != 1:
-            raise ValueError(f"state must be 1-D [Q]; got shape {x.shape}")
-        return self.decode(x[None, :], self.z)[0]
+        if x.shape != xm.shape:
+            raise ValueError(f"state must have shape {xm.shape}; got {x.shape}")
+        return numpy_mlp_single(dense, phi, (x - xm) / xs)[0] * ys + ym
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance ``[N, D]`` of ``f_θ(s, z)`` over ``num_samples`` fixed prior draws."""

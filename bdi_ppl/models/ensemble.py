@@ -37,6 +37,7 @@ import torch
 from pyro import poutine
 
 from bdi_ppl.models.nets import (
+    ACTIVATIONS,
     BatchedMLP,
     NeuralModel,
     Scaler,
@@ -45,6 +46,8 @@ from bdi_ppl.models.nets import (
     local_params,
     make_guide,
     numpy_mlp,
+    numpy_mlp_single,
+    single_input_weights,
     snapshot,
     train_elbo,
 )
@@ -157,7 +160,8 @@ class BatchedPolicy(NeuralModel):
                                          max_epochs=self.max_epochs, patience=self.patience,
                                          fast_loss=self._nll if self._guide is empty_guide else None)
             self._weights = snapshot(self.net, self._guide)
-        self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std)
+        self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std,
+                           single_input_weights(self._weights), ACTIVATIONS[self.net.activation][1])
         return self
 
     # ------------------------------------------------------------------ the Policy protocol
@@ -181,15 +185,15 @@ class BatchedPolicy(NeuralModel):
         return self.predict(states)[1].mean(axis=1)
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        """The head-mean action ``[D]`` at one state ``[Q]`` (numpy, no autograd: ~tens of µs)."""
+        """The head-mean action ``[D]`` at one state ``[Q]``: numpy on the heads' weights
+        (:func:`~bdi_ppl.models.nets.numpy_mlp_single`), no torch, no autograd."""
         if self._weights is None:
             self._check_fitted()
-        xm, xs, ym, ys = self._act_cache
+        xm, xs, ym, ys, dense, phi = self._act_cache
         x = np.asarray(state, dtype=np.float64)
         if x.shape != xm.shape:
             raise ValueError(f"state must have shape {xm.shape}; got {x.shape}")
-        out = numpy_mlp(self._weights, self.net.activation, ((x - xm) / xs)[None, :])
-        return out[:, 0, :].mean(axis=0) * ys + ym
+        return numpy_mlp_single(dense, phi, (x - xm) / xs).mean(axis=0) * ys + ym
 
 
 class EnsemblePolicy(BatchedPolicy):

@@ -61,13 +61,24 @@ __all__ = [
     "NeuralModel",
     "empty_guide",
     "single_thread",
+    "single_input_weights",
+    "numpy_mlp_single",
 ]
 
 #: activation name -> (torch module class, numpy implementation)
+def _np_hardswish(x: np.ndarray) -> np.ndarray:
+    t = x + 3.0
+    np.clip(t, 0.0, 6.0, out=t)
+    t *= x
+    t *= 1.0 / 6.0
+    return t
+
+
+#: activation name -> (torch module class, numpy implementation; may overwrite its (temporary) input)
 ACTIVATIONS: dict[str, tuple[type[torch.nn.Module], Callable[[np.ndarray], np.ndarray]]] = {
-    "hardswish": (torch.nn.Hardswish, lambda x: x * np.clip(x + 3.0, 0.0, 6.0) / 6.0),
-    "tanh": (torch.nn.Tanh, np.tanh),
-    "relu": (torch.nn.ReLU, lambda x: np.maximum(x, 0.0)),
+    "hardswish": (torch.nn.Hardswish, _np_hardswish),
+    "tanh": (torch.nn.Tanh, lambda x: np.tanh(x, out=x)),
+    "relu": (torch.nn.ReLU, lambda x: np.maximum(x, 0.0, out=x)),
 }
 
 
@@ -260,6 +271,35 @@ def numpy_mlp(weights: Sequence[tuple[np.ndarray, np.ndarray]], activation: str,
         if i < n - 1:
             x = phi(x)
     return x
+
+
+def single_input_weights(
+    weights: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Rewrite ``H`` batched heads for one shared input vector (the cheap ``act`` path): the first
+    layer concatenated over heads (``W [in, H·out]``, ``b [H·out]``), later layers unchanged
+    (``[H, in, out]``). Evaluate with :func:`numpy_mlp_single`."""
+    (w0, b0), rest = weights[0], list(weights[1:])
+    h, n_in, n_out = w0.shape
+    first = (np.ascontiguousarray(np.concatenate(list(w0), axis=1)), b0.reshape(h * n_out).copy())
+    return [first, *[(np.ascontiguousarray(w), b.copy()) for w, b in rest]]
+
+
+def numpy_mlp_single(dense: Sequence[tuple[np.ndarray, np.ndarray]], phi: Callable, x: np.ndarray) -> np.ndarray:
+    """``[H, out]`` outputs of all heads at one standardised input ``x [in]`` (see
+    :func:`single_input_weights`); the same arithmetic as :func:`numpy_mlp` up to float rounding."""
+    (w0, b0), rest = dense[0], dense[1:]
+    h = rest[0][0].shape[0] if rest else 1
+    z = x @ w0 + b0
+    if not rest:
+        return z.reshape(h, -1)
+    z = phi(z).reshape(h, 1, -1)
+    for i, (w, b) in enumerate(rest):
+        z = np.matmul(z, w)
+        z += b
+        if i < len(rest) - 1:
+            z = phi(z)
+    return z[:, 0, :]
 
 
 def has_latent_sites(model: Callable, *args: object) -> bool:
