@@ -10,16 +10,22 @@ output scalers, and the SVI training loop every neural model of the package uses
 can replace any of them by a prior after construction, e.g.
 ``model.net.layers[0].weight = PyroSample(dist.Normal(0., 1.).expand([H, i, o]).to_event(3))``.
 
-**Parameter store.** Nothing in this package touches Pyro's global parameter store: every model is built,
-trained and evaluated inside :func:`local_params` (``pyro.settings.context(module_local_params=True)``),
-and trained by a plain ``torch.optim.Adam`` over the module's (and its guide's) own ``.parameters()``
-with the loss ``Trace_ELBO().differentiable_loss(model, guide, ...)`` — the pattern Pyro recommends in
-:class:`pyro.infer.elbo.ELBO`. Two instances of the same model therefore never share weights.
+**Parameter store.** Nothing here touches Pyro's global parameter store: modules are created and
+called inside :func:`local_params` (``pyro.settings.context(module_local_params=True)``; the modules'
+``__call__`` enters it themselves), and are trained by a plain ``torch.optim.Adam`` over the module's
+(and its guide's) own ``.parameters()`` with ``Trace_ELBO().differentiable_loss(model, guide, ...)`` —
+the pattern Pyro recommends in :class:`pyro.infer.elbo.ELBO`. Where the guide is empty (no latent
+sites) or the estimator is known (the CVAE's mean-field ELBO), :func:`train_elbo` runs a plain-torch
+copy of the same loss (3-10× faster; tests check it equals Pyro's). Two instances never share weights.
 
-**Randomness.** Weight initialisation, minibatch order and bootstrap draws come from an explicit
-``torch.Generator``; :class:`~pyro.infer.autoguide.AutoDelta` initialisation (only used when a user put
-priors on weights) runs under ``torch.random.fork_rng`` with a seed drawn from that generator, so the
-global RNG is neither used nor changed.
+**Randomness and threads.** Weight initialisation, minibatch order and bootstrap draws come from an
+explicit ``torch.Generator``; :class:`~pyro.infer.autoguide.AutoDelta` initialisation (only when a
+user put priors on weights) runs under ``torch.random.fork_rng``, so the global RNG is neither used
+nor changed. Fits run with one torch thread (:func:`single_thread`, restored after).
+
+**Prediction.** After a fit the point-estimate weights are copied to float64 numpy
+(:func:`snapshot`); ``predict`` / ``act`` run :func:`numpy_mlp` / :func:`numpy_mlp_single` on them
+(no torch, no autograd: tens of µs per ``act``).
 
 >>> import torch
 >>> g = torch.Generator().manual_seed(0)

@@ -19,13 +19,16 @@ puts ``PyroSample`` priors on weights). As in (3.2) the loss of a step is the *s
 .. math::  \\mathrm{Pre}^\\mu(s) = \\mu_\\lambda(s)^{-1}, \\qquad
            \\mathrm{Pre}^{UCB}(s) = (\\mu_\\lambda(s) + \\sigma_\\lambda(s))^{-1}
 
-in original speed units (units⁻¹). States are standardised inside the model (``x_scaler``).
+in original speed units (units⁻¹). States are standardised inside the model (``x_scaler``); speeds
+are divided by their training maximum (``v_scale``). A fit starts the output biases at the data
+(``sigmoid(b_μ) = mean v``, ``b_logσ² = log var v``) and first fits μ alone for ``warmup_epochs``.
+Fit time: ~3-4 s for 1000 points on one busy CPU core (``fit_report`` has epochs / seconds).
 
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 200)[:, None]
 >>> v = np.where(np.abs(s[:, 0]) < 0.3, 0.1, 1.0)
 >>> pe = PrecisionEstimator(max_epochs=50, seed=0).fit(s, v)
->>> pe.precision(np.array([[0.0], [0.9]])).argmax()
+>>> int(pe.precision(np.array([[0.0], [0.9]])).argmax())
 0
 """
 
