@@ -83,7 +83,11 @@ class ThresholdGate:
     def __call__(self, state: np.ndarray) -> bool:
         if self.chi is None:
             raise RuntimeError("ThresholdGate has no threshold: pass chi or call calibrate(states)")
-        self.last_risk = float(self.risk_model.risk(_state(state)[None, :])[0])
+        s = _state(state)
+        if hasattr(self.risk_model, "risk_one"):  # single-state fast path (CollisionRisk, UncertaintyRisk)
+            self.last_risk = float(self.risk_model.risk_one(s))
+        else:
+            self.last_risk = float(self.risk_model.risk(s[None, :])[0])
         return bool(self.last_risk > self.chi)
 
 
@@ -211,7 +215,9 @@ class ThriftyGate:
         a = np.asarray(self.policy.act(s), dtype=np.float64)
         risk = float(self._risk(s[None, :], a[None, :])[0])
         if not self.expert_mode:
-            if float(self.policy.uncertainty(s[None, :])[0]) > self.delta_h:
+            nov = self.policy.uncertainty_one(s) if hasattr(self.policy, "uncertainty_one") else \
+                float(self.policy.uncertainty(s[None, :])[0])
+            if nov > self.delta_h:
                 self.num_switch_novelty += 1
                 self.expert_mode = True
             elif risk > self.beta_h:

@@ -184,16 +184,28 @@ class BatchedPolicy(NeuralModel):
         """``σ²_θ(s)`` ``[N]``: across-head variance averaged over action dimensions (3.4)."""
         return self.predict(states)[1].mean(axis=1)
 
+    def _heads_one(self, state: np.ndarray) -> np.ndarray:
+        """Every head's standardised output ``[H, D]`` at one state ``[Q]`` (the cheap path)."""
+        if self._weights is None:
+            self._check_fitted()
+        xm, xs, _, _, dense, phi = self._act_cache
+        x = np.asarray(state, dtype=np.float64)
+        if x.shape != xm.shape:
+            raise ValueError(f"state must have shape {xm.shape}; got {x.shape}")
+        return numpy_mlp_single(dense, phi, (x - xm) / xs)
+
+    def uncertainty_one(self, state: np.ndarray) -> float:
+        """:meth:`uncertainty` at one state ``[Q]`` as a float (per-step gating, no batching overhead)."""
+        ys = self._act_cache[3]
+        return float(np.mean(self._heads_one(state).var(axis=0) * ys**2))
+
     def act(self, state: np.ndarray) -> np.ndarray:
         """The head-mean action ``[D]`` at one state ``[Q]``: numpy on the heads' weights
         (:func:`~bdi_ppl.models.nets.numpy_mlp_single`), no torch, no autograd."""
         if self._weights is None:
             self._check_fitted()
-        xm, xs, ym, ys, dense, phi = self._act_cache
-        x = np.asarray(state, dtype=np.float64)
-        if x.shape != xm.shape:
-            raise ValueError(f"state must have shape {xm.shape}; got {x.shape}")
-        return numpy_mlp_single(dense, phi, (x - xm) / xs).mean(axis=0) * ys + ym
+        _, _, ym, ys, _, _ = self._act_cache
+        return self._heads_one(state).mean(axis=0) * ys + ym
 
 
 class EnsemblePolicy(BatchedPolicy):

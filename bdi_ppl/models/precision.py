@@ -44,6 +44,7 @@ import torch
 from pyro import poutine
 
 from bdi_ppl.models.nets import (
+    ACTIVATIONS,
     BatchedMLP,
     NeuralModel,
     Scaler,
@@ -52,6 +53,8 @@ from bdi_ppl.models.nets import (
     local_params,
     make_guide,
     numpy_mlp,
+    numpy_mlp_single,
+    single_input_weights,
     snapshot,
     train_elbo,
 )
@@ -174,6 +177,8 @@ class PrecisionEstimator(NeuralModel):
             self.fit_report = train_elbo(self, self._guide, batches, max_epochs=self.max_epochs,
                                          patience=self.patience, weight_decay=self.weight_decay, **kw)
             self._weights = snapshot(self.net, self._guide)
+        self._dense = single_input_weights(self._weights)
+        self._phi = ACTIVATIONS[self.net.activation][1]
         return self
 
     def _init_output_bias(self, mean: float, var: float) -> None:
@@ -193,6 +198,20 @@ class PrecisionEstimator(NeuralModel):
         mu = 1.0 / (1.0 + np.exp(-out[0, :, 0]))
         sigma = np.exp(0.5 * np.clip(out[1, :, 0], _LOGVAR_MIN, _LOGVAR_MAX))
         return mu * self.v_scale, sigma * self.v_scale
+
+    def precision_one(self, state: np.ndarray, kind: str = "ucb") -> float:
+        """:meth:`precision` at one state ``[Q]`` as a float (per-step gating, no batching overhead)."""
+        self._check_fitted()
+        if kind not in ("mu", "ucb"):
+            raise ValueError(f"kind must be 'mu' or 'ucb'; got {kind!r}")
+        x = np.asarray(state, dtype=np.float64)
+        if x.shape != self.x_scaler.mean.shape:
+            raise ValueError(f"state must have shape {self.x_scaler.mean.shape}; got {x.shape}")
+        out = numpy_mlp_single(self._dense, self._phi, self.x_scaler.transform(x))[:, 0]
+        mu = self.v_scale / (1.0 + math.exp(-out[0]))
+        if kind == "mu":
+            return 1.0 / mu
+        return 1.0 / (mu + self.v_scale * math.exp(0.5 * min(max(out[1], _LOGVAR_MIN), _LOGVAR_MAX)))
 
     def precision(self, states: np.ndarray, kind: str = "ucb") -> np.ndarray:
         """``Pre^μ(s) = 1/μ(s)`` (``kind="mu"``) or ``Pre^UCB(s) = 1/(μ(s) + σ(s))`` (``"ucb"``), ``[N]``."""

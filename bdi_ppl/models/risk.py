@@ -62,6 +62,12 @@ class CollisionRisk:
         pre = np.asarray(self.precision.precision(s, kind=self.kind), dtype=np.float64)
         return pre * _uncertainty(self.policy, s)
 
+    def risk_one(self, state: np.ndarray) -> float:
+        """Risk at one state ``[Q]`` (uses the models' single-state paths when they have them)."""
+        if hasattr(self.precision, "precision_one") and hasattr(self.policy, "uncertainty_one"):
+            return self.precision.precision_one(state, kind=self.kind) * self.policy.uncertainty_one(state)
+        return float(self.risk(np.asarray(state, dtype=np.float64)[None, :])[0])
+
 
 class UncertaintyRisk:
     """EnsembleDAgger's risk: the policy uncertainty alone, ``Risk(s) = σ²_θ(s)``.
@@ -77,3 +83,9 @@ class UncertaintyRisk:
     def risk(self, states: np.ndarray) -> np.ndarray:
         """``[N]`` risk at ``states [N, Q]``."""
         return _uncertainty(self.policy, _states(states))
+
+    def risk_one(self, state: np.ndarray) -> float:
+        """Risk at one state ``[Q]`` (the policy's single-state path when it has one)."""
+        if hasattr(self.policy, "uncertainty_one"):
+            return self.policy.uncertainty_one(state)
+        return float(self.risk(np.asarray(state, dtype=np.float64)[None, :])[0])

@@ -53,3 +53,23 @@ def test_bad_input():
         UncertaintyRisk(object())
     with pytest.raises(ValueError, match="states"):
         UncertaintyRisk(HandPolicy()).risk(np.zeros(3))
+
+
+def test_single_state_paths_agree_with_batched_ones():
+    from bdi_ppl.models.ensemble import EnsemblePolicy
+    from bdi_ppl.models.precision import PrecisionEstimator
+
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (80, 2))
+    pe = PrecisionEstimator(max_epochs=3).fit(s, np.abs(rng.standard_normal(80)))
+    pi = EnsemblePolicy(max_epochs=3).fit(s, np.sin(s))
+    for kind in ("mu", "ucb"):
+        risk = CollisionRisk(pe, pi, kind=kind)
+        batched = risk.risk(s[:6])
+        np.testing.assert_allclose([risk.risk_one(x) for x in s[:6]], batched, rtol=1e-10)
+        np.testing.assert_allclose([pe.precision_one(x, kind) for x in s[:6]], pe.precision(s[:6], kind), rtol=1e-10)
+    unc = UncertaintyRisk(pi)
+    np.testing.assert_allclose([unc.risk_one(x) for x in s[:6]], unc.risk(s[:6]), rtol=1e-10)
+    # a risk model without the fast path falls back to the batched one
+    plain = CollisionRisk(HandPrecision(), HandPolicy())
+    assert plain.risk_one(np.array([1.0])) == pytest.approx(3 / 2.5)
