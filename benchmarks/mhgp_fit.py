@@ -60,12 +60,12 @@ def wall_demos(n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return S[:n_target], A[:n_target]
 
 
-def run_cell(N: int, M: int, seed: int = 0) -> dict:
+def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0) -> dict:
     from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_svi, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
     S, A = wall_demos(N, seed)
-    model = MHGP(M, seed=seed)
+    model = MHGP(M, seed=seed, **({"max_iter": max_iter} if max_iter else {}))
     t0 = time.perf_counter()
     model.fit(S, A)
     fit_time = time.perf_counter() - t0
@@ -109,15 +109,18 @@ def run_cell(N: int, M: int, seed: int = 0) -> dict:
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="only N ≈ 700")
-    ap.add_argument("--cell", nargs=2, type=int, metavar=("N", "M"), help=argparse.SUPPRESS)
+    ap.add_argument("--n", type=int, nargs="+", default=None, help="N values (default 700 1400)")
+    ap.add_argument("--max-iter", type=int, default=0, help="cap the fit's loops (0: model default)")
+    ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
         print(json.dumps(run_cell(*args.cell)))
         return []
-    grid = [(n, m) for n in ((700,) if args.quick else (700, 1400)) for m in (2, 5, 10)]
+    ns = args.n or ((700,) if args.quick else (700, 1400))
+    grid = [(n, m) for n in ns for m in (2, 5, 10)]
     rows = []
     for N, M in grid:
-        out = subprocess.run([sys.executable, __file__, "--cell", str(N), str(M)], capture_output=True, text=True)
+        out = subprocess.run([sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter)], capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
             continue

@@ -23,10 +23,11 @@ import pyro.optim
 import torch
 from tqdm.auto import tqdm
 
-from bdi_ppl.inference.mhgp_cavi import update_resp, update_sticks
+from bdi_ppl.inference.mhgp_cavi import expected_sq_residual, update_resp, update_sticks
+from bdi_ppl.inference.mhgp_terms import qg_moments
 from bdi_ppl.inference.thesis_elbo import BoundValue, ThesisELBO, collapsed_bound
 
-__all__ = ["e_step", "m_step", "run_em"]
+__all__ = ["e_step", "m_step", "run_em", "make_svi", "mark_parameters", "torch_threads", "default_threads"]
 
 
 def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tuple[BoundValue, int]:
@@ -53,18 +54,58 @@ def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tu
     return bv, sweeps
 
 
+def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
+    r"""A safeguarded fixed-point step for :math:`\boldsymbol\Lambda` (heteroscedastic only).
+
+    At a stationary point of the bound in :math:`q(\mathbf g)` (with :math:`q(\mathbf f)` fixed),
+    both (4.24) and (4.25) hold with
+
+    .. math::
+
+        \lambda_{nd} = \tfrac12\,\mathbb E_q[e^{-g_{nd}}]\sum_m r_{nm}
+            \big((a_{nd}-\mu^{(m,d)}_{f,n})^2 + C^{(m,d)}_{nn}\big).
+
+    The step moves :math:`\log\boldsymbol\Lambda` towards that target by ``ρ ∈ {1, ½, ¼, …}`` and is
+    kept only if the (collapsed) bound increases, so it never lowers the bound. It speeds up the
+    M-step's gradient steps on Λ, which are slow from ``λ = ½``.
+
+    :returns: whether a step was accepted.
+    """
+    if not model.heteroscedastic or "Lambda" in model._pyro_samples:
+        return False
+    A = model._A
+    with torch.no_grad(), model._hyper_values():
+        Kf, Kg, beta = model._gram_f(), model._gram_g(), model.beta
+        qg = model._qg()
+        esr = expected_sq_residual(Kf, A, bv.factors)  # [N, M, D]
+        target = 0.5 * qg.e_inv * (model.r[:, :, None] * esr).sum(1)
+        log_lam = torch.log(model.Lambda)
+        step = torch.log(target.clamp_min(1e-12)) - log_lam
+        old = float(bv.total)  # the bound at the current state (same hyperparameters)
+        rho = 1.0
+        for _ in range(max_halvings + 1):
+            lam = torch.exp(log_lam + rho * step)
+            value = float(collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b,
+                                          qg_moments(Kg, lam, model.mu0), beta).total)
+            if value > old:
+                model.Lambda = lam
+                return True
+            rho *= 0.5
+    return False
+
+
 def m_step(model, svi: pyro.infer.SVI, steps: int | None = None) -> float:
     """``steps`` gradient steps of :class:`ThesisELBO` on Ω' (the factors stay fixed)."""
     steps = model.m_steps if steps is None else steps
     loss = float("nan")
-    _mark_parameters(model)
+    mark_parameters(model)
     with pyro.settings.context(module_local_params=True):
         for _ in range(steps):
             loss = svi.step()
     return -loss
 
 
-def _mark_parameters(model) -> None:
+def mark_parameters(model) -> None:
     """``pyro.infer.SVI`` reads ``site["value"].unconstrained()``; in module-local mode Pyro sets it
     for ``PyroParam`` values but not for plain ``nn.Parameter`` s (the GPyTorch raw kernel
     parameters), which are their own unconstrained value."""
@@ -75,7 +116,7 @@ def _mark_parameters(model) -> None:
 
 def make_svi(model) -> pyro.infer.SVI:
     """The M-step engine: ``SVI(model.model, model.guide, Adam(lr), loss=ThesisELBO())``."""
-    _mark_parameters(model)
+    mark_parameters(model)
     return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": model.lr}), loss=ThesisELBO())
 
 
@@ -119,6 +160,8 @@ def _run_em(model) -> list[float]:
         if prev is not None and abs(value - prev) <= model.tol * abs(prev):
             break
         prev = value
+        if model.lambda_fixed_point:
+            lambda_fixed_point(model, bv)
         if model.m_steps > 0:
             m_step(model, svi)
     bar.close()

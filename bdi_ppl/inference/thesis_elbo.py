@@ -94,8 +94,8 @@ class ThesisELBO(ELBO):
     >>> S = np.linspace(0, 1, 20)[:, None]; A = np.sin(6 * S)
     >>> m = MHGP(num_components=2, seed=0).setup(S, A)
     >>> svi = pyro.infer.SVI(m.model, m.guide, pyro.optim.Adam({"lr": 0.01}), loss=ThesisELBO())
-    >>> loss = svi.step()
-    >>> abs(-loss - m.elbo()) < 5.0
+    >>> loss = svi.step()                       # one M-step gradient step
+    >>> abs(svi.evaluate_loss() + m.elbo()) < 1e-8
     True
     """
 

@@ -62,7 +62,7 @@ from pyro.nn.module import PyroModule, PyroParam, to_pyro_module_
 from torch.distributions import constraints
 
 from bdi_ppl.inference.mhgp_cavi import DEFAULT_PRUNE_TOL
-from bdi_ppl.inference.mhgp_em import default_threads, torch_threads
+from bdi_ppl.inference.mhgp_em import default_threads, mark_parameters, torch_threads
 from bdi_ppl.inference.mhgp_terms import JITTER, QG, qg_homoscedastic, qg_moments
 from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
@@ -162,6 +162,8 @@ class MHGP(PyroModule):
     :param init: initial responsibilities, ``"kmeans"`` (default) or ``"random"`` (see ``_init_resp``).
     :param num_threads: torch intra-op threads while the model computes (``None``: 1, see
         ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
+    :param lambda_fixed_point: before each M-step, try a safeguarded fixed-point step on Λ
+        (``mhgp_em.lambda_fixed_point``; accepted only if the bound increases).
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -184,6 +186,7 @@ class MHGP(PyroModule):
         max_points: int | None = None,
         init: str = "kmeans",
         num_threads: int | None = None,
+        lambda_fixed_point: bool = False,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -193,6 +196,7 @@ class MHGP(PyroModule):
         self.m_steps, self.lr, self.prune_tol = int(m_steps), lr, prune_tol
         self.max_points, self.progress, self.init = max_points, progress, init
         self.num_threads = num_threads
+        self.lambda_fixed_point = bool(lambda_fixed_point)
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
         self._predictor: MHGPPredictor | None = None
@@ -283,6 +287,7 @@ class MHGP(PyroModule):
             self.beta_a, self.beta_b = update_sticks(r, self.beta.detach())
         self._predictor = None
         self.history = []
+        mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
         return self
 
     # ------------------------------------------------------------------ hyperparameter priors
