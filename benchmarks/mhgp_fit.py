@@ -120,7 +120,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     grid = [(n, m) for n in ns for m in (2, 5, 10)]
     rows = []
     for N, M in grid:
-        out = subprocess.run([sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter)], capture_output=True, text=True)
+        cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter)]
+        out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
             continue

@@ -37,9 +37,9 @@ def test_fast_and_plain_autograd_agree_on_the_bound_gradient():
     S, A = rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
     m = MHGP(3, seed=0).setup(S, A)
     grads = []
+    lam_value = torch.as_tensor(rng.uniform(0.2, 2, (20, 2)), dtype=DT)
     for fast in (True, False):
-        lam = torch.as_tensor(rng.uniform(0.2, 2, (20, 2)) if not grads else lam0, dtype=DT).requires_grad_()
-        lam0 = lam.detach().clone()
+        lam = lam_value.clone().requires_grad_()
         with m._hyper_values():
             Kf, Kg = m._gram_f().detach(), m._gram_g().detach()
         qg = qg_moments(Kg, lam, m.mu0.detach(), fast=fast)
