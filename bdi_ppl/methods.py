@@ -57,19 +57,21 @@ class MethodSpec:
 
 
 # ----------------------------------------------------------------------------- policies (lazy imports)
-def _mlp(p: dict[str, Any]) -> Policy:
+def _nn(p: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
+    return dict(hidden=tuple(p["hidden"]), activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
+                batch_size=p["batch_size"], max_epochs=p["max_epochs"], seed=_seed_of(rng))
+
+
+def _mlp(p: dict[str, Any], rng: np.random.Generator) -> Policy:
     from bdi_ppl.models.mlp import MLPPolicy
 
-    return MLPPolicy(hidden=p["hidden"], activation=p["activation"], lr=p["lr"],
-                     weight_decay=p["weight_decay"], batch_size=p["batch_size"], epochs=p["epochs"])
+    return MLPPolicy(**_nn(p, rng))
 
 
-def _ensemble(p: dict[str, Any]) -> Policy:
+def _ensemble(p: dict[str, Any], rng: np.random.Generator) -> Policy:
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
-    return EnsemblePolicy(num_heads=p["num_heads"], hidden=p["hidden"], activation=p["activation"],
-                          lr=p["lr"], weight_decay=p["weight_decay"], batch_size=p["batch_size"],
-                          epochs=p["epochs"])
+    return EnsemblePolicy(heads=p["num_heads"], **_nn(p, rng))
 
 
 def _seed_of(rng: np.random.Generator) -> int:
@@ -88,12 +90,11 @@ class NeuralBC:
             from bdi_ppl.models.cvae import CVAEPolicy
 
             p = self.params
-            policy = CVAEPolicy(latent_dim=p["latent_dim"], hidden=p["hidden"], lr=p["lr"],
+            policy = CVAEPolicy(latent_dim=p["latent_dim"], hidden=tuple(p["hidden"]), lr=p["lr"],
                                 weight_decay=p["weight_decay"], batch_size=p["batch_size"],
-                                epochs=p["epochs"], seed=_seed_of(rng))
+                                max_epochs=p["max_epochs"], seed=_seed_of(rng))
         else:
-            policy = _mlp(self.params)
-            policy.seed = _seed_of(rng)  # type: ignore[attr-defined]
+            policy = _mlp(self.params, rng)
         return policy.fit(demos.states, demos.actions)
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
@@ -131,9 +132,9 @@ class GPMethod:
         return lambda s, _p=policy: _p.variance(np.asarray(s, float)[None, :])[0]  # type: ignore[attr-defined]
 
 
-_NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, epochs=300,
+_NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
               dart_scale=1.0)
-_CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, epochs=300)
+_CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=50, tol=1e-4,
            max_points=None)
 
@@ -150,25 +151,29 @@ class OnPolicyRecipe:
         self.params, self.policy_kind, self.gate_kind, self.precision_kind = params, policy, gate, precision
         self.precision = None
         self.qfunction = None
+        self.offline: Demonstrations | None = None
 
     def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None,
             rng: np.random.Generator) -> Policy:
         p = self.params
-        policy = _ensemble(p) if self.policy_kind == "ensemble" else _mlp(p)
-        policy.seed = _seed_of(rng)  # type: ignore[attr-defined]
+        policy = _ensemble(p, rng) if self.policy_kind == "ensemble" else _mlp(p, rng)
         policy.fit(demos.states, demos.actions)
         if self.precision_kind is not None:
             from bdi_ppl.models.precision import PrecisionEstimator
 
             self.precision = PrecisionEstimator(lr=p["precision_lr"], weight_decay=p["precision_weight_decay"],
-                                                epochs=p["precision_epochs"], seed=_seed_of(rng))
+                                                max_epochs=p["precision_max_epochs"], seed=_seed_of(rng))
             self.precision.fit(demos.states, demos.speeds)
-        if self.gate_kind == "thrifty" and robot_rollouts is not None:
+        if self.gate_kind == "thrifty":
             from bdi_ppl.models.qfunction import QFunction
 
-            self.qfunction = QFunction(discount=p["q_discount"], batch_size=p["q_batch_size"],
-                                       seed=_seed_of(rng))
-            self.qfunction.fit(robot_rollouts, policy)
+            # ThriftyDAgger's Q-function learns from every transition so far, in episode order: the
+            # offline expert episodes plus the robot's own on-policy episodes (auto and expert mode).
+            if robot_rollouts is None:
+                self.offline = demos
+            data = self.offline if robot_rollouts is None else self.offline.concat(robot_rollouts)
+            self.qfunction = QFunction(gamma=p["q_gamma"], batch_size=p["q_batch_size"], seed=_seed_of(rng))
+            self.qfunction.fit_demos(data, policy)
         return policy
 
     def gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
@@ -190,17 +195,20 @@ class OnPolicyRecipe:
                                        chi=p["chi"], quantile=p["chi_quantile"])
         elif self.gate_kind == "thrifty":
             gate = gates.ThriftyGate(policy, self.qfunction, novelty_quantile=p["novelty_quantile"],
-                                     risk_quantile=p["risk_quantile"])
+                                     risk_quantile=p["risk_quantile"],
+                                     expert_action_fn=getattr(expert, "nominal_action", None))
+            return gate.calibrate(demos.states, demos.actions)
         else:  # pragma: no cover - guarded by the registry
             raise ValueError(f"unknown gate kind {self.gate_kind!r}")
         gate.calibrate(demos.states)
         return gate
 
 
-_NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100, epochs=300)
+_NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
+              max_epochs=300)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
-_PREC = dict(precision_lr=1e-3, precision_weight_decay=2.5e-3, precision_epochs=300)
+_PREC = dict(precision_lr=1e-3, precision_weight_decay=2.5e-3, precision_max_epochs=400)
 
 
 def _registry() -> dict[str, dict[str, MethodSpec]]:
@@ -228,7 +236,7 @@ def _registry() -> dict[str, dict[str, MethodSpec]]:
         MethodSpec("EnsembleDAgger", o, lambda p: OnPolicyRecipe(p, policy="ensemble", gate="uncertainty"),
                    {**_ENS_C3, **_RISK}, "Risk = σ²_θ alone (Table A.2)"),
         MethodSpec("ThriftyDAgger", o, lambda p: OnPolicyRecipe(p, policy="ensemble", gate="thrifty"),
-                   {**_ENS_C3, "novelty_quantile": 0.8, "risk_quantile": 0.8, "q_discount": 0.9999,
+                   {**_ENS_C3, "novelty_quantile": 0.8, "risk_quantile": 0.8, "q_gamma": 0.9999,
                     "q_batch_size": 50}, "novelty + Q-function risk gate (Table A.5)"),
         MethodSpec("HG-DAgger", o, lambda p: OnPolicyRecipe(p, policy="mlp", gate="oracle"), _NN_C3,
                    "the algorithmic expert decides when to intervene (Table A.6)"),
