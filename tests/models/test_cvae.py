@@ -9,11 +9,7 @@ from pyro.infer import TraceMeanField_ELBO
 
 from bdi_ppl.models.cvae import CVAEPolicy
 from bdi_ppl.models.nets import local_params
-
-try:
-    from tests.models.test_mlp import PolicyContract, toy_data
-except ImportError:  # rootdir-relative import mode
-    from test_mlp import PolicyContract, toy_data
+from tests.models.contracts import PolicyContract, toy_data
 
 
 class TestCVAEContract(PolicyContract):

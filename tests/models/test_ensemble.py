@@ -8,11 +8,7 @@ from pyro.infer import Trace_ELBO
 
 from bdi_ppl.models.ensemble import EnsemblePolicy
 from bdi_ppl.models.nets import empty_guide, local_params
-
-try:
-    from tests.models.test_mlp import PolicyContract, toy_data
-except ImportError:  # rootdir-relative import mode
-    from test_mlp import PolicyContract, toy_data
+from tests.models.contracts import PolicyContract, toy_data
 
 
 class TestEnsembleContract(PolicyContract):
