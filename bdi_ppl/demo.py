@@ -14,6 +14,10 @@ Current steps (chapter 3 / 4 tasks, section 3.5.1 and 4.4.1):
    (``disturbance.png``): the wide task tolerates it, the complex task does not (Figure 4.7).
 4. ``intervention`` — the HG-DAgger oracle (``expert.would_intervene`` as the gate) rescuing a
    naive goal-seeking robot, states coloured by mode (``intervention.png``, Figure 3.3 style).
+5. ``ch4_quick`` — the quick wall-avoidance (wide) study for BC, MGP-BC and MHGP-BDI
+   (``experiments/ch4_wall_wide.toml``, ``[quick]``), its table and Figures 4.5–4.7.
+6. ``ch3_quick`` — the quick aperture-passing study for DAgger, EnsembleDAgger and DP-OnIL_UCB
+   (``experiments/ch3_aperture.toml``, ``[quick]``), its table and Figures 3.3–3.5.
 """
 
 from __future__ import annotations
@@ -209,11 +213,46 @@ def step_intervention(ctx: DemoContext) -> None:
         ["task", "episodes", "success", "expert-mode fraction", "interventions / episode"], rows))
 
 
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
+
+
+def _quick_study(ctx: DemoContext, config: str, methods: Sequence[str], title: str) -> None:
+    """Run a study config's ``[quick]`` variant for ``methods`` into ``ctx.out`` and draw its figures."""
+    import sys
+
+    from bdi_ppl.study import run_study
+
+    path = EXPERIMENTS / config
+    if not path.exists():
+        raise FileNotFoundError(f"config {path} not found: the demo runs from a source checkout")
+    folder = run_study(path, out=ctx.out / path.stem, methods=list(methods), quick=True)
+    root = str(EXPERIMENTS.parent)
+    if root not in sys.path:  # paper_figures/ sits beside the package
+        sys.path.insert(0, root)
+    from paper_figures import draw_all
+
+    for fig in draw_all(folder):
+        ctx.add_figure(fig)
+    ctx.add_section(title, (folder / "summary.md").read_text().split("\n", 2)[-1])
+
+
+def step_ch4_quick(ctx: DemoContext) -> None:
+    _quick_study(ctx, "ch4_wall_wide.toml", ["BC", "MGP-BC", "MHGP-BDI"],
+                 "Chapter 4 quick study (wall-avoidance wide; 1 seed, few iterations: indicative only)")
+
+
+def step_ch3_quick(ctx: DemoContext) -> None:
+    _quick_study(ctx, "ch3_aperture.toml", ["DAgger", "EnsembleDAgger", "DP-OnIL_UCB"],
+                 "Chapter 3 quick study (aperture-passing; 1 seed, 2 iterations: indicative only)")
+
+
 DEMO_STEPS: list[tuple[str, DemoStep]] = [
     ("tasks", step_tasks),
     ("experts", step_experts),
     ("disturbance", step_disturbance),
     ("intervention", step_intervention),
+    ("ch4_quick", step_ch4_quick),
+    ("ch3_quick", step_ch3_quick),
 ]
 
 
@@ -229,7 +268,8 @@ def add_demo_step(name: str, fn: DemoStep) -> None:
 def run_demo(out: str | Path = "runs/demo", seed: int = 0, quick: bool = True, *,
              steps: Sequence[str] | None = None) -> DemoContext:
     """Run the demo steps (all, or those named in ``steps``), print their tables, and write
-    ``out/summary.md`` next to the figures. Takes about a minute with ``quick=True``."""
+    ``out/summary.md`` next to the figures. With ``quick=True`` the expert steps take about half a
+    minute and the two quick studies a few minutes."""
     known = [n for n, _ in DEMO_STEPS]
     if steps is not None:
         bad = sorted(set(steps) - set(known))
