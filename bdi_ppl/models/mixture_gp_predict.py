@@ -27,6 +27,7 @@ per component for the variances; nothing ``O(N³)``.
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import gpytorch
@@ -35,6 +36,17 @@ import torch
 
 from bdi_ppl.inference.mhgp_terms import f_marginals
 from bdi_ppl.inference.thesis_elbo import collapsed_bound
+
+try:  # single-threaded BLAS for the small products of one prediction (threads only contend here)
+    from threadpoolctl import ThreadpoolController
+
+    _CONTROLLER = ThreadpoolController()
+
+    def _blas1():
+        return _CONTROLLER.limit(limits=1, user_api="blas")
+
+except ImportError:  # pragma: no cover
+    _blas1 = nullcontext
 
 __all__ = ["MHGPPosterior", "MHGPPrediction", "MHGPPredictor", "MHGPPolicy", "posterior_tensors", "kernel_hypers"]
 
@@ -197,6 +209,8 @@ class MHGPPredictor:
                 self.W.append((Linv * fac.sb[:, None, :]).numpy())
             else:
                 self.W.append(np.zeros((self.D, 0, 0)))
+        # Σ_d WᵀW: the summed latent variance Σ_d c²_d (all act() needs to select) in one product
+        self.Qsum = [np.einsum("dki,dkj->ij", W, W) for W in self.W]
         self.rbf = [_rbf_params(k) for k in model.kernel_f]
         self.S_scaled = [
             None if p is None else self.S[i] / p[0] for p, i in zip(self.rbf, self.idx, strict=True)
@@ -276,6 +290,10 @@ class MHGPPredictor:
         return mu, np.maximum(kss[:, None] - (V * V).sum(1).T, 0.0)
 
     def predict(self, S_new: np.ndarray) -> MHGPPrediction:
+        with _blas1():
+            return self._predict(S_new)
+
+    def _predict(self, S_new: np.ndarray) -> MHGPPrediction:
         X = self._check(S_new)
         mean, c2 = self.components(X)
         g_mean, g_var = self.disturbance(X)
@@ -291,6 +309,10 @@ class MHGPPredictor:
     def act(self, state: np.ndarray) -> np.ndarray:
         """Selected component's mean at one state (4.34); the disturbance term is common to all
         components, so selection needs only the ``c²``."""
+        with _blas1():
+            return self._act(state)
+
+    def _act(self, state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=np.float64).reshape(1, -1)
         best, best_v, best_mean = -1, np.inf, None
         for m in range(self.M):
@@ -304,7 +326,7 @@ class MHGPPredictor:
             else:
                 k2, kss2 = self._kf(m, x)
                 k, kss = k2[0], kss2[0]
-            v = kss * self.D - np.einsum("dn,dn->", *(2 * [self.W[m] @ k])) if k.size else kss * self.D
+            v = kss * self.D - k @ (self.Qsum[m] @ k) if k.size else kss * self.D
             if v < best_v:
                 best, best_v, best_mean = m, v, self.alpha[m] @ k
         return best_mean if best >= 0 else np.zeros(self.D)
@@ -332,4 +354,5 @@ class MHGPPolicy:
     def variance(self, states: np.ndarray) -> np.ndarray:
         """Next iteration's disturbance variance ``[N, D]``: ``exp(μ_g*)`` (learned noise if homoscedastic)."""
         X = self._p._check(states)
-        return np.exp(self._p.disturbance(X)[0])
+        with _blas1():
+            return np.exp(self._p.disturbance(X)[0])
