@@ -193,3 +193,15 @@ def test_pruning_leaves_bound_unchanged():
     b_exact = float(collapsed_bound(Kf, m._A, exact, m.beta_a, m.beta_b, qg, beta).total)
     b_pruned = float(collapsed_bound(Kf, m._A, pruned, m.beta_a, m.beta_b, qg, beta).total)
     assert abs(b_exact - b_pruned) < 1e-4
+
+
+def test_analytic_elbo_matches_trace_enum_elbo():
+    """Pyro's TraceEnum_ELBO with z enumerated in the guide (f, g, v sampled)."""
+    from pyro.infer import TraceEnum_ELBO, config_enumerate
+
+    m = _fitted(3, 1, True)
+    torch.manual_seed(5)
+    est = TraceEnum_ELBO(max_plate_nesting=1, num_particles=40, vectorize_particles=False)
+    vals = np.array([-est.loss(m.model, config_enumerate(m.guide, "parallel")) for _ in range(4)])
+    se = vals.std(ddof=1) / np.sqrt(len(vals))
+    assert abs(vals.mean() - m.elbo()) < 3 * se + 1e-3, (vals, m.elbo())
