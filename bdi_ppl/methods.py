@@ -135,8 +135,11 @@ class GPMethod:
 _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
               dart_scale=1.0)
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
-_GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=50, tol=1e-4,
-           max_points=None)
+# max_points: the GP training set is thinned to at most this many evenly spaced points before each fit
+# (consecutive states of a trajectory are nearly redundant). The thesis fits all points; its own Table C.1
+# stops at N ≈ 1400, and a full-N fit on 2 cores takes minutes (benchmarks/mhgp_fit.py). None = all points.
+_GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
+           max_points=500)
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

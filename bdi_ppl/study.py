@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 
 import bdi_ppl
 from bdi_ppl.config import load_config
-from bdi_ppl.methods import build_method
+from bdi_ppl.methods import get_method
 
 __all__ = ["run_study", "run_one", "result_path", "load_results"]
 
@@ -75,7 +75,8 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
     env = make_task(cfg["task"], **cfg["task_options"])
     rng_expert, = spawn(seed, 1)
     expert = make_expert(env, rng_expert, **cfg["expert"])  # the env carries task_options overrides
-    method = build_method(cfg["loop"], run["method"], run["hyperparameters"])
+    spec = get_method(cfg["loop"], run["method"])
+    method = spec.build(run["hyperparameters"])
     saver = ArtifactSaver(artifact_dir, env, cfg["loop"]) if artifact_dir is not None else None
     start = time.perf_counter()
     if cfg["loop"] == "disturbance":
@@ -90,7 +91,7 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
                                    callback=saver)
     metrics = result.to_dict()
     metrics.update(label=run["label"], method=run["method"], seed=seed,
-                   hyperparameters=run["hyperparameters"], wall_seconds=time.perf_counter() - start)
+                   hyperparameters=spec.resolve(run["hyperparameters"]), wall_seconds=time.perf_counter() - start)
     if saver is not None:
         saver.finish(result)
     env.close()
