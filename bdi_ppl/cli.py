@@ -20,7 +20,8 @@ def _demo(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from bdi_ppl.study import run_study
 
-    run_study(args.config, out=args.out, methods=args.methods, seeds=args.seeds, quick=args.quick)
+    run_study(args.config, out=args.out, methods=args.methods, seeds=args.seeds, quick=args.quick,
+              overrides=args.set)
     return 0
 
 
@@ -68,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--methods", nargs="+", default=None, help="subset of the config's methods")
     r.add_argument("--seeds", type=int, nargs="+", default=None, help="subset of the config's seeds")
     r.add_argument("--quick", action="store_true", help="use the config's [quick] overrides")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value (TOML literal), e.g. --set loop_config.test_episodes=20")
     r.set_defaults(func=_run)
 
     f = sub.add_parser("figures", help="draw every thesis figure that applies to a run folder")

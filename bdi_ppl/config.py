@@ -24,7 +24,7 @@ else:  # pragma: no cover
 
 from bdi_ppl.methods import LOOPS, get_method
 
-__all__ = ["load_config", "resolve_config"]
+__all__ = ["load_config", "resolve_config", "parse_overrides"]
 
 _TOP = {"name", "description", "loop", "task", "seeds", "methods", "loop_config", "task_options", "expert",
         "hyperparameters", "quick", "thesis"}
@@ -37,8 +37,37 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def resolve_config(raw: dict[str, Any], *, quick: bool = False) -> dict[str, Any]:
-    """Validate ``raw`` and return the resolved config (with ``runs``: label, method, overrides)."""
+def parse_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``["loop_config.test_episodes=20", "seeds=[0, 1]"]`` → a nested dict; values are TOML literals
+    (a bare word that is not valid TOML is taken as a string)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like KEY=VALUE (e.g. loop_config.test_episodes=20)")
+        key, value = item.split("=", 1)
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value
+        node = out
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = parsed
+    return out
+
+
+def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[str, Any] | None = None
+                   ) -> dict[str, Any]:
+    """Validate ``raw`` and return the resolved config (with ``runs``: label, method, overrides).
+
+    :param quick: merge the config's ``[quick]`` table in. :param overrides: a nested dict merged last
+        (from :func:`parse_overrides`); its keys are validated like the file's.
+    """
+    if overrides:
+        raw = _merge(raw, overrides)
+        if quick and "quick" in raw:  # explicit overrides win over the [quick] table
+            raw["quick"] = _merge(raw["quick"], overrides)
     unknown = set(raw) - _TOP
     if unknown:
         raise ValueError(f"config has unknown keys {sorted(unknown)}; allowed: {sorted(_TOP)}")
@@ -82,11 +111,12 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False) -> dict[str, Any
     return cfg
 
 
-def load_config(path: str | Path, *, quick: bool = False) -> dict[str, Any]:
-    """Read and resolve a TOML study config."""
+def load_config(path: str | Path, *, quick: bool = False, overrides: dict[str, Any] | None = None
+                ) -> dict[str, Any]:
+    """Read and resolve a TOML study config (see :func:`resolve_config`)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"config {path} does not exist")
     with path.open("rb") as f:
         raw = tomllib.load(f)
-    return resolve_config(raw, quick=quick)
+    return resolve_config(raw, quick=quick, overrides=overrides)

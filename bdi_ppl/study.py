@@ -121,6 +121,7 @@ def run_study(
     methods: Sequence[str] | None = None,
     seeds: Sequence[int] | None = None,
     quick: bool = False,
+    overrides: Sequence[str] | None = None,
     progress: bool = True,
 ) -> Path:
     """Run every (method, seed) of ``config`` not yet done in ``out``; print and save the table.
@@ -128,11 +129,14 @@ def run_study(
     :param config: a TOML study config (``experiments/*.toml``).
     :param out: the run folder (default ``runs/<name>`` or ``runs/<name>-quick``).
     :param methods: restrict to these labels. :param seeds: restrict to these seeds.
+    :param overrides: ``KEY=VALUE`` config overrides (``loop_config.test_episodes=20``); they are part
+        of the resolved config written to the run folder.
     :returns: the run folder.
     """
+    from bdi_ppl.config import parse_overrides
     from bdi_ppl.report import summary_table
 
-    cfg = load_config(config, quick=quick)
+    cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
     folder = Path(out) if out is not None else Path("runs") / (cfg["name"] + ("-quick" if quick else ""))
     folder.mkdir(parents=True, exist_ok=True)
     cfg_path = folder / "config.json"

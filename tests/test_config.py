@@ -61,3 +61,18 @@ def test_missing_key_and_file(tmp_path):
         resolve_config({k: v for k, v in BASE.items() if k != "task"})
     with pytest.raises(FileNotFoundError):
         load_config(tmp_path / "none.toml")
+
+
+def test_command_line_overrides():
+    from bdi_ppl.config import parse_overrides
+
+    over = parse_overrides(["loop_config.test_episodes=20", "seeds=[0, 1]", "hyperparameters.BC.activation=relu"])
+    assert over == {"loop_config": {"test_episodes": 20}, "seeds": [0, 1],
+                    "hyperparameters": {"BC": {"activation": "relu"}}}
+    cfg = resolve_config({**BASE, "quick": {"seeds": [0]}}, quick=True, overrides=over)
+    assert cfg["seeds"] == [0, 1] and cfg["loop_config"] == {"test_episodes": 20}
+    assert cfg["runs"][0]["hyperparameters"] == {"activation": "relu"}
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        parse_overrides(["seeds"])
+    with pytest.raises(ValueError, match="unknown keys"):
+        resolve_config(BASE, overrides=parse_overrides(["colour=1"]))

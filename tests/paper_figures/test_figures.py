@@ -1,0 +1,47 @@
+"""One smoke test per figure script: ``main(args)`` on a quick run folder returns the data it drew."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+import numpy as np
+import pytest
+
+CASES = [("fig4_7", "ch4_wall_wide"), ("fig4_5", "ch4_wall_wide"), ("fig4_6", "ch4_wall_complex"),
+         ("fig3_3", "ch3_aperture"), ("fig3_4", "ch3_aperture"), ("fig3_5", "ch3_aperture"),
+         ("fig3_5", "ch3_chi_sensitivity")]
+
+
+@pytest.mark.parametrize("module, study", CASES, ids=[f"{m}-{s}" for m, s in CASES])
+def test_figure_script(quick_study, tmp_path, module, study):
+    mod = importlib.import_module(f"paper_figures.{module}")
+    out = tmp_path / f"{module}.png"
+    data = mod.main(argparse.Namespace(run_folder=str(quick_study(study)), out=str(out)))
+    assert out.exists() and data["path"] == out
+    if module == "fig4_7":
+        assert set(data["demo_success"]) == {"BC", "MGP-BC", "MHGP-BDI"} and data["curves"]
+    if module == "fig4_5":
+        dens = data["MHGP-BDI"]
+        assert np.all(dens >= 0) and dens.max() > 0
+    if module == "fig3_3":
+        assert data["uncertainty"].min() == 0.0 and data["uncertainty"].max() == 1.0
+        assert "precision" in data
+    if module == "fig3_5" and study == "ch3_chi_sensitivity":
+        assert set(data["sweep"]) == {"EnsembleDAgger", "DP-OnIL_UCB"}
+
+
+def test_mixture_density_integrates_to_one():
+    from paper_figures.fig4_5 import mixture_density
+
+    x = np.linspace(-10, 10, 4001)
+    d = mixture_density(x, np.array([[-2.0, 0], [3.0, 0]]), np.array([[0.5, 1], [1.0, 1]]), np.array([0.3, 0.7]))
+    assert abs(np.trapezoid(d, x) - 1.0) < 1e-6
+    assert d[np.argmin(abs(x + 2))] > d[np.argmin(abs(x))]  # bimodal: a dip between the modes
+
+
+def test_r_squared():
+    from paper_figures.fig3_5 import r_squared
+
+    assert r_squared(np.arange(5), 2 * np.arange(5) + 1) == pytest.approx(1.0)
+    assert np.isnan(r_squared(np.arange(5), np.ones(5)))

@@ -1,0 +1,47 @@
+"""The shipped quick studies run end to end and produce their tables and figures."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bdi_ppl.config import load_config
+from bdi_ppl.study import load_results
+from tests.conftest import EXPERIMENTS
+
+QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivity"]
+
+
+@pytest.mark.parametrize("name", QUICK)
+def test_quick_study_end_to_end(quick_study, name):
+    folder = quick_study(name)
+    cfg, results = load_results(folder)
+    expected = load_config(EXPERIMENTS / f"{name}.toml", quick=True)
+    assert {(r["label"], r["seed"]) for r in results} == {
+        (run["label"], s) for run in expected["runs"] for s in expected["seeds"]}
+    table = (folder / "summary.md").read_text()
+    for run in expected["runs"]:
+        assert f"| {run['label']} |" in table
+    for r in results:
+        assert r["wall_seconds"] > 0
+        if cfg["loop"] == "disturbance":
+            its = r["iterations"]
+            assert its[0]["mean_disturbance"] == 0.0  # σ²_1 = 0
+            assert r["learning_failure"] or r["test_performance"] is not None
+            inject = r["hyperparameters"].get("inject", r["method"] == "DART")
+            if len(its) > 1 and not inject:
+                assert its[1]["mean_disturbance"] == 0.0
+        else:
+            assert 0.0 <= r["autonomous_success"] <= 1.0
+            assert r["expert_actions"] > r["iterations"][0]["cumulative_expert_actions"]
+    json.loads((folder / "config.json").read_text())
+
+
+@pytest.mark.parametrize("name", QUICK)
+def test_quick_study_figures(quick_study, name):
+    from paper_figures import draw_all
+
+    folder = quick_study(name)
+    paths = draw_all(folder)
+    assert paths and all(p.exists() and p.stat().st_size > 10_000 for p in paths)

@@ -1,0 +1,83 @@
+"""The study runner: run folders, resume (finished pairs are skipped, nothing is lost), reproducibility."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bdi_ppl import study
+from bdi_ppl.study import load_results, result_path, run_study
+
+CONFIG = """
+name = "tiny"
+loop = "onpolicy"
+task = "aperture"
+seeds = [0, 1]
+methods = ["DAgger", "HG-DAgger"]
+[loop_config]
+num_initial_demos = 1
+pairs_per_iteration = 20
+num_iterations = 1
+test_episodes = 2
+[hyperparameters.DAgger]
+max_epochs = 20
+[hyperparameters.HG-DAgger]
+max_epochs = 20
+"""
+
+
+@pytest.fixture
+def config(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(CONFIG)
+    return path
+
+
+def test_run_folder_contents(config, tmp_path, capsys):
+    out = run_study(config, out=tmp_path / "run", progress=False)
+    assert "| DAgger | 2 |" in capsys.readouterr().out
+    cfg = json.loads((out / "config.json").read_text())
+    meta = json.loads((out / "meta.json").read_text())
+    assert cfg["seeds"] == [0, 1] and meta["package_version"] and "git_commit" in meta and meta["torch"]
+    _, results = load_results(out)
+    assert len(results) == 4
+    r = json.loads(result_path(out, "DAgger", 0).read_text())
+    assert r["hyperparameters"]["max_epochs"] == 20 and r["hyperparameters"]["delta0"] == 0.5
+    assert (out / "summary.md").read_text().startswith("## tiny")
+    assert (result_path(out, "DAgger", 0).with_suffix("") / "maps.npz").exists()
+
+
+def test_resume_skips_finished_pairs_and_reproduces_lost_ones(config, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    run_study(config, out=out, methods=["DAgger"], progress=False)  # an "interrupted" study: half done
+    first = json.loads(result_path(out, "DAgger", 1).read_text())
+    result_path(out, "DAgger", 1).unlink()  # lost before it was written
+    calls = []
+    real = study.run_one
+
+    def counting(cfg, run, seed, artifact_dir=None):
+        calls.append((run["label"], seed))
+        return real(cfg, run, seed, artifact_dir)
+
+    monkeypatch.setattr(study, "run_one", counting)
+    run_study(config, out=out, progress=False)
+    assert sorted(calls) == [("DAgger", 1), ("HG-DAgger", 0), ("HG-DAgger", 1)]  # DAgger seed 0 was kept
+    again = json.loads(result_path(out, "DAgger", 1).read_text())
+    for key in ("onpolicy_success", "autonomous_success", "interventions", "expert_actions"):
+        assert again[key] == first[key]  # same seed, same result
+    calls.clear()
+    run_study(config, out=out, progress=False)
+    assert calls == []
+
+
+def test_bad_arguments_are_named(config, tmp_path):
+    with pytest.raises(ValueError, match="methods: 'BC' is not in the config"):
+        run_study(config, out=tmp_path / "r", methods=["BC"], progress=False)
+    with pytest.raises(ValueError, match="seeds: 7 is not in the config"):
+        run_study(config, out=tmp_path / "r", seeds=[7], progress=False)
+    other = tmp_path / "other.toml"
+    other.write_text(CONFIG.replace("seeds = [0, 1]", "seeds = [0]"))
+    run_study(other, out=tmp_path / "r2", progress=False)
+    with pytest.raises(ValueError, match="holds a different config"):
+        run_study(config, out=tmp_path / "r2", progress=False)
