@@ -44,3 +44,71 @@ def test_unknown_names_and_keys_are_named():
     with pytest.raises(ValueError, match="has no hyperparameter 'M'"):
         get_method("disturbance", "MHGP-BDI").resolve({"M": 3})
     assert get_method("disturbance", "MHGP-BDI").resolve({"num_components": 3})["num_components"] == 3
+
+
+@pytest.fixture(scope="module")
+def wide_demos():
+    import numpy as np
+
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.rollout import collect
+
+    env = make_task("wall_wide")
+    return collect(env, make_expert(env, np.random.default_rng(0)), 2, np.random.default_rng(1))
+
+
+FAST = {"max_epochs": 5}
+FAST_GP = {"max_iter": 2, "max_points": 120}
+
+
+@pytest.mark.parametrize("name", list_methods("disturbance"))
+def test_every_chapter4_method_fits_acts_and_sets_a_disturbance(name, wide_demos):
+    import numpy as np
+
+    from bdi_ppl.methods import build_method
+
+    spec = get_method("disturbance", name)
+    method = build_method("disturbance", name, FAST_GP if "num_components" in spec.defaults else FAST)
+    policy = method.fit(wide_demos, np.random.default_rng(0))
+    policy.reset(np.random.default_rng(1))
+    s = wide_demos.states[0]
+    a = policy.act(s)
+    mean, var = policy.predict(wide_demos.states[:4])
+    assert a.shape == (2,) and np.all(np.isfinite(a)) and mean.shape == var.shape == (4, 2)
+    var_fn = method.next_disturbance(policy, None, wide_demos)
+    injects = name == "DART" or name.endswith("-BDI")
+    assert (var_fn is not None) == injects
+    if injects:
+        v = np.asarray(var_fn(s))
+        assert v.shape == (2,) and np.all(v >= 0) and np.all(np.isfinite(v))
+
+
+@pytest.mark.parametrize("name", list_methods("onpolicy"))
+def test_every_chapter3_method_fits_and_gates(name):
+    import numpy as np
+
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.rollout import collect
+    from bdi_ppl.methods import build_method
+
+    env = make_task("aperture")
+    expert = make_expert(env, np.random.default_rng(0))
+    demos = collect(env, expert, 2, np.random.default_rng(1))
+    overrides = {**FAST, **({"precision_max_epochs": 5} if "DP-OnIL" in name else {})}
+    method = build_method("onpolicy", name, overrides)
+    rng = np.random.default_rng(2)
+    policy = method.fit(demos, None, rng)
+    if name == "ThriftyDAgger":  # the Q-function is refit on the robot's own episodes
+        policy = method.fit(demos, demos, rng)
+    gate = method.gate(1, policy, demos, expert, rng)
+    gate.reset()
+    decisions = [bool(gate(s)) for s in demos.states[:20]]
+    assert all(isinstance(d, bool) for d in decisions)
+    if name == "BC":
+        assert all(decisions)
+    if name in ("EnsembleDAgger", "DP-OnIL_mu", "DP-OnIL_UCB"):
+        chi = gate.chi
+        risk = gate.risk_model.risk(demos.states)
+        assert np.mean(risk > chi) == pytest.approx(0.2, abs=0.02)  # χ = 80th percentile over training states
