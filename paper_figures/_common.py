@@ -63,13 +63,11 @@ def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> 
 
 
 def draw_layout(ax: plt.Axes, task: str) -> None:
-    """The task's walls, start and goal (from :mod:`bdi_ppl.envs.render`)."""
-    from bdi_ppl.envs import make_task
-    from bdi_ppl.envs.render import draw_layout as _draw
+    """The task's walls, apertures, start and goal (:func:`bdi_ppl.envs.render.plot_layout`)."""
+    from bdi_ppl.envs import get_layout
+    from bdi_ppl.envs.render import plot_layout
 
-    env = make_task(task)
-    _draw(ax, env.unwrapped.layout)
-    env.close()
+    plot_layout(get_layout(task), ax, title=ax.get_title() or None)
 
 
 def npz_list(path: Path) -> list[np.ndarray]:

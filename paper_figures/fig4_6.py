@@ -27,6 +27,30 @@ def _last_iteration_files(run: RunFolder, label: str, seed: int) -> tuple[Path, 
     return None
 
 
+def near_aperture_levels(run: RunFolder, margin: float = 1.0) -> dict[str, float]:
+    """Per method: the mean injected level ``‖σ²(s)‖`` over every demonstrated state within ``margin`` cm
+    of an aperture, over all seeds and all iterations that injected (k > 1)."""
+    from bdi_ppl.envs import get_layout
+
+    layout = get_layout(run.cfg["task"])
+    out: dict[str, float] = {}
+    for label in run.labels:
+        levels = []
+        for r in run.by_label[label]:
+            folder = run.artifact(label, r["seed"], "")
+            for v in folder.glob("iter*_injected_variance.npy"):
+                k = int(v.stem[4:].split("_")[0])
+                demos = folder / f"iter{k}_demos.npz"
+                if k == 1 or not demos.exists():
+                    continue
+                states, inj = Demonstrations.load(demos).states, np.load(v)
+                near = layout.near_aperture(states, margin=margin)
+                levels.append(np.linalg.norm(inj[near], axis=1))
+        if levels and np.concatenate(levels).size:
+            out[label] = float(np.concatenate(levels).mean())
+    return out
+
+
 def main(args) -> dict:
     run = RunFolder(args.run_folder)
     data: dict = {"variance_along": {}, "injected": {}}
@@ -64,6 +88,11 @@ def main(args) -> dict:
             data["injected"][label] = level
             ax[1, 1].plot(level, color=color, label=label)
             break
+    data["near_aperture"] = near_aperture_levels(run)
+    mh, mg = data["near_aperture"].get(run.find("MHGP-BDI")), data["near_aperture"].get(run.find("MGP-BDI"))
+    if mh is not None and mg is not None and mg > 0:
+        data["near_aperture_ratio"] = mh / mg
+        ax[1, 1].set_title(f"within 1 cm of an aperture: MHGP-BDI / MGP-BDI = {mh / mg:.0%}")
     ax[1, 0].legend(fontsize=7)
     ax[1, 1].set_xlabel("time step")
     ax[1, 1].set_ylabel("injected disturbance ‖σ²(s)‖ (xy)")
