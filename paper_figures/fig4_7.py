@@ -27,6 +27,7 @@ def main(args) -> dict:
             n = min(len(c) for c in curves)
             arr = np.array([[p[1] for p in c[:n]] for c in curves])
             data["curves"][label] = (np.array([p[0] for p in curves[0][:n]]), arr.mean(0), arr.std(0))
+    for label in run.labels:
         if ref and label != ref:
             data["p_values"][label] = welch_p(data["demo_success"][label], data["demo_success"][ref])
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
