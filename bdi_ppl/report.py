@@ -71,10 +71,12 @@ def summary_table(cfg: dict[str, Any], results: list[dict[str, Any]]) -> str:
         rs = groups[label]
         demo, auto = [r["onpolicy_success"] for r in rs], [r["autonomous_success"] for r in rs]
         ref_rs = groups.get(ref, [])
+        expert_only = rs[0]["method"] == "BC"  # BC's "episodes" are the expert's own: no on-policy demo
         p_demo = welch_p(demo, [r["onpolicy_success"] for r in ref_rs]) if label != ref else float("nan")
         p_auto = welch_p(auto, [r["autonomous_success"] for r in ref_rs]) if label != ref else float("nan")
-        ptxt = "—" if label == ref else f"{p_demo:.2g}{_stars(p_demo)} / {p_auto:.2g}{_stars(p_auto)}"
-        demo_txt = "n/a (expert only)" if rs[0]["method"] == "BC" else mean_std(demo)
+        p_demo_txt = "—" if expert_only else f"{p_demo:.2g}{_stars(p_demo)}"
+        ptxt = "—" if label == ref else f"{p_demo_txt} / {p_auto:.2g}{_stars(p_auto)}"
+        demo_txt = "n/a (expert only)" if expert_only else mean_std(demo)
         lines.append(f"| {label} | {len(rs)} | {demo_txt} | {mean_std(auto)} | "
                      f"{np.mean([r['interventions'] for r in rs]):.1f} | "
                      f"{np.mean([r['expert_actions'] for r in rs]):.0f} | {ptxt} |")
