@@ -1,7 +1,7 @@
 """Figure 3.3: normalised policy uncertainty and precision maps from the initial policy, and on-policy
 trajectories of DAgger, EnsembleDAgger and DP-OnIL with expert (red) / auto (blue) mode.
 
->>> # python paper_figures/fig3_3.py runs/ch3_aperture --out fig3_3.png
+>>> # python -m paper_figures.fig3_3 runs/ch3_aperture --out fig3_3.png
 """
 
 from __future__ import annotations

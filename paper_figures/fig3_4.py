@@ -1,6 +1,6 @@
 """Figure 3.4: vector fields and test trajectories of the policies learned by BC and DP-OnIL.
 
->>> # python paper_figures/fig3_4.py runs/ch3_aperture --out fig3_4.png
+>>> # python -m paper_figures.fig3_4 runs/ch3_aperture --out fig3_4.png
 """
 
 from __future__ import annotations

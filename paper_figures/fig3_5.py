@@ -2,7 +2,7 @@
 expert actions (Welch t-test markers against DP-OnIL_UCB); (b) for a χ sweep, both performances vs χ with
 the squared correlation r² between log10 χ and each performance.
 
->>> # python paper_figures/fig3_5.py runs/ch3_aperture --out fig3_5.png
+>>> # python -m paper_figures.fig3_5 runs/ch3_aperture --out fig3_5.png
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Figure 4.5 (b)(c): predictive distribution of the x-action at the start state (bimodal for the mixture,
 unimodal for one GP) and test trajectories of multi- vs uni-modal policies.
 
->>> # python paper_figures/fig4_5.py runs/ch4_wall_wide --out fig4_5.png
+>>> # python -m paper_figures.fig4_5 runs/ch4_wall_wide --out fig4_5.png
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 (norm of the xy variance); (c) a demonstration under state-dependent (MHGP-BDI) vs state-independent
 (MGP-BDI) disturbance and (d) the injected level along it.
 
->>> # python paper_figures/fig4_6.py runs/ch4_wall_complex --out fig4_6.png
+>>> # python -m paper_figures.fig4_6 runs/ch4_wall_complex --out fig4_6.png
 """
 
 from __future__ import annotations

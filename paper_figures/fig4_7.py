@@ -1,6 +1,6 @@
 """Figure 4.7: demonstration success (bars, final iteration) and task performance vs number of trajectories.
 
->>> # python paper_figures/fig4_7.py runs/ch4_wall_wide --out fig4_7.png
+>>> # python -m paper_figures.fig4_7 runs/ch4_wall_wide --out fig4_7.png
 """
 
 from __future__ import annotations

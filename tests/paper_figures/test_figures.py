@@ -45,3 +45,17 @@ def test_r_squared():
 
     assert r_squared(np.arange(5), 2 * np.arange(5) + 1) == pytest.approx(1.0)
     assert np.isnan(r_squared(np.arange(5), np.ones(5)))
+
+
+@pytest.mark.parametrize("study", ["ch3_aperture", "ch4_wall_wide"])
+def test_compare_table(quick_study, tmp_path, study):
+    from paper_figures import compare
+
+    out = tmp_path / "compare.md"
+    data = compare.main(argparse.Namespace(run_folder=str(quick_study(study)), out=str(out)))
+    text = out.read_text()
+    assert text == data["table"] + "\n"
+    if study == "ch3_aperture":
+        assert "| DP-OnIL_UCB |" in text and "| 96 |" in text  # the thesis's number beside ours
+    else:
+        assert "| MHGP-BDI |" in text and "Thesis:" in text

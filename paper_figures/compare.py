@@ -1,0 +1,66 @@
+"""The measured table beside the thesis's numbers (the ``[thesis]`` table of a study config).
+
+>>> # python -m paper_figures.compare runs/ch3_aperture --out compare.md
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bdi_ppl.report import mean_std, welch_p
+from paper_figures._common import RunFolder, parser
+
+
+def _pct(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.0f}"
+
+
+def main(args) -> dict:
+    run = RunFolder(args.run_folder)
+    thesis = run.cfg.get("thesis", {})
+    rows, data = [], {}
+    if run.cfg["loop"] == "onpolicy":
+        ref = run.find("DP-OnIL_UCB")
+        head = ("| method | on-policy demo success % (measured) | thesis | robot-autonomous % (measured) | thesis | "
+                f"interventions | p vs {ref} (demo / auto) |\n|---|---|---|---|---|---|---|")
+        for label in run.labels:
+            rs = run.by_label[label]
+            demo, auto = [r["onpolicy_success"] for r in rs], [r["autonomous_success"] for r in rs]
+            expert_only = rs[0]["method"] == "BC"
+            if ref and label != ref:
+                pd = "—" if expert_only else f"{welch_p(demo, [r['onpolicy_success'] for r in run.by_label[ref]]):.2g}"
+                pa = f"{welch_p(auto, [r['autonomous_success'] for r in run.by_label[ref]]):.2g}"
+                p = f"{pd} / {pa}"
+            else:
+                p = "—"
+            m = rs[0]["method"]
+            rows.append(f"| {label} | {'n/a (expert only)' if expert_only else mean_std(demo)} | "
+                        f"{_pct(thesis.get('onpolicy_success', {}).get(m))} | {mean_std(auto)} | "
+                        f"{_pct(thesis.get('autonomous_success', {}).get(m))} | "
+                        f"{np.mean([r['interventions'] for r in rs]):.0f} | {p} |")
+            data[label] = {"demo": demo, "auto": auto}
+    else:
+        head = ("| method | demo success % (final, 10 attempts) | task performance % | learning failures |"
+                "\n|---|---|---|---|")
+        for label in run.labels:
+            rs = run.by_label[label]
+            ok = [r for r in rs if not r["learning_failure"]]
+            rows.append(f"| {label} | {mean_std([r['final_demo_success'] for r in ok])} | "
+                        f"{mean_std([r['test_performance'] for r in ok])} | "
+                        f"{sum(r['learning_failure'] for r in rs)}/{len(rs)} |")
+            data[label] = ok
+    table = head + "\n" + "\n".join(rows)
+    if "summary" in thesis:
+        table += f"\n\nThesis: {thesis['summary']}."
+    print(table)
+    if args.out:
+        Path(args.out).write_text(table + "\n")
+    data["table"] = table
+    return data
+
+
+if __name__ == "__main__":
+    main(parser(__doc__).parse_args(sys.argv[1:]))
