@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import arviz as az
 import numpy as np
+import pyro
 import pyro.poutine as poutine
 import torch
 
@@ -71,7 +72,7 @@ def to_inference_data(model, num_samples: int = 200, seed: int | None = 0) -> az
     guide = model.hyper_guide()
     if guide is not None:
         draws: dict[str, list[np.ndarray]] = {}
-        with torch.no_grad():
+        with torch.no_grad(), pyro.settings.context(module_local_params=True):  # no global param store
             for _ in range(K):
                 tr = poutine.trace(guide).get_trace()
                 for name, site in tr.nodes.items():

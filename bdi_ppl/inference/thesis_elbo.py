@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import pyro
 import pyro.poutine as poutine
 import torch
 from pyro.infer import ELBO
@@ -117,7 +118,8 @@ class ThesisELBO(ELBO):
         """``−(bound + log prior of latent hyperparameters)``, differentiable."""
         mod = self._module(model)
         hyper_guide = mod.hyper_guide()
-        with torch.enable_grad():
+        # the hyper-guide is a PyroModule: outside this context its parameters would go to Pyro's global store
+        with torch.enable_grad(), pyro.settings.context(module_local_params=True):
             if hyper_guide is None:
                 return -mod._bound().total
             guide_tr = poutine.trace(hyper_guide).get_trace()

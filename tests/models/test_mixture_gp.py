@@ -184,3 +184,24 @@ def test_max_points_thins():
     S, A = two_branches(50)
     m = MHGP(2, max_points=40, max_iter=2).fit(S, A)
     assert m.posterior().resp.shape[0] == 40
+
+
+def test_no_global_param_store_with_priors():
+    """Priors make a hyper-guide (an AutoDelta); fitting, the ThesisELBO and ArviZ export must keep its
+    parameters local to the module, never in Pyro's global store."""
+    import pyro
+    import pyro.distributions as dist
+    import torch
+    from pyro.nn import PyroSample
+
+    from bdi_ppl.inference import ThesisELBO
+
+    pyro.clear_param_store()
+    rng = np.random.default_rng(0)
+    S = rng.uniform(0, 3, (30, 1))
+    m = MHGP(num_components=2, seed=0, max_iter=2)
+    m.beta = PyroSample(dist.Gamma(torch.tensor(2.0, dtype=torch.float64), 0.1))
+    m.fit(S, np.sin(S))
+    ThesisELBO().differentiable_loss(m.model, m.guide)
+    m.to_inference_data(num_samples=5)
+    assert list(pyro.get_param_store().keys()) == []
