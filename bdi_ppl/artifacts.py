@@ -56,9 +56,9 @@ class ArtifactSaver:
         if self.loop == "disturbance":
             payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
             np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])
-            model = getattr(policy, "model", None)
-            if model is not None and hasattr(model, "predict"):
-                pred = model.predict(self._start_state()[None, :])
+            mixture = getattr(policy, "mixture", None)  # MHGP policies: every component, not just the selected one
+            if mixture is not None:
+                pred = mixture(self._start_state()[None, :])
                 np.savez(self.folder / "start_prediction.npz", mean=pred.mean[:, 0], var=pred.var[:, 0],
                          weights=pred.weights, iteration=k)
             else:

@@ -345,6 +345,10 @@ class MHGPPolicy:
         """Action ``[D]``: the selected component's predictive mean (4.31, 4.34)."""
         return self._p.act(state)
 
+    def mixture(self, states: np.ndarray) -> MHGPPrediction:
+        """The full prediction record (every component's mean and variance, weights, disturbance)."""
+        return self._p.predict(states)
+
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance ``[N, D]`` of the selected component (4.31, 4.32)."""
         pr = self._p.predict(states)

@@ -24,6 +24,12 @@ def test_figure_script(quick_study, tmp_path, module, study):
     if module == "fig4_5":
         dens = data["MHGP-BDI"]
         assert np.all(dens >= 0) and dens.max() > 0
+        from paper_figures._common import RunFolder
+
+        run = RunFolder(quick_study(study))
+        with np.load(run.artifact("MHGP-BDI", 0, "start_prediction.npz")) as z:
+            assert z["mean"].shape == (5, 2) and z["weights"].shape == (5,)  # every component, not one
+            assert abs(z["weights"].sum() - 1.0) < 1e-6
     if module == "fig3_3":
         assert data["uncertainty"].min() == 0.0 and data["uncertainty"].max() == 1.0
         assert "precision" in data
