@@ -22,6 +22,18 @@ def mixture_density(x: np.ndarray, mean: np.ndarray, var: np.ndarray, weights: n
             / np.sqrt(2 * np.pi * v[:, None])).sum(0)
 
 
+def _seed_with_components(run: RunFolder, label: str) -> int | None:
+    """The first seed whose saved start prediction holds every mixture component (older run folders
+    saved only the selected one)."""
+    for r in sorted(run.by_label[label], key=lambda r: r["seed"]):
+        path = run.artifact(label, r["seed"], "start_prediction.npz")
+        if path.exists():
+            with np.load(path) as z:
+                if z["mean"].shape[0] > 1:
+                    return r["seed"]
+    return None
+
+
 def main(args) -> dict:
     run = RunFolder(args.run_folder)
     multi = run.find("MHGP-BDI", "MGP-BDI", "MGP-BC")
@@ -32,7 +44,8 @@ def main(args) -> dict:
     for label, style in ((multi, "-"), (uni, "--")):
         if label is None:
             continue
-        seed = run.first_seed_with(label, "start_prediction.npz")
+        seed = _seed_with_components(run, label) if label == multi else None
+        seed = seed if seed is not None else run.first_seed_with(label, "start_prediction.npz")
         if seed is None:
             continue
         with np.load(run.artifact(label, seed, "start_prediction.npz")) as z:
