@@ -220,8 +220,8 @@ class MHGP(PyroModule):
             S, A = S[keep], A[keep]
         N, D = A.shape
         M = self.num_components
-        self._S = torch.as_tensor(S, dtype=_DT)
-        self._A = torch.as_tensor(A, dtype=_DT)
+        self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
+        self._A = torch.tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
         ls0 = float(max(abs(S.max() - S.min()), 1e-6))
         free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
