@@ -268,8 +268,8 @@ def add_demo_step(name: str, fn: DemoStep) -> None:
 def run_demo(out: str | Path = "runs/demo", seed: int = 0, quick: bool = True, *,
              steps: Sequence[str] | None = None) -> DemoContext:
     """Run the demo steps (all, or those named in ``steps``), print their tables, and write
-    ``out/summary.md`` next to the figures. With ``quick=True`` the expert steps take about half a
-    minute and the two quick studies a few minutes."""
+    ``out/summary.md`` next to the figures. With ``quick=True`` the whole demo took 83 s on this project's
+    2-core machine (``time make demo`` with ``.venv`` in place; the two quick studies are 65 s of it)."""
     known = [n for n, _ in DEMO_STEPS]
     if steps is not None:
         bad = sorted(set(steps) - set(known))
