@@ -77,7 +77,6 @@ class ArtifactSaver:
                 np.savez(self.folder / "maps.npz", **arrays)
             if "episodes" in payload:
                 payload["episodes"].save(self.folder / f"iter{k}_episodes.npz")
-        self._last_policy = policy
 
     def finish(self, result: Any) -> None:
         """Save the final policy's test trajectories, variance along them and vector field."""

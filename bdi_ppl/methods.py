@@ -119,9 +119,7 @@ class GPMethod:
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
 
-        p = dict(self.params)
-        inject = p.pop("inject")
-        self.inject = inject
+        p = {k: v for k, v in self.params.items() if k != "inject"}  # `inject` is the loop's, not the model's
         model = MHGP(seed=_seed_of(rng), **p)
         model.fit(demos.states, demos.actions)
         return model.as_policy()

@@ -11,7 +11,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from bdi_ppl.data import Demonstrations
 from bdi_ppl.protocols import Policy
 from bdi_ppl.seeding import child_seed
 
@@ -83,8 +82,3 @@ def Timer() -> Iterator[list[float]]:
         yield out
     finally:
         out[0] = time.perf_counter() - start
-
-
-def episode_outcomes(demos: Demonstrations) -> np.ndarray:
-    """Per-episode success of a record (bool ``[E]``), for the episodes present in it."""
-    return demos.success[np.unique(demos.episode)]

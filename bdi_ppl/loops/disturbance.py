@@ -54,7 +54,7 @@ class DisturbanceLoopConfig:
     :param final_attempts: demonstration attempts with the final disturbance, no data kept (Fig 4.7 a/c).
     :param test_episodes: robot-autonomous test episodes per evaluation (test start noise).
     :param test_every_iteration: evaluate after every iteration (Fig 4.7 b/d) or only at the end.
-    :param max_attempts: hard cap on attempts in one iteration (a guard; the >5 rule fires first).
+    :param keep_test_trajectories: state sequences of the first test episodes kept for figures.
     """
 
     num_iterations: int = 6
