@@ -61,7 +61,7 @@ def wall_demos(n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0) -> dict:
-    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_svi, torch_threads
+    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
     S, A = wall_demos(N, seed)
@@ -71,7 +71,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0) -> dict:
     fit_time = time.perf_counter() - t0
     n_loops = len(model.history)
     # one extra optimisation loop at the converged state, timed on its own
-    svi = make_svi(model)
+    svi = make_engine(model)
     t0 = time.perf_counter()
     with torch_threads(default_threads(N)):
         e_step(model)

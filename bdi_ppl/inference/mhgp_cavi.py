@@ -3,7 +3,8 @@ r"""Closed-form coordinate updates of the MHGP variational factors (B.2)–(B.14
 Each update is exact coordinate ascent on the bound, so the bound never decreases across them
 (``prune_tol = 0``); :math:`q(\mathbf f)` is always the optimum (B.2)–(B.4) for the current
 responsibilities and :math:`q(\mathbf g)` and is held implicitly as the Cholesky factors of
-:func:`~bdi_ppl.inference.mhgp_terms.f_factor`.
+:func:`~bdi_ppl.inference.mhgp_terms.f_factor` (or the low-rank factors of
+:mod:`~bdi_ppl.inference.mhgp_lowrank`).
 
 Pruning: after the :math:`q(\mathbf Z)` update, responsibilities below ``prune_tol`` are set to
 exactly zero and the row renormalised. The result is still a valid :math:`q(\mathbf Z)` and the
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from bdi_ppl.inference.mhgp_terms import QG, FFactor, expected_log_pi, f_marginals
+from bdi_ppl.inference.mhgp_terms import QG, expected_log_pi
 
 __all__ = ["update_resp", "update_sticks", "expected_sq_residual", "DEFAULT_PRUNE_TOL"]
 
@@ -25,20 +26,19 @@ __all__ = ["update_resp", "update_sticks", "expected_sq_residual", "DEFAULT_PRUN
 DEFAULT_PRUNE_TOL = 1e-10
 
 
-def expected_sq_residual(Kf: torch.Tensor, A: torch.Tensor, factors: list[FFactor]) -> torch.Tensor:
+def expected_sq_residual(A: torch.Tensor, factors: list) -> torch.Tensor:
     r""":math:`\mathbb E_{q(f)}[(a_{nd} - f^{(m,d)}_n)^2] = (a_{nd} - \mu_{f,nd}^{(m)})^2 + C^{(m,d)}_{nn}`,
-    ``[N, M, D]``."""
+    ``[N, M, D]`` (dense or low-rank factors: each provides ``marginals()``)."""
     out = []
-    for m, fac in enumerate(factors):
-        mean, var = f_marginals(Kf[m], fac)
+    for fac in factors:
+        mean, var = fac.marginals()
         out.append((A - mean) ** 2 + var)
     return torch.stack(out, dim=1)
 
 
 def update_resp(
-    Kf: torch.Tensor,
     A: torch.Tensor,
-    factors: list[FFactor],
+    factors: list,
     qg: QG,
     beta_a: torch.Tensor,
     beta_b: torch.Tensor,
@@ -58,7 +58,7 @@ def update_resp(
 
     :returns: ``[N, M]`` new responsibilities (pruned at ``prune_tol``, rows sum to one).
     """
-    esr = expected_sq_residual(Kf, A, factors)  # [N, M, D]
+    esr = expected_sq_residual(A, factors)  # [N, M, D]
     log_rho = expected_log_pi(beta_a, beta_b) - 0.5 * (qg.e_inv[:, None, :] * esr).sum(-1)
     r = torch.softmax(log_rho, dim=1)
     if prune_tol > 0:

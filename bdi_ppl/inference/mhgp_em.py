@@ -5,12 +5,14 @@ r"""Algorithm 4's inner loops for :class:`~bdi_ppl.models.MHGP`: variational EM.
     while L(q, Ω') not converged:                      # outer loop, max_iter guard
         while L(q, Ω') not converged:                  # E-step, closed form (B.2)–(B.14)
             q(f) (factors)  →  q(Z)  →  q(v)
-        Ω' ← Ω' + m_steps Adam steps on ThesisELBO     # M-step through pyro.infer.SVI
+        Ω' ← Ω' + m_steps L-BFGS iterations on ThesisELBO   # M-step (or Adam through pyro.infer.SVI)
 
-The E-step reuses the component factors of the bound evaluation of the previous sweep for the next
-``q(Z)`` update (one factorisation per sweep), prunes responsibilities below ``prune_tol`` (exact for
-the truncated ``q(Z)``; empty components are skipped), and the M-step optimiser keeps its state
-between loops (warm start).
+The E-step first chooses the Nyström pivots (inducing inputs, ``mhgp_lowrank``) for the current
+hyperparameters, then reuses the component factors of the bound evaluation of the previous sweep for
+the next ``q(Z)`` update (one factorisation per sweep) and prunes responsibilities below ``prune_tol``
+(exact for the truncated ``q(Z)``; empty components are skipped). The M-step is safeguarded (an M-step
+that would lower the objective is undone), so the bound never decreases across loops except by the
+change of pivots at the next E-step (bounded by the low-rank tolerance).
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ import torch
 from tqdm.auto import tqdm
 
 from bdi_ppl.inference.mhgp_cavi import expected_sq_residual, update_resp, update_sticks
-from bdi_ppl.inference.mhgp_terms import qg_moments
 from bdi_ppl.inference.thesis_elbo import BoundValue, ThesisELBO, collapsed_bound
 
-__all__ = ["e_step", "m_step", "run_em", "make_svi", "mark_parameters", "torch_threads", "default_threads"]
+__all__ = [
+    "e_step", "m_step", "run_em", "make_engine", "make_svi", "LBFGSEngine", "mark_parameters", "torch_threads",
+    "default_threads",
+]
 
 
 def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tuple[BoundValue, int]:
@@ -38,15 +42,16 @@ def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tu
     max_sweeps = model.max_e_sweeps if max_sweeps is None else max_sweeps
     tol = model.e_tol if tol is None else tol
     A = model._A
+    model.refresh_pivots()  # inducing inputs for the current hyperparameters (fixed for the M-step)
     with torch.no_grad(), model._hyper_values():
-        Kf = model._gram_f()
+        Kf = model._grams_f()
         qg = model._qg()
         beta = model.beta
         bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
         sweeps = 0
         for sweeps in range(1, max_sweeps + 1):  # noqa: B007
             old = float(bv.total)
-            model.r = update_resp(Kf, A, bv.factors, qg, model.beta_a, model.beta_b, model.prune_tol)
+            model.r = update_resp(A, bv.factors, qg, model.beta_a, model.beta_b, model.prune_tol)
             model.beta_a, model.beta_b = update_sticks(model.r, beta)
             bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
             if abs(float(bv.total) - old) <= tol * abs(old):
@@ -75,9 +80,9 @@ def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
         return False
     A = model._A
     with torch.no_grad(), model._hyper_values():
-        Kf, Kg, beta = model._gram_f(), model._gram_g(), model.beta
+        Kf, beta = model._grams_f(), model.beta
         qg = model._qg()
-        esr = expected_sq_residual(Kf, A, bv.factors)  # [N, M, D]
+        esr = expected_sq_residual(A, bv.factors)  # [N, M, D]
         target = 0.5 * qg.e_inv * (model.r[:, :, None] * esr).sum(1)
         log_lam = torch.log(model.Lambda)
         step = torch.log(target.clamp_min(1e-12)) - log_lam
@@ -86,7 +91,7 @@ def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
         for _ in range(max_halvings + 1):
             lam = torch.exp(log_lam + rho * step)
             value = float(collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b,
-                                          qg_moments(Kg, lam, model.mu0), beta).total)
+                                          model._qg(Lambda=lam), beta).total)
             if value > old:
                 model.Lambda = lam
                 return True
@@ -94,15 +99,89 @@ def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
     return False
 
 
-def m_step(model, svi: pyro.infer.SVI, steps: int | None = None) -> float:
-    """``steps`` gradient steps of :class:`ThesisELBO` on Ω' (the factors stay fixed)."""
+class LBFGSEngine:
+    """The default M-step engine: ``torch.optim.LBFGS`` (strong-Wolfe line search) on
+    ``ThesisELBO().differentiable_loss(model.model, model.guide)`` — the pattern Pyro documents for
+    optimisers that need a closure, which ``SVI.step`` cannot pass.
+
+    Why not Adam: Adam moves every λ_n by about ``lr`` per step whatever its gradient, and
+    ``μ_g = K_g(λ − ½) + μ0`` sums those moves over a kernel row (``≈ N`` entries at the initial
+    lengthscale), so the first M-steps overshoot and the bound collapses (measured on the benchmark
+    data, N = 1400, M = 10: −95 → −94 147 after two loops). The curvature pairs of L-BFGS capture that
+    coupling. The optimiser's memory is reset every M-step (the E-step changes the objective).
+    """
+
+    def __init__(self, model, lr: float = 1.0) -> None:
+        self.model, self.lr = model, lr
+        self.loss_fn = ThesisELBO().differentiable_loss
+
+    def params(self) -> list[torch.nn.Parameter]:
+        guide = self.model.hyper_guide()
+        extra = list(guide.parameters()) if guide is not None else []
+        return [p for p in self.model.parameters() if p.requires_grad] + extra
+
+    def loss(self) -> torch.Tensor:
+        with pyro.settings.context(module_local_params=True):
+            return self.loss_fn(self.model.model, self.model.guide)
+
+    def run(self, steps: int) -> None:
+        opt = torch.optim.LBFGS(self.params(), lr=self.lr, max_iter=steps, history_size=20,
+                                line_search_fn="strong_wolfe")
+
+        def closure():
+            opt.zero_grad()
+            loss = self.loss()
+            loss.backward()
+            return loss
+
+        opt.step(closure)
+
+
+def make_engine(model):
+    """The M-step engine of ``model.optimizer``: :class:`LBFGSEngine` (``"lbfgs"``) or
+    ``pyro.infer.SVI`` with ``pyro.optim.Adam`` (``"adam"``, warm-started across loops)."""
+    if model.optimizer == "lbfgs":
+        return LBFGSEngine(model, lr=1.0 if model.lr is None else model.lr)
+    return make_svi(model)
+
+
+def _objective(model, engine) -> float:
+    """The M-step objective (bound + log prior of latent hyperparameters) at the current values."""
+    with torch.no_grad():
+        if isinstance(engine, LBFGSEngine):
+            return -float(engine.loss())
+        with pyro.settings.context(module_local_params=True):
+            return -float(engine.evaluate_loss())
+
+
+def m_step(model, engine, steps: int | None = None) -> float:
+    """One M-step on Ω' (the factors stay fixed): ``steps`` L-BFGS iterations or Adam steps of
+    :class:`ThesisELBO`. Safeguarded: if the objective ends lower (or not finite), the
+    hyperparameters are restored, so the bound never decreases across an M-step.
+
+    :returns: the objective after the M-step.
+    """
     steps = model.m_steps if steps is None else steps
-    loss = float("nan")
     mark_parameters(model)
-    with pyro.settings.context(module_local_params=True):
-        for _ in range(steps):
-            loss = svi.step()
-    return -loss
+    params = engine.params() if isinstance(engine, LBFGSEngine) else None
+    if params is None:
+        guide = model.hyper_guide()
+        params = list(model.parameters()) + (list(guide.parameters()) if guide is not None else [])
+    saved = [p.detach().clone() for p in params]
+    before = _objective(model, engine)
+    if isinstance(engine, LBFGSEngine):
+        engine.run(steps)
+    else:
+        with pyro.settings.context(module_local_params=True):
+            for _ in range(steps):
+                engine.step()
+    after = _objective(model, engine)
+    if not (after >= before):  # also catches NaN
+        with torch.no_grad():
+            for p, v in zip(params, saved, strict=True):
+                p.copy_(v)
+        after = before
+    return after
 
 
 def mark_parameters(model) -> None:
@@ -117,7 +196,8 @@ def mark_parameters(model) -> None:
 def make_svi(model) -> pyro.infer.SVI:
     """The M-step engine: ``SVI(model.model, model.guide, Adam(lr), loss=ThesisELBO())``."""
     mark_parameters(model)
-    return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": model.lr}), loss=ThesisELBO())
+    lr = 0.05 if model.lr is None else model.lr
+    return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": lr}), loss=ThesisELBO())
 
 
 @contextmanager
@@ -149,7 +229,7 @@ def run_em(model) -> list[float]:
 
 
 def _run_em(model) -> list[float]:
-    svi = make_svi(model)
+    svi = make_engine(model)
     prev = None
     bar = tqdm(range(model.max_iter), disable=not model.progress, desc="MHGP fit", leave=False)
     for _ in bar:

@@ -114,7 +114,10 @@ class QG:
     :ivar var: ``[N, D]`` :math:`\\mathrm{diag}\\,\\Sigma_g`.
     :ivar e_inv: ``[N, D]`` :math:`\\mathbb E[e^{-g}] = e^{-\\mu_g + \\sigma^2_g/2}`.
     :ivar kl: ``[D]`` :math:`\\mathrm{KL}(q(g_d)\\|p(g_d))` (zeros when homoscedastic).
-    :ivar L: ``[D, N, N]`` ``chol(I + Λ½ K_g Λ½)`` or ``None`` (homoscedastic).
+    :ivar L: ``[D, N, N]`` ``chol(I + Λ½ K_g Λ½)`` (dense path), else ``None``.
+    :ivar lam: ``[N, D]`` the Λ used (heteroscedastic), else ``None``.
+    :ivar ny, LR, w, Utu: the Nyström split and its Woodbury factors (low-rank path,
+        :func:`~bdi_ppl.inference.mhgp_lowrank.lowrank_qg`), else ``None``.
     """
 
     mean: torch.Tensor
@@ -122,6 +125,34 @@ class QG:
     e_inv: torch.Tensor
     kl: torch.Tensor
     L: torch.Tensor | None = None
+    lam: torch.Tensor | None = None
+    ny: object | None = None
+    LR: torch.Tensor | None = None
+    w: torch.Tensor | None = None
+    Utu: torch.Tensor | None = None
+
+    def predictive(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(basis [nb], coef [D, nb], Q [D, nb, nb])`` so that at a new input
+        ``μ_g* = k_*·coef + μ0`` and ``σ²_g* = k** − kᵀ Q k`` (4.28, 4.29) (heteroscedastic only)."""
+        if self.ny is not None:
+            from bdi_ppl.inference.mhgp_lowrank import lowrank_qg_predictive
+
+            return lowrank_qg_predictive(self)
+        sl = self.lam.T.sqrt()  # [D, N]
+        P = torch.cholesky_inverse(self.L)
+        basis = torch.arange(self.lam.shape[0])
+        return basis, (self.lam - 0.5).T, sl[:, :, None] * P * sl[:, None, :]
+
+    def dense_cov(self, Kg: torch.Tensor) -> torch.Tensor:
+        """Full covariance ``[D, N, N]`` of :math:`q(\\mathbf g)` (``Kg`` the exact prior Gram)."""
+        if self.ny is not None:
+            from bdi_ppl.inference.mhgp_lowrank import lowrank_qg_cov
+
+            return lowrank_qg_cov(self, Kg)
+        sl = self.lam.T.sqrt()
+        P = torch.cholesky_inverse(self.L)
+        KS = Kg * sl[:, None, :]  # K Λ½, [D, N, N]
+        return Kg - KS @ P @ KS.mT
 
 
 def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor, fast: bool = True) -> QG:
@@ -166,7 +197,7 @@ def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor, fast: 
     mean = Ku + mu0
     kl = 0.5 * (logdet - N + diagP.sum(-1) + (u * Ku).sum(0))
     var = var.T
-    return QG(mean=mean, var=var, e_inv=torch.exp(-mean + 0.5 * var), kl=kl, L=L)
+    return QG(mean=mean, var=var, e_inv=torch.exp(-mean + 0.5 * var), kl=kl, L=L, lam=Lambda)
 
 
 def qg_homoscedastic(noise: torch.Tensor, N: int) -> QG:
@@ -186,6 +217,7 @@ class FFactor:
     :ivar alpha: ``[D, N_m]`` ``B½ (I + B½ K B½)⁻¹ B½ a`` (so the posterior mean anywhere is
         ``k(·, S_A) @ alpha``).
     :ivar term: scalar, the collapsed bound term summed over ``d``.
+    :ivar K: ``[N, N]`` the component's prior Gram (jitter included).
     """
 
     idx: torch.Tensor
@@ -193,6 +225,30 @@ class FFactor:
     L: torch.Tensor
     alpha: torch.Tensor
     term: torch.Tensor
+    K: torch.Tensor
+
+    def marginals(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Marginal mean and variance ``[N, D]`` at all training inputs (:func:`f_marginals`)."""
+        return f_marginals(self.K, self)
+
+    def predictive(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(basis [n], coef [D, n], Q [D, n, n])``: at a new input the mean is ``k_*·coef`` and the
+        latent variance ``k** − kᵀQk`` with ``Q = B½(I + B½KB½)⁻¹B½`` (4.31, 4.33)."""
+        if self.idx.numel() == 0:
+            D = self.sb.shape[0]
+            return self.idx, self.alpha, self.K.new_zeros(D, 0, 0)
+        P = torch.cholesky_inverse(self.L)
+        return self.idx, self.alpha, self.sb[:, :, None] * P * self.sb[:, None, :]
+
+    def dense_cov(self, K: torch.Tensor | None = None) -> torch.Tensor:
+        """Full covariance ``[D, N, N]`` of the optimal :math:`q(\\mathbf f^{(m)})`."""
+        K = self.K if K is None else K
+        D, N = self.sb.shape[0], K.shape[0]
+        C = K.expand(D, N, N).clone()
+        if self.idx.numel():
+            V = torch.linalg.solve_triangular(self.L, self.sb[:, :, None] * K[self.idx], upper=False)
+            C = C - V.mT @ V
+        return C
 
 
 def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor, fast: bool = True) -> FFactor:
@@ -216,7 +272,7 @@ def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor, fast: bool 
     n = idx.numel()
     if n == 0:
         z = A.new_zeros(D, 0)
-        return FFactor(idx=idx, sb=z, L=A.new_zeros(D, 0, 0), alpha=z, term=A.new_zeros(()))
+        return FFactor(idx=idx, sb=z, L=A.new_zeros(D, 0, 0), alpha=z, term=A.new_zeros(()), K=Kf_m)
     K = Kf_m[idx][:, idx]
     sb = b_m[idx].T.sqrt()  # [D, n]
     eye = torch.eye(n, dtype=K.dtype)
@@ -224,12 +280,12 @@ def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor, fast: bool 
     y = sb * A[idx].T  # [D, n]
     if fast:
         value, L, Cinv_y = gauss_logdet_quad(C, y)
-        return FFactor(idx=idx, sb=sb, L=L, alpha=sb * Cinv_y, term=value.sum())
+        return FFactor(idx=idx, sb=sb, L=L, alpha=sb * Cinv_y, term=value.sum(), K=Kf_m)
     L = torch.linalg.cholesky(C)
     c = torch.linalg.solve_triangular(L, y.unsqueeze(-1), upper=False)
     alpha = sb * torch.linalg.solve_triangular(L.mT, c, upper=True).squeeze(-1)
     term = -0.5 * (c * c).sum() - torch.log(L.diagonal(dim1=-2, dim2=-1)).sum()
-    return FFactor(idx=idx, sb=sb, L=L, alpha=alpha, term=term)
+    return FFactor(idx=idx, sb=sb, L=L, alpha=alpha, term=term, K=Kf_m)
 
 
 def f_marginals(Kf_m: torch.Tensor, fac: FFactor) -> tuple[torch.Tensor, torch.Tensor]:

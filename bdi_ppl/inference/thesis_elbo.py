@@ -23,6 +23,7 @@ import pyro.poutine as poutine
 import torch
 from pyro.infer import ELBO
 
+from bdi_ppl.inference.mhgp_lowrank import Nystrom, lowrank_f_factor
 from bdi_ppl.inference.mhgp_terms import (
     LOG_2PI,
     QG,
@@ -33,7 +34,7 @@ from bdi_ppl.inference.mhgp_terms import (
     z_terms,
 )
 
-__all__ = ["BoundValue", "collapsed_bound", "ThesisELBO"]
+__all__ = ["BoundValue", "collapsed_bound", "component_factor", "ThesisELBO"]
 
 
 @dataclass
@@ -45,8 +46,17 @@ class BoundValue:
     factors: list[FFactor] = field(default_factory=list)
 
 
+def component_factor(gram, A: torch.Tensor, b_m: torch.Tensor, fast: bool = True):
+    """Component ``m``'s optimal q(f) and GP term: dense (``gram`` a ``[N, N]`` tensor,
+    :func:`~bdi_ppl.inference.mhgp_terms.f_factor`) or low-rank (``gram`` a
+    :class:`~bdi_ppl.inference.mhgp_lowrank.Nystrom`, :func:`~bdi_ppl.inference.mhgp_lowrank.lowrank_f_factor`)."""
+    if isinstance(gram, Nystrom):
+        return lowrank_f_factor(gram, A, b_m)
+    return f_factor(gram, A, b_m, fast=fast)
+
+
 def collapsed_bound(
-    Kf: torch.Tensor,
+    Kf,
     A: torch.Tensor,
     r: torch.Tensor,
     beta_a: torch.Tensor,
@@ -57,7 +67,9 @@ def collapsed_bound(
 ) -> BoundValue:
     r"""The bound with :math:`q(\mathbf f)` at its optimum for the given ``r`` and :math:`q(\mathbf g)`.
 
-    :param Kf: ``[M, N, N]`` prior Gram matrices :math:`\mathbf K_f^{(m)}` (jitter included).
+    :param Kf: ``[M, N, N]`` prior Gram matrices :math:`\mathbf K_f^{(m)}` (jitter included), or a
+        sequence of ``M`` per-component Grams, each a ``[N, N]`` tensor or a low-rank
+        :class:`~bdi_ppl.inference.mhgp_lowrank.Nystrom` split (see :func:`component_factor`).
     :param A: ``[N, D]`` actions :math:`\mathbf a^*`.
     :param r: ``[N, M]`` responsibilities (rows sum to one; exact zeros are pruned exactly).
     :param beta_a: ``[M-1]`` :math:`a_m` of :math:`q(v_m)`.
@@ -66,8 +78,8 @@ def collapsed_bound(
     :param beta: scalar stick-breaking concentration :math:`\beta`.
     :param fast: hand-written backward passes for the factors (see ``mhgp_linalg``).
     """
-    M = Kf.shape[0]
-    factors = [f_factor(Kf[m], A, r[:, m : m + 1] * qg.e_inv, fast=fast) for m in range(M)]
+    M = len(Kf)
+    factors = [component_factor(Kf[m], A, r[:, m : m + 1] * qg.e_inv, fast=fast) for m in range(M)]
     f_term = torch.stack([fac.term for fac in factors]).sum()
     lik_const = (-0.5 * LOG_2PI - 0.5 * qg.mean).sum()
     z_term = z_terms(r, expected_log_pi(beta_a, beta_b))

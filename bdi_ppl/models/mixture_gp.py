@@ -63,6 +63,7 @@ from torch.distributions import constraints
 
 from bdi_ppl.inference.mhgp_cavi import DEFAULT_PRUNE_TOL
 from bdi_ppl.inference.mhgp_em import default_threads, mark_parameters, torch_threads
+from bdi_ppl.inference.mhgp_lowrank import lowrank_qg, nystrom, select_pivots
 from bdi_ppl.inference.mhgp_terms import JITTER, QG, qg_homoscedastic, qg_moments
 from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
 from bdi_ppl.models.mixture_gp_init import as_2d as _as_2d
@@ -83,6 +84,13 @@ def _local(fn):
             return fn(self, *args, **kwargs)
 
     return wrapped
+
+
+def _init_to_mean_copy(site) -> torch.Tensor:
+    """``init_to_mean`` returns ``prior.mean.detach()``, which for a Normal *is* the prior's ``loc``
+    tensor: the AutoDelta parameter would share its storage and the in-place optimiser steps would
+    drag the prior along (the log prior then never penalises anything). Copy it."""
+    return init_to_mean(site).clone()
 
 
 def _exp_positive() -> gpytorch.constraints.Positive:
@@ -111,11 +119,21 @@ class MHGP(PyroModule):
     :param tol: :meth:`fit` stops when the bound's relative change between loops is below ``tol``.
     :param e_tol: relative tolerance of the E-step (closed-form sweeps).
     :param max_e_sweeps: max closed-form sweeps per E-step.
-    :param m_steps: gradient steps on :class:`~bdi_ppl.inference.ThesisELBO` per M-step.
-    :param lr: Adam learning rate of the M-step (the optimiser is warm-started across loops).
+    :param m_steps: gradient iterations on :class:`~bdi_ppl.inference.ThesisELBO` per M-step (L-BFGS
+        iterations, or Adam steps).
+    :param optimizer: the M-step optimiser, ``"lbfgs"`` (default; ``mhgp_em.LBFGSEngine``, strong-Wolfe
+        line search, memory reset each M-step) or ``"adam"`` (``pyro.infer.SVI`` + ``pyro.optim.Adam``,
+        warm-started across loops). Either way an M-step that would lower the objective is undone.
+    :param lr: learning rate (``None``: 1 for L-BFGS, 0.05 for Adam).
     :param prune_tol: responsibilities below this are set to 0 (exact pruning; ``0`` disables).
     :param max_points: if set and ``N > max_points``, :meth:`fit` keeps ``max_points`` evenly spaced
         rows (trajectory data is highly redundant). Default ``None``: all points (faithful).
+    :param rank_tol: Nyström low-rank path (``mhgp_lowrank``): inducing inputs are pivoted training inputs,
+        chosen per kernel until the residual trace of its jitter-free Gram is at most ``rank_tol · max k_nn``;
+        the bound is then a lower bound of the exact one (Titsias), equal when the residual is zero.
+        ``0``: always the exact dense path. A kernel that would need more than ``N/3`` pivots uses the
+        dense path.
+    :param lowrank_min_points: use the dense (exact) path below this many points.
     :param init: initial responsibilities, ``"kmeans"`` (default) or ``"random"`` (see ``mixture_gp_init.init_resp``).
     :param num_threads: torch intra-op threads while the model computes (``None``: 1, see
         ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
@@ -137,10 +155,13 @@ class MHGP(PyroModule):
         tol: float = 1e-4,
         e_tol: float = 1e-5,
         max_e_sweeps: int = 5,
-        m_steps: int = 5,
-        lr: float = 0.05,
+        m_steps: int = 10,
+        optimizer: str = "lbfgs",
+        lr: float | None = None,
         prune_tol: float = DEFAULT_PRUNE_TOL,
         max_points: int | None = None,
+        rank_tol: float = 1e-8,
+        lowrank_min_points: int = 256,
         init: str = "kmeans",
         num_threads: int | None = None,
         lambda_fixed_point: bool = False,
@@ -150,8 +171,15 @@ class MHGP(PyroModule):
             self._init(num_components, heteroscedastic, kernel, noise_kernel, beta)
         self.seed = seed
         self.max_iter, self.tol, self.e_tol, self.max_e_sweeps = int(max_iter), tol, e_tol, int(max_e_sweeps)
-        self.m_steps, self.lr, self.prune_tol = int(m_steps), lr, prune_tol
+        if optimizer not in ("lbfgs", "adam"):
+            raise ValueError(f"optimizer must be 'lbfgs' or 'adam'; got {optimizer!r}")
+        self.m_steps, self.optimizer, self.lr, self.prune_tol = int(m_steps), optimizer, lr, prune_tol
         self.max_points, self.progress, self.init = max_points, progress, init
+        if rank_tol < 0:
+            raise ValueError(f"rank_tol must be >= 0; got {rank_tol}")
+        self.rank_tol, self.lowrank_min_points = float(rank_tol), int(lowrank_min_points)
+        self._piv_f: list[torch.Tensor | None] | None = None
+        self._piv_g: torch.Tensor | None = None
         self.num_threads = num_threads
         self.lambda_fixed_point = bool(lambda_fixed_point)
         self._S: torch.Tensor | None = None
@@ -244,6 +272,7 @@ class MHGP(PyroModule):
             self.beta_a, self.beta_b = update_sticks(r, self.beta.detach())
         self._predictor = None
         self.history = []
+        self.refresh_pivots()
         mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
         return self
 
@@ -265,7 +294,7 @@ class MHGP(PyroModule):
         cached = self.__dict__.get("_hyper_guide_cache")
         if cached is None or cached[0] != names:
             with pyro.settings.context(module_local_params=True):
-                guide = AutoDelta(self._hyper_model, init_loc_fn=init_to_mean)
+                guide = AutoDelta(self._hyper_model, init_loc_fn=_init_to_mean_copy)
                 guide()  # build its parameters now
             self.__dict__["_hyper_guide_cache"] = (names, guide)
         return self.__dict__["_hyper_guide_cache"][1]
@@ -282,6 +311,38 @@ class MHGP(PyroModule):
                     yield
 
     # ------------------------------------------------------------------ Gram matrices and q(g)
+    def refresh_pivots(self) -> None:
+        """Choose the Nyström pivots (inducing inputs) of every kernel at the current hyperparameters
+        (``mhgp_lowrank.select_pivots``); ``None`` entries use the exact dense path. Called by
+        :meth:`setup` and at the start of every E-step; the M-step keeps them fixed."""
+        self._check_fitted()
+        N, M = self._S.shape[0], self.num_components
+        self._piv_f, self._piv_g = [None] * M, None
+        if self.rank_tol <= 0 or N < self.lowrank_min_points:
+            return
+        cap = max(1, N // 3)
+        with torch.no_grad(), self._hyper_values():
+            self._piv_f = [select_pivots(k, self._S, self.rank_tol, cap) for k in self.kernel_f]
+            if self.heteroscedastic:
+                self._piv_g = select_pivots(self.kernel_g, self._S, self.rank_tol, cap)
+
+    @property
+    def ranks(self) -> dict:
+        """Nyström ranks in use: ``{"f": [r_m or None (dense)], "g": r or None}``."""
+        f = [None if p is None else int(p.numel()) for p in (self._piv_f or [None] * self.num_components)]
+        return {"f": f, "g": None if self._piv_g is None else int(self._piv_g.numel())}
+
+    def _grams_f(self) -> list:
+        """Per-component Grams as the bound uses them: a low-rank :class:`Nystrom` split where pivots
+        exist, else the dense ``[N, N]`` Gram (jitter included)."""
+        piv = self._piv_f or [None] * self.num_components
+        eye = JITTER * torch.eye(self._S.shape[0], dtype=_DT)
+        out = []
+        for k, p in zip(self.kernel_f, piv, strict=True):
+            ny = None if p is None else nystrom(k, self._S, p, JITTER)
+            out.append(ny if ny is not None else k(self._S).to_dense() + eye)
+        return out
+
     def _gram_f(self, S: torch.Tensor | None = None) -> torch.Tensor:
         S = self._S if S is None else S
         eye = JITTER * torch.eye(S.shape[0], dtype=_DT)
@@ -290,16 +351,20 @@ class MHGP(PyroModule):
     def _gram_g(self) -> torch.Tensor:
         return self.kernel_g(self._S).to_dense() + JITTER * torch.eye(self._S.shape[0], dtype=_DT)
 
-    def _qg(self, fast: bool = True) -> QG:
+    def _qg(self, fast: bool = True, Lambda: torch.Tensor | None = None) -> QG:
+        lam = self.Lambda if Lambda is None else Lambda
         if self.heteroscedastic:
-            return qg_moments(self._gram_g(), self.Lambda, self.mu0, fast=fast)
+            ny = None if self._piv_g is None else nystrom(self.kernel_g, self._S, self._piv_g, JITTER)
+            if ny is not None:
+                return lowrank_qg(ny, lam, self.mu0)
+            return qg_moments(self._gram_g(), lam, self.mu0, fast=fast)
         return qg_homoscedastic(self.noise, self._S.shape[0])
 
     @_local
     def _bound(self) -> BoundValue:
         """The bound at the current factors, differentiable in the hyperparameters."""
         self._check_fitted()
-        return collapsed_bound(self._gram_f(), self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
+        return collapsed_bound(self._grams_f(), self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
 
     def elbo(self) -> float:
         """The analytic bound :math:`\\mathcal L(q, \\Omega')` (B.15, generalised to ``D``) at the current
@@ -395,8 +460,8 @@ class MHGP(PyroModule):
 
     def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None) -> MHGP:
         """Algorithm 4's inner loops: closed-form sweeps to convergence (E-step), then ``m_steps``
-        gradient steps of :class:`~bdi_ppl.inference.ThesisELBO` on Ω' via ``pyro.infer.SVI``
-        (M-step), until the bound's relative change is below ``tol`` or ``max_iter`` loops.
+        gradient iterations of :class:`~bdi_ppl.inference.ThesisELBO` on Ω' (M-step, L-BFGS by default,
+        or Adam via ``pyro.infer.SVI``), until the bound's relative change is below ``tol`` or ``max_iter`` loops.
 
         :param S: ``[N, Q]`` states.
         :param A: ``[N, D]`` expert actions.

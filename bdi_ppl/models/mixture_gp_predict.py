@@ -20,9 +20,11 @@ For ``D > 1`` the selection uses the summed variance over dimensions. Components
 one point's worth of responsibility (``Σ_n r_nm < 1``) are never selected. The next iteration's
 disturbance is :math:`\sigma^2_{k+1}(\mathbf s_*) = e^{\mu_{g*}}` (homoscedastic: the learned noise).
 
-Everything is cached after ``fit`` (``α``, ``L^{-1}B^{1/2}`` on each component's active points,
-``L_g^{-1}Λ^{1/2}``), so a prediction costs ``O(M·N·D)`` for the means plus one triangular product
-per component for the variances; nothing ``O(N³)``.
+Everything is cached after ``fit`` as, per component, basis inputs, coefficients and variance forms
+``Q_d`` (mean ``k_*·coef``, latent variance ``k** − k_*ᵀQ_d k_*``): on the dense path the basis is the
+component's active points (``coef = α``, ``Q = B½(I + B½KB½)⁻¹B½``), on the low-rank path the
+Nyström pivots (``mhgp_lowrank``), and likewise for ``q(g)``. A prediction costs ``O(M·n_b²·D)``;
+nothing ``O(N³)``.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import gpytorch
 import numpy as np
 import torch
 
-from bdi_ppl.inference.mhgp_terms import f_marginals
 from bdi_ppl.inference.thesis_elbo import collapsed_bound
 
 try:  # single-threaded BLAS for the small products of one prediction (threads only contend here)
@@ -70,21 +71,17 @@ def kernel_hypers(kernel: torch.nn.Module, prefix: str) -> dict[str, np.ndarray]
 def posterior_tensors(model, full_cov: bool = False) -> dict:
     """The variational posterior at the current factors (call inside ``model._hyper_values()``)."""
     A, r = model._A, model.r
-    Kf = model._gram_f()
+    grams = model._grams_f()
     qg = model._qg(fast=False)  # plain autograd: the guide's q(f), q(g) may be differentiated
-    bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta, fast=False)
+    bv = collapsed_bound(grams, A, r, model.beta_a, model.beta_b, qg, model.beta, fast=False)
+    Kf = model._gram_f() if full_cov else None
     means, vars_, covs = [], [], []
     for m, fac in enumerate(bv.factors):
-        mean, var = f_marginals(Kf[m], fac)
+        mean, var = fac.marginals()
         means.append(mean)
         vars_.append(var)
         if full_cov:
-            D, N = A.shape[1], A.shape[0]
-            C = Kf[m].expand(D, N, N).clone()
-            if fac.idx.numel():
-                V = torch.linalg.solve_triangular(fac.L, fac.sb[:, :, None] * Kf[m][fac.idx], upper=False)
-                C = C - V.mT @ V
-            covs.append(C)
+            covs.append(fac.dense_cov(Kf[m]))
     M = model.num_components
     one = torch.ones(1, dtype=A.dtype)
     out = {
@@ -113,10 +110,7 @@ def posterior_tensors(model, full_cov: bool = False) -> dict:
         out["Kf"] = Kf
         if model.heteroscedastic:
             Kg = model._gram_g()
-            sl = model.Lambda.T.sqrt()
-            P = torch.cholesky_inverse(qg.L)
-            KS = Kg * sl[:, None, :]  # K Λ½, [D, N, N]
-            out["g_cov"] = Kg - KS @ P @ KS.mT
+            out["g_cov"] = qg.dense_cov(Kg)
             out["Kg"] = Kg
         else:
             out["g_cov"] = torch.zeros(A.shape[1], A.shape[0], A.shape[0], dtype=A.dtype)
@@ -193,27 +187,23 @@ class MHGPPredictor:
         self = cls()
         self.model = model
         A, r = model._A, model.r
-        Kf = model._gram_f()
         qg = model._qg()
-        bv = collapsed_bound(Kf, A, r, model.beta_a, model.beta_b, qg, model.beta)
+        bv = collapsed_bound(model._grams_f(), A, r, model.beta_a, model.beta_b, qg, model.beta)
         self.S = model._S.numpy().copy()
         self.D = A.shape[1]
         self.M = model.num_components
-        self.idx, self.alpha, self.W = [], [], []
+        # per component: basis inputs (active points, or Nyström pivots), coefficients, variance forms
+        self.basis, self.coef, self.Q = [], [], []
         for fac in bv.factors:
-            self.idx.append(fac.idx.numpy())
-            self.alpha.append(fac.alpha.numpy())
-            if fac.idx.numel():
-                eye = torch.eye(fac.idx.numel(), dtype=A.dtype).expand_as(fac.L)
-                Linv = torch.linalg.solve_triangular(fac.L, eye, upper=False)
-                self.W.append((Linv * fac.sb[:, None, :]).numpy())
-            else:
-                self.W.append(np.zeros((self.D, 0, 0)))
-        # Σ_d WᵀW: the summed latent variance Σ_d c²_d (all act() needs to select) in one product
-        self.Qsum = [np.einsum("dki,dkj->ij", W, W) for W in self.W]
+            basis, coef, Q = fac.predictive()
+            self.basis.append(self.S[basis.numpy()])
+            self.coef.append(coef.numpy())
+            self.Q.append(Q.numpy())
+        # Σ_d Q_d: the summed latent variance Σ_d c²_d (all act() needs to select) in one product
+        self.Qsum = [Q.sum(0) for Q in self.Q]
         self.rbf = [_rbf_params(k) for k in model.kernel_f]
-        self.S_scaled = [
-            None if p is None else self.S[i] / p[0] for p, i in zip(self.rbf, self.idx, strict=True)
+        self.basis_scaled = [
+            None if p is None else b / p[0] for p, b in zip(self.rbf, self.basis, strict=True)
         ]
         Nm = r.sum(0).numpy()
         self.active = Nm >= 1.0 if np.any(Nm >= 1.0) else np.ones(self.M, bool)
@@ -222,11 +212,9 @@ class MHGPPredictor:
         self.weights = ev * np.concatenate([[1.0], np.cumprod(1 - ev[:-1])])
         self.het = model.heteroscedastic
         if self.het:
-            self.u = (model.Lambda - 0.5).detach().numpy()  # [N, D]
+            basis, coef, Q = qg.predictive()
+            self.basis_g, self.coef_g, self.Q_g = self.S[basis.numpy()], coef.numpy(), Q.numpy()
             self.mu0 = model.mu0.detach().numpy()
-            sl = model.Lambda.T.sqrt()
-            eye = torch.eye(self.S.shape[0], dtype=A.dtype).expand_as(qg.L)
-            self.Wg = (torch.linalg.solve_triangular(qg.L, eye, upper=False) * sl[:, None, :]).numpy()
             self.rbf_g = _rbf_params(model.kernel_g)
         else:
             self.noise = model.noise.detach().numpy().copy()
@@ -234,13 +222,13 @@ class MHGPPredictor:
 
     # -------------------------------------------------------------- kernels
     def _kf(self, m: int, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``k(X, S_A) [N*, n]`` and ``k(X, X)`` diagonal ``[N*]`` of component ``m``."""
+        """``k(X, basis) [N*, n_b]`` and ``k(X, X)`` diagonal ``[N*]`` of component ``m``."""
         p = self.rbf[m]
         if p is not None:
             Xs = X / p[0]
-            d2 = ((Xs[:, None, :] - self.S_scaled[m][None, :, :]) ** 2).sum(-1)
+            d2 = ((Xs[:, None, :] - self.basis_scaled[m][None, :, :]) ** 2).sum(-1)
             return p[1] * np.exp(-0.5 * d2), np.full(X.shape[0], p[1])
-        return self._torch_kernel(self.model.kernel_f[m], X, self.S[self.idx[m]])
+        return self._torch_kernel(self.model.kernel_f[m], X, self.basis[m])
 
     def _torch_kernel(self, kernel, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         with torch.no_grad(), self.model._hyper_values():
@@ -250,9 +238,9 @@ class MHGPPredictor:
     def _kg(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = self.rbf_g
         if p is not None:
-            d2 = (((X[:, None, :] - self.S[None, :, :]) / p[0]) ** 2).sum(-1)
+            d2 = (((X[:, None, :] - self.basis_g[None, :, :]) / p[0]) ** 2).sum(-1)
             return p[1] * np.exp(-0.5 * d2), np.full(X.shape[0], p[1])
-        return self._torch_kernel(self.model.kernel_g, X, self.S)
+        return self._torch_kernel(self.model.kernel_g, X, self.basis_g)
 
     # -------------------------------------------------------------- prediction
     def _check(self, X) -> np.ndarray:
@@ -272,10 +260,10 @@ class MHGPPredictor:
         c2 = np.zeros((self.M, n, self.D))
         for m in range(self.M):
             k, kss = self._kf(m, X)
-            mean[m] = k @ self.alpha[m].T
+            mean[m] = k @ self.coef[m].T
             if k.shape[1]:
-                V = self.W[m] @ k.T  # [D, n_m, N*]
-                c2[m] = np.maximum(kss[:, None] - (V * V).sum(1).T, 0.0)
+                quad = np.einsum("sn,dnk,sk->sd", k, self.Q[m], k)  # k*ᵀ Q_d k*
+                c2[m] = np.maximum(kss[:, None] - quad, 0.0)
             else:
                 c2[m] = kss[:, None]
         return mean, c2
@@ -285,9 +273,9 @@ class MHGPPredictor:
         if not self.het:
             return np.log(self.noise)[None, :].repeat(X.shape[0], 0), np.zeros((X.shape[0], self.D))
         k, kss = self._kg(X)
-        mu = k @ self.u + self.mu0
-        V = self.Wg @ k.T  # [D, N, N*]
-        return mu, np.maximum(kss[:, None] - (V * V).sum(1).T, 0.0)
+        mu = k @ self.coef_g.T + self.mu0
+        quad = np.einsum("sn,dnk,sk->sd", k, self.Q_g, k)
+        return mu, np.maximum(kss[:, None] - quad, 0.0)
 
     def predict(self, S_new: np.ndarray) -> MHGPPrediction:
         with _blas1():
@@ -320,7 +308,7 @@ class MHGPPredictor:
                 continue
             p = self.rbf[m]
             if p is not None:
-                d = self.S_scaled[m] - x[0] / p[0]
+                d = self.basis_scaled[m] - x[0] / p[0]
                 k = p[1] * np.exp(-0.5 * np.einsum("nq,nq->n", d, d))
                 kss = p[1]
             else:
@@ -328,7 +316,7 @@ class MHGPPredictor:
                 k, kss = k2[0], kss2[0]
             v = kss * self.D - k @ (self.Qsum[m] @ k) if k.size else kss * self.D
             if v < best_v:
-                best, best_v, best_mean = m, v, self.alpha[m] @ k
+                best, best_v, best_mean = m, v, self.coef[m] @ k
         return best_mean if best >= 0 else np.zeros(self.D)
 
 

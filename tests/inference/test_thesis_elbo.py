@@ -169,7 +169,7 @@ def test_bound_never_decreases_across_closed_form_updates(seed, het):
     prev = bound()
     for _ in range(15):
         bv = collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta)
-        m.r = update_resp(Kf, m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0)
+        m.r = update_resp(m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0)
         now = bound()
         assert now >= prev - 1e-9 * abs(prev), ("q(Z)", prev, now)
         prev = now
@@ -187,8 +187,8 @@ def test_pruning_leaves_bound_unchanged():
     m = MHGP(4, seed=0, max_iter=4, prune_tol=0.0).fit(S, A)
     Kf, qg, beta = _state(m)
     bv = collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta)
-    exact = update_resp(Kf, m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0)
-    pruned = update_resp(Kf, m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=1e-10)
+    exact = update_resp(m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0)
+    pruned = update_resp(m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=1e-10)
     assert (pruned == 0).sum() > 0.3 * pruned.numel()  # the pruning actually bites
     b_exact = float(collapsed_bound(Kf, m._A, exact, m.beta_a, m.beta_b, qg, beta).total)
     b_pruned = float(collapsed_bound(Kf, m._A, pruned, m.beta_a, m.beta_b, qg, beta).total)

@@ -151,8 +151,9 @@ def test_priors_change_the_fit():
     A = np.sin(S) + 0.3 * rng.normal(size=S.shape)
     free = MHGP(2, seed=0, max_iter=15, m_steps=10).fit(S, A)
     m = MHGP(2, seed=0, max_iter=15, m_steps=10)
+    prior_loc = torch.full((1, 1), np.log(0.3), dtype=DT)
     m.kernel_f[0].base_kernel.raw_lengthscale = PyroSample(  # LogNormal(log 0.3, 0.05) on the lengthscale
-        dist.Normal(torch.full((1, 1), np.log(0.3), dtype=DT), 0.05).to_event(2)
+        dist.Normal(prior_loc, 0.05).to_event(2)
     )
     m.beta = PyroSample(dist.Gamma(torch.tensor(1000.0, dtype=DT), torch.tensor(1000.0, dtype=DT)))  # β ≈ 1
     m.fit(S, A)
@@ -161,6 +162,8 @@ def test_priors_change_the_fit():
     assert abs(np.log(ls_map / ls_free)) > np.log(2) and abs(np.log(ls_map / 0.3)) < abs(np.log(ls_free / 0.3))
     assert float(free.posterior().hyper["beta"]) > 20 and abs(float(m.posterior().hyper["beta"]) - 1) < 0.1
     assert np.isfinite(m.elbo())
+    # the MAP parameter must not share storage with the prior (init_to_mean returns the prior's loc)
+    assert float(prior_loc) == np.log(0.3)
 
 
 def test_per_component_kernels():

@@ -1,0 +1,282 @@
+r"""Low-rank (Nyström) factors of the MHGP bound: inducing inputs at pivoted training inputs.
+
+For smooth kernels on trajectory data the Gram matrix :math:`\mathbf K_0` (jitter-free) is numerically
+low-rank: a greedy pivoted Cholesky reaches a residual trace of :math:`10^{-8}\max_n k_{nn}` with a
+few dozen pivots whatever ``N`` is (the data lie on curves). With pivots ``P`` and
+:math:`\mathbf U = \mathbf K_{0,NP}\mathbf L_{PP}^{-\top}` (:math:`\mathbf L_{PP}\mathbf L_{PP}^\top =
+\mathbf K_{0,PP}`), the Gram used by the model, :math:`\mathbf K = \mathbf K_0 + \delta\mathbf I`
+(``δ`` = ``JITTER``), splits into
+
+.. math::
+
+    \mathbf K = \underbrace{\mathbf U\mathbf U^\top + \delta\mathbf I}_{\tilde{\mathbf K}}
+        + \boldsymbol\Delta,\qquad \boldsymbol\Delta = \mathbf K_0 - \mathbf U\mathbf U^\top \succeq 0 .
+
+The variational family is Titsias's (2009): inducing variables ``u = (f_0(P), ε)`` (the jitter
+process ``ε`` is kept *exactly*, it is diagonal), :math:`q(\mathbf f) = \int p(\mathbf f|\mathbf u)
+q(\mathbf u)\,d\mathbf u`. Every term of the bound is then the thesis's term with
+:math:`\mathbf K\to\tilde{\mathbf K}` plus the marginal variance :math:`\Delta_{nn}` that
+:math:`p(\mathbf f|\mathbf u)` adds, and :math:`\mathrm{KL}(q(\mathbf f)\|p(\mathbf f)) =
+\mathrm{KL}(q(\mathbf u)\|p(\mathbf u))`. So:
+
+* it is a true lower bound of the exact (dense) bound — for the GP terms
+  :math:`\log\mathcal N(\mathbf a|\mathbf 0,\tilde{\mathbf K}+\mathbf B^{-1})
+  - \tfrac12\mathrm{tr}(\mathbf B\boldsymbol\Delta) \le \log\mathcal N(\mathbf a|\mathbf 0,\mathbf K+\mathbf B^{-1})`
+  — and equals it when :math:`\boldsymbol\Delta = 0`;
+* the closed-form updates keep their form (the optimal :math:`q(\mathbf u)` for given ``r`` and
+  :math:`q(\mathbf g)`; the Λ-parametrisation (4.23)–(4.25) of :math:`q(\mathbf g)` with
+  :math:`\tilde{\mathbf K}_g`), so the E-step is still exact coordinate ascent on *this* bound;
+* everything costs :math:`O(N r^2)` instead of :math:`O(N^3)`, and prediction :math:`O(r^2)` per
+  component.
+
+With a precision (or Λ) vector ``b ≥ 0`` and :math:`w_n = b_n/(1+\delta b_n)`,
+:math:`\mathbf R = \mathbf I_r + \mathbf U^\top\mathrm{diag}(\mathbf w)\mathbf U` (Woodbury; ``R ⪰ I``):
+
+.. math::
+
+    (\tilde{\mathbf K}+\mathbf B^{-1})^{-1} = \mathbf W - \mathbf W\mathbf U\mathbf R^{-1}\mathbf U^\top\mathbf W,\qquad
+    \log|\mathbf I+\mathbf B^{1/2}\tilde{\mathbf K}\mathbf B^{1/2}| = \textstyle\sum_n\log(1+\delta b_n) + \log|\mathbf R|,
+
+.. math::
+
+    \mathrm{diag}\big[(\tilde{\mathbf K}^{-1}+\mathbf B)^{-1}\big]_n
+      = \frac{h_n}{(1+\delta b_n)^2} + \frac{\delta}{1+\delta b_n},\quad h_n = \mathbf U_n\mathbf R^{-1}\mathbf U_n^\top,
+    \qquad \mathrm{Cov}_q(\mathbf v) = \mathbf R^{-1}
+
+(``v = L_PP⁻¹ f_0(P)`` whitened). A point with ``b_n = 0`` contributes exactly nothing. Pivots are
+chosen from the kernel alone (not from ``r``), once per E-step: they are variational parameters held
+fixed while the M-step moves the hyperparameters, so the M-step optimises a valid bound too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["Nystrom", "select_pivots", "nystrom", "LowRankFactor", "lowrank_f_factor", "lowrank_qg"]
+
+
+@dataclass
+class Nystrom:
+    """Nyström split of one kernel's Gram on the training inputs.
+
+    :ivar piv: ``[r]`` pivot indices (in pivot order).
+    :ivar U: ``[N, r]`` :math:`\\mathbf K_{0,NP}\\mathbf L_{PP}^{-\\top}`.
+    :ivar Lpp: ``[r, r]`` ``chol(K_0[P, P])``.
+    :ivar resid: ``[N]`` :math:`\\Delta_{nn} = k_0(s_n, s_n) - \\|\\mathbf U_n\\|^2 \\ge 0`.
+    :ivar delta: the jitter ``δ`` (kept exactly).
+    """
+
+    piv: torch.Tensor
+    U: torch.Tensor
+    Lpp: torch.Tensor
+    resid: torch.Tensor
+    delta: float
+
+    @property
+    def rank(self) -> int:
+        return int(self.piv.numel())
+
+    def dense(self) -> torch.Tensor:
+        """:math:`\\tilde{\\mathbf K} = \\mathbf U\\mathbf U^\\top + \\delta\\mathbf I` (for tests and full covariances)."""
+        return self.U @ self.U.T + self.delta * torch.eye(self.U.shape[0], dtype=self.U.dtype)
+
+
+def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> torch.Tensor | None:
+    """Greedy pivoted Cholesky of the jitter-free Gram ``kernel(S)`` (Harbrecht et al. 2012) until the
+    residual trace is at most ``rel_tol · max_n k_nn``.
+
+    (``linear_operator.functions.pivoted_cholesky`` implements the same rule; this loop is 2–5× faster
+    on a dense ``N ≤ 2000`` Gram, measured at N = 1400 on the benchmark data.)
+
+    :returns: ``[r]`` pivots, or ``None`` if more than ``max_rank`` are needed (use the dense path).
+    """
+    with torch.no_grad():
+        K = kernel(S).to_dense()
+        N = K.shape[0]
+        d = K.diagonal().clone()
+        target = rel_tol * float(d.max())
+        cap = min(max_rank, N)
+        L = K.new_zeros(N, cap)
+        piv: list[int] = []
+        while float(d.clamp_min(0).sum()) > target:
+            if len(piv) == cap:
+                return None
+            j = int(torch.argmax(d))
+            m = len(piv)
+            col = K[:, j] - L[:, :m] @ L[j, :m]
+            if float(col[j]) <= 0:  # numerically exhausted
+                break
+            col = col / col[j].sqrt()
+            L[:, m] = col
+            d = d - col * col
+            d[j] = 0.0
+            piv.append(j)
+        if not piv:
+            piv = [int(torch.argmax(K.diagonal()))]
+        return torch.tensor(piv, dtype=torch.long)
+
+
+def nystrom(kernel, S: torch.Tensor, piv: torch.Tensor, delta: float) -> Nystrom | None:
+    """The Nyström split on given pivots, differentiable in the kernel's hyperparameters.
+
+    :returns: ``None`` if ``K_0[P, P]`` is not numerically positive definite at the current
+        hyperparameters (the caller falls back to the dense path).
+    """
+    K_NP = kernel(S, S[piv]).to_dense()
+    K_PP = K_NP[piv]
+    Lpp, info = torch.linalg.cholesky_ex(0.5 * (K_PP + K_PP.T))
+    if int(info) != 0:
+        return None
+    U = torch.linalg.solve_triangular(Lpp, K_NP.T, upper=False).T
+    kdiag = kernel(S, diag=True)
+    resid = (kdiag - (U * U).sum(-1)).clamp_min(0.0)
+    return Nystrom(piv=piv, U=U, Lpp=Lpp, resid=resid, delta=float(delta))
+
+
+def _woodbury(ny: Nystrom, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(w [D,N], chol(R) [D,r,r], log|I + B½K̃B½| [D])`` for precisions ``b [D, N]``."""
+    U = ny.U
+    w = b / (1.0 + ny.delta * b)
+    R = torch.eye(U.shape[1], dtype=U.dtype) + (U.T * w[:, None, :]) @ U  # I + Uᵀ diag(w_d) U
+    LR = torch.linalg.cholesky(R)
+    logdet = torch.log1p(ny.delta * b).sum(-1) + 2.0 * torch.log(LR.diagonal(dim1=-2, dim2=-1)).sum(-1)
+    return w, LR, logdet
+
+
+def _h(ny: Nystrom, LR: torch.Tensor) -> torch.Tensor:
+    """:math:`h_n = \\mathbf U_n\\mathbf R^{-1}\\mathbf U_n^\\top`, ``[D, N]``."""
+    V = torch.linalg.solve_triangular(LR, ny.U.T.expand(LR.shape[0], -1, -1), upper=False)
+    return (V * V).sum(-2)
+
+
+def _predictive_q(ny: Nystrom, LR: torch.Tensor) -> torch.Tensor:
+    """``Q_d = L_PP⁻ᵀ (I − R_d⁻¹) L_PP⁻¹`` ``[D, r, r]``: the latent variance at a new input is
+    ``k** − k_*Pᵀ Q_d k_*P``."""
+    r = ny.rank
+    eye = torch.eye(r, dtype=LR.dtype)
+    Linv = torch.linalg.solve_triangular(ny.Lpp, eye, upper=False)
+    return Linv.T @ (eye - torch.cholesky_inverse(LR)) @ Linv
+
+
+@dataclass
+class LowRankFactor:
+    """Component ``m``'s optimal Titsias :math:`q(\\mathbf u^{(m)})` and its bound term (one per ``d``).
+
+    :ivar term: scalar, the GP term of the bound summed over ``d`` (Titsias trace included).
+    """
+
+    ny: Nystrom
+    a: torch.Tensor  # [D, N]
+    b: torch.Tensor  # [D, N]
+    w: torch.Tensor  # [D, N]
+    LR: torch.Tensor  # [D, r, r]
+    c: torch.Tensor  # [D, r]  L_R⁻¹ Uᵀ w a
+    term: torch.Tensor
+
+    def _m_v(self) -> torch.Tensor:
+        """Posterior mean of the whitened inducing values ``R⁻¹Uᵀwa``, ``[D, r]``."""
+        return torch.linalg.solve_triangular(self.LR.mT, self.c.unsqueeze(-1), upper=True).squeeze(-1)
+
+    def marginals(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Marginal mean and variance ``[N, D]`` of :math:`q(\\mathbf f^{(m)})` at the training inputs
+        (the :math:`\\mathbb E_q(a - f)^2` that the :math:`q(\\mathbf Z)` update needs)."""
+        ny, mv = self.ny, self._m_v()
+        Um = mv @ ny.U.T  # [D, N]
+        alpha = self.w * (self.a - Um)  # (K̃ + B⁻¹)⁻¹ a
+        mean = Um + ny.delta * alpha
+        s = 1.0 + ny.delta * self.b
+        var = _h(ny, self.LR) / s**2 + ny.delta / s + ny.resid
+        return mean.T, var.T
+
+    def predictive(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(basis [r], coef [D, r], Q [D, r, r])``: mean ``k_*·coef``, latent variance ``k** − kᵀQk``."""
+        coef = torch.linalg.solve_triangular(self.ny.Lpp.T, self._m_v().T, upper=True).T
+        return self.ny.piv, coef, _predictive_q(self.ny, self.LR)
+
+    def dense_cov(self, K: torch.Tensor) -> torch.Tensor:
+        """Full covariance ``[D, N, N]`` of :math:`q(\\mathbf f^{(m)})`: :math:`\\mathbf K -
+        \\tilde{\\mathbf K}(\\tilde{\\mathbf K}+\\mathbf B^{-1})^{-1}\\tilde{\\mathbf K}` (``K`` the exact Gram)."""
+        return K - _sandwich(self.ny, self.w, self.LR)
+
+
+def _sandwich(ny: Nystrom, w: torch.Tensor, LR: torch.Tensor) -> torch.Tensor:
+    """:math:`\\tilde{\\mathbf K}(\\tilde{\\mathbf K}+\\mathbf W^{-1})^{-1}\\tilde{\\mathbf K}`, ``[D, N, N]`` (dense)."""
+    Kt = ny.dense()
+    WU = w[:, :, None] * ny.U  # [D, N, r]
+    X = torch.linalg.solve_triangular(LR, WU.mT, upper=False)  # [D, r, N]
+    G = torch.diag_embed(w) - X.mT @ X
+    return Kt @ G @ Kt
+
+
+def lowrank_f_factor(ny: Nystrom, A: torch.Tensor, b_m: torch.Tensor) -> LowRankFactor:
+    r"""Component ``m``'s GP term on the Nyström split:
+
+    .. math::
+
+        \sum_d\Big[-\tfrac12\mathbf a_d^\top(\tilde{\mathbf K}+\mathbf B_d^{-1})^{-1}\mathbf a_d
+          - \tfrac12\log|\mathbf I+\mathbf B_d^{1/2}\tilde{\mathbf K}\mathbf B_d^{1/2}|
+          - \tfrac12\mathrm{tr}(\mathbf B_d\boldsymbol\Delta)\Big]
+
+    (the dense term of ``mhgp_terms.f_factor`` with :math:`\mathbf K\to\tilde{\mathbf K}`, plus
+    Titsias's trace term).
+
+    :param A: ``[N, D]`` actions. :param b_m: ``[N, D]`` precisions :math:`b_{nmd}`.
+    """
+    a, b = A.T, b_m.T
+    w, LR, logdet = _woodbury(ny, b)
+    wa = w * a
+    c = torch.linalg.solve_triangular(LR, (wa @ ny.U).unsqueeze(-1), upper=False).squeeze(-1)
+    quad = (wa * a).sum(-1) - (c * c).sum(-1)
+    trace = (b * ny.resid).sum(-1)
+    term = (-0.5 * (quad + logdet + trace)).sum()
+    return LowRankFactor(ny=ny, a=a, b=b, w=w, LR=LR, c=c, term=term)
+
+
+def lowrank_qg(ny: Nystrom, Lambda: torch.Tensor, mu0: torch.Tensor):
+    r""":math:`q(\mathbf g_d)` of (4.23)–(4.25) on the Nyström split of :math:`\mathbf K_g`:
+
+    .. math::
+
+        \boldsymbol\mu_g = \tilde{\mathbf K}_g(\boldsymbol\lambda - \tfrac12) + \mu_0,\qquad
+        \sigma^2_{g,n} = \big[(\tilde{\mathbf K}_g^{-1}+\boldsymbol\Lambda)^{-1}\big]_{nn} + \Delta_{nn},
+
+    .. math::
+
+        \mathrm{KL} = \tfrac12\Big[\log|\mathbf I+\boldsymbol\Lambda^{1/2}\tilde{\mathbf K}_g\boldsymbol\Lambda^{1/2}|
+          - N + \mathrm{tr}(\mathbf I+\boldsymbol\Lambda^{1/2}\tilde{\mathbf K}_g\boldsymbol\Lambda^{1/2})^{-1}
+          + (\boldsymbol\lambda-\tfrac12)^\top\tilde{\mathbf K}_g(\boldsymbol\lambda-\tfrac12)\Big]
+
+    (= KL(q(u)‖p(u)) in whitened inducing coordinates; the same formula as the dense B.17).
+    Returns a :class:`~bdi_ppl.inference.mhgp_terms.QG` carrying the split for prediction.
+    """
+    from bdi_ppl.inference.mhgp_terms import QG
+
+    lam = Lambda.T  # [D, N]
+    N = lam.shape[1]
+    w, LR, logdet = _woodbury(ny, lam)
+    h = _h(ny, LR)
+    s = 1.0 + ny.delta * lam
+    var = h / s**2 + ny.delta / s + ny.resid
+    u = lam - 0.5
+    Utu = u @ ny.U  # [D, r]
+    mean = Utu @ ny.U.T + ny.delta * u + mu0[:, None]
+    tr = (1.0 / s - lam * h / s**2).sum(-1)
+    quad = (Utu * Utu).sum(-1) + ny.delta * (u * u).sum(-1)
+    kl = 0.5 * (logdet - N + tr + quad)
+    mean, var = mean.T, var.T
+    return QG(mean=mean, var=var, e_inv=torch.exp(-mean + 0.5 * var), kl=kl, ny=ny, LR=LR, w=w, Utu=Utu)
+
+
+def lowrank_qg_predictive(qg) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(basis [r], coef [D, r], Q [D, r, r])`` of a low-rank :math:`q(\\mathbf g)`:
+    ``μ_g* = k_*·coef + μ0``, ``σ²_g* = k** − kᵀQk``."""
+    ny = qg.ny
+    coef = torch.linalg.solve_triangular(ny.Lpp.T, qg.Utu.T, upper=True).T
+    return ny.piv, coef, _predictive_q(ny, qg.LR)
+
+
+def lowrank_qg_cov(qg, Kg: torch.Tensor) -> torch.Tensor:
+    """Full covariance ``[D, N, N]`` of a low-rank :math:`q(\\mathbf g)` (``Kg`` the exact Gram)."""
+    return Kg - _sandwich(qg.ny, qg.w, qg.LR)
