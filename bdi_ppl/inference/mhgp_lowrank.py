@@ -34,13 +34,16 @@ With a precision (or Λ) vector ``b ≥ 0`` and :math:`w_n = b_n/(1+\delta b_n)`
 
 .. math::
 
-    (\tilde{\mathbf K}+\mathbf B^{-1})^{-1} = \mathbf W - \mathbf W\mathbf U\mathbf R^{-1}\mathbf U^\top\mathbf W,\qquad
-    \log|\mathbf I+\mathbf B^{1/2}\tilde{\mathbf K}\mathbf B^{1/2}| = \textstyle\sum_n\log(1+\delta b_n) + \log|\mathbf R|,
+    (\tilde{\mathbf K}+\mathbf B^{-1})^{-1} = \mathbf W - \mathbf W\mathbf U\mathbf R^{-1}\mathbf U^\top\mathbf W,
+
+    \log|\mathbf I+\mathbf B^{1/2}\tilde{\mathbf K}\mathbf B^{1/2}|
+      = \textstyle\sum_n\log(1+\delta b_n) + \log|\mathbf R|,
 
 .. math::
 
     \mathrm{diag}\big[(\tilde{\mathbf K}^{-1}+\mathbf B)^{-1}\big]_n
-      = \frac{h_n}{(1+\delta b_n)^2} + \frac{\delta}{1+\delta b_n},\quad h_n = \mathbf U_n\mathbf R^{-1}\mathbf U_n^\top,
+      = \frac{h_n}{(1+\delta b_n)^2} + \frac{\delta}{1+\delta b_n},\quad
+      h_n = \mathbf U_n\mathbf R^{-1}\mathbf U_n^\top,
     \qquad \mathrm{Cov}_q(\mathbf v) = \mathbf R^{-1}
 
 (``v = L_PP⁻¹ f_0(P)`` whitened). A point with ``b_n = 0`` contributes exactly nothing. Pivots are
@@ -79,7 +82,7 @@ class Nystrom:
         return int(self.piv.numel())
 
     def dense(self) -> torch.Tensor:
-        """:math:`\\tilde{\\mathbf K} = \\mathbf U\\mathbf U^\\top + \\delta\\mathbf I` (for tests and full covariances)."""
+        """:math:`\\tilde{\\mathbf K} = \\mathbf U\\mathbf U^\\top + \\delta\\mathbf I` (tests, full covariances)."""
         return self.U @ self.U.T + self.delta * torch.eye(self.U.shape[0], dtype=self.U.dtype)
 
 
@@ -202,7 +205,7 @@ class LowRankFactor:
 
 
 def _sandwich(ny: Nystrom, w: torch.Tensor, LR: torch.Tensor) -> torch.Tensor:
-    """:math:`\\tilde{\\mathbf K}(\\tilde{\\mathbf K}+\\mathbf W^{-1})^{-1}\\tilde{\\mathbf K}`, ``[D, N, N]`` (dense)."""
+    """:math:`\\tilde{\\mathbf K}(\\tilde{\\mathbf K}+\\mathbf W^{-1})^{-1}\\tilde{\\mathbf K}` ``[D, N, N]``."""
     Kt = ny.dense()
     WU = w[:, :, None] * ny.U  # [D, N, r]
     X = torch.linalg.solve_triangular(LR, WU.mT, upper=False)  # [D, r, N]
