@@ -57,6 +57,9 @@ from dataclasses import dataclass
 
 import torch
 
+#: Above this many points :func:`select_pivots` evaluates kernel columns on demand instead of the full Gram.
+DENSE_PIVOT_MAX_N = 4096
+
 __all__ = ["Nystrom", "select_pivots", "nystrom", "LowRankFactor", "lowrank_f_factor", "lowrank_qg"]
 
 
@@ -88,27 +91,29 @@ class Nystrom:
 
 def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> torch.Tensor | None:
     """Greedy pivoted Cholesky of the jitter-free Gram ``kernel(S)`` (Harbrecht et al. 2012) until the
-    residual trace is at most ``rel_tol · max_n k_nn``.
+    residual trace is at most ``rel_tol · max_n k_nn``. Up to ``DENSE_PIVOT_MAX_N`` points the Gram is
+    formed once (fastest); beyond, only the pivot columns are evaluated (``O(N r)`` memory).
 
-    (``linear_operator.functions.pivoted_cholesky`` implements the same rule; this loop is 2–5× faster
-    on a dense ``N ≤ 2000`` Gram, measured at N = 1400 on the benchmark data.)
+    (``linear_operator.functions.pivoted_cholesky`` implements the same rule on a lazy kernel tensor;
+    this loop was 2–5× faster at N = 1400 on the benchmark data.)
 
     :returns: ``[r]`` pivots, or ``None`` if more than ``max_rank`` are needed (use the dense path).
     """
     with torch.no_grad():
-        K = kernel(S).to_dense()
-        N = K.shape[0]
-        d = K.diagonal().clone()
+        N = S.shape[0]
+        d = kernel(S, diag=True).clone()
         target = rel_tol * float(d.max())
         cap = min(max_rank, N)
-        L = K.new_zeros(N, cap)
+        L = S.new_zeros(N, cap)
         piv: list[int] = []
+        dense = kernel(S).to_dense() if N <= DENSE_PIVOT_MAX_N else None
         while float(d.clamp_min(0).sum()) > target:
             if len(piv) == cap:
                 return None
             j = int(torch.argmax(d))
+            kj = dense[:, j] if dense is not None else kernel(S, S[j : j + 1]).to_dense()[:, 0]
             m = len(piv)
-            col = K[:, j] - L[:, :m] @ L[j, :m]
+            col = kj - L[:, :m] @ L[j, :m]
             if float(col[j]) <= 0:  # numerically exhausted
                 break
             col = col / col[j].sqrt()
@@ -117,7 +122,7 @@ def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> tor
             d[j] = 0.0
             piv.append(j)
         if not piv:
-            piv = [int(torch.argmax(K.diagonal()))]
+            piv = [int(torch.argmax(kernel(S, diag=True)))]
         return torch.tensor(piv, dtype=torch.long)
 
 

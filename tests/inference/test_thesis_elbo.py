@@ -205,3 +205,23 @@ def test_analytic_elbo_matches_trace_enum_elbo():
     vals = np.array([-est.loss(m.model, config_enumerate(m.guide, "parallel")) for _ in range(4)])
     se = vals.std(ddof=1) / np.sqrt(len(vals))
     assert abs(vals.mean() - m.elbo()) < 3 * se + 1e-3, (vals, m.elbo())
+
+
+@pytest.mark.parametrize("het", [True, False], ids=["het", "homo"])
+def test_lowrank_elbo_is_a_valid_bound_by_monte_carlo(het):
+    """Low-rank path (Titsias family, ``mhgp_lowrank``): its analytic bound is at most the Monte-Carlo
+    ELBO of its own marginals q(f_N), q(g_N) (the KL of marginals is at most the KL of the inducing
+    variables) and at most the exact bound; with a tight pivot tolerance all three agree."""
+    from bdi_ppl.inference.mhgp_lowrank import select_pivots
+
+    m = _fitted(3, 2, het, N=12)
+    exact = m.elbo()
+    with torch.no_grad(), m._hyper_values():
+        m._piv_f = [select_pivots(k, m._S, 1e-6, 12) for k in m.kernel_f]
+        m._piv_g = select_pivots(m.kernel_g, m._S, 1e-6, 12) if het else None
+    assert all(p is not None and p.numel() < 12 for p in m._piv_f)  # genuinely low-rank
+    an = m.elbo()
+    mc, se = _mc_elbo(m, K=20000, seed=4)
+    assert an <= exact + 1e-9
+    assert an <= mc + 3 * se, (an, mc, se)
+    assert abs(mc - an) < 3 * se + 1e-3 * abs(an), (an, mc, se, exact)

@@ -1,0 +1,209 @@
+"""The Nyström low-rank path of the MHGP bound (``mhgp_lowrank``) against the exact dense path:
+identities on the Nyström Gram, the lower-bound property and its stated tolerance, gradients,
+predictions, monotone updates, and the safeguarded M-step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyro
+import pytest
+import torch
+
+from bdi_ppl.inference.mhgp_cavi import update_resp, update_sticks
+from bdi_ppl.inference.mhgp_em import _objective, e_step, m_step, make_engine, torch_threads
+from bdi_ppl.inference.mhgp_lowrank import lowrank_f_factor, lowrank_qg, nystrom, select_pivots
+from bdi_ppl.inference.mhgp_terms import JITTER, f_factor, f_marginals, qg_moments
+from bdi_ppl.inference.thesis_elbo import collapsed_bound
+from bdi_ppl.models.mixture_gp import MHGP
+
+DT = torch.float64
+#: The stated tolerance of the default low-rank path (rank_tol = 1e-8): exact − low-rank bound, in nats.
+BOUND_TOL = 1e-3
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    with torch_threads(1):
+        yield
+
+
+def branches(N: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Two 2-D trajectories (through y > 0 and y < 0) with 2-D velocity actions: smooth, low-rank data."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0, 10, N // 2)
+    S, A = [], []
+    for sign in (1.0, -1.0):
+        y = sign * 2.0 * np.sin(np.pi * x / 10)
+        S.append(np.stack([x, y], 1))
+        A.append(np.stack([np.full_like(x, 0.2), sign * 0.2 * np.pi / 5 * np.cos(np.pi * x / 10)], 1))
+    S, A = np.concatenate(S), np.concatenate(A)
+    return S, A + 0.01 * (1 + S[:, :1] / 5) * rng.normal(size=A.shape)
+
+
+def lowrank_model(N=300, M=3, het=True, max_iter=3, **kw) -> MHGP:
+    S, A = branches(N)
+    return MHGP(M, heteroscedastic=het, seed=0, max_iter=max_iter, lowrank_min_points=0, **kw).fit(S, A)
+
+
+def dense_bound(m: MHGP) -> float:
+    piv = m._piv_f, m._piv_g
+    m._piv_f, m._piv_g = None, None
+    try:
+        return m.elbo()
+    finally:
+        m._piv_f, m._piv_g = piv
+
+
+def test_lowrank_path_is_used_and_cheap():
+    m = lowrank_model()
+    ranks = m.ranks
+    assert all(r is not None and r < 100 for r in ranks["f"]) and 0 < ranks["g"] < 100, ranks
+
+
+def test_factor_equals_dense_factor_on_the_nystrom_gram():
+    """On K̃ = UUᵀ + δI the Woodbury factor reproduces the dense one; the Titsias trace and the
+    residual variance are the only differences from the dense path."""
+    m = lowrank_model(max_iter=1)
+    S, A = m._S, m._A
+    rng = torch.Generator().manual_seed(0)
+    with torch.no_grad(), m._hyper_values():
+        k = m.kernel_f[0]
+        ny = nystrom(k, S, select_pivots(k, S, 1e-8, 300), JITTER)
+        Kt = ny.dense()
+        b = torch.rand(S.shape[0], 2, generator=rng, dtype=DT) * 100
+        b[:40] = 0.0  # pruned points contribute nothing
+        lf, df = lowrank_f_factor(ny, A, b), f_factor(Kt, A, b, fast=False)
+        trace = -0.5 * float((b.T * ny.resid).sum())
+        assert float(lf.term) == pytest.approx(float(df.term) + trace, rel=1e-10, abs=1e-8)
+        (lm, lv), (dm, dv) = lf.marginals(), f_marginals(Kt, df)
+        assert torch.allclose(lm, dm, atol=1e-9, rtol=1e-9)
+        assert torch.allclose(lv - ny.resid[:, None], dv, atol=1e-12, rtol=1e-8)
+        cov = lf.dense_cov(Kt + torch.diag(ny.resid))
+        assert torch.allclose(cov.diagonal(dim1=-2, dim2=-1).T, lv, atol=1e-10)
+
+
+def test_qg_equals_dense_qg_on_the_nystrom_gram():
+    m = lowrank_model(max_iter=1)
+    S = m._S
+    lam = torch.as_tensor(np.random.default_rng(1).uniform(0.1, 2.0, (S.shape[0], 2)), dtype=DT)
+    mu0 = torch.tensor([-3.0, -4.0], dtype=DT)
+    with torch.no_grad(), m._hyper_values():
+        ny = nystrom(m.kernel_g, S, select_pivots(m.kernel_g, S, 1e-8, 300), JITTER)
+        lq, dq = lowrank_qg(ny, lam, mu0), qg_moments(ny.dense(), lam, mu0, fast=False)
+        assert torch.allclose(lq.mean, dq.mean, atol=1e-10)
+        assert torch.allclose(lq.var - ny.resid[:, None], dq.var, atol=1e-12, rtol=1e-8)
+        assert torch.allclose(lq.kl, dq.kl, rtol=1e-9)
+        cov = lq.dense_cov(ny.dense() + torch.diag(ny.resid))
+        assert torch.allclose(cov.diagonal(dim1=-2, dim2=-1).T, lq.var, atol=1e-10)
+
+
+@pytest.mark.parametrize("het", [True, False], ids=["het", "homo"])
+def test_lowrank_bound_is_a_lower_bound_within_tolerance(het):
+    """Exact ≥ low-rank at every tolerance (Titsias), and within BOUND_TOL at the default one."""
+    m = lowrank_model(het=het, max_iter=4)
+    exact = dense_bound(m)
+    assert 0.0 <= exact - m.elbo() < BOUND_TOL, (exact, m.elbo())
+    gaps = []
+    for tol in (1e-2, 1e-4):
+        m.rank_tol = tol
+        m.refresh_pivots()
+        gaps.append(exact - m.elbo())
+    assert all(g >= -1e-9 * abs(exact) for g in gaps), gaps
+    assert gaps[0] > BOUND_TOL  # a loose tolerance visibly costs bound: the check can fail
+
+
+def test_gradients_match_the_dense_path():
+    """M-step gradients agree to 0.5 % of the largest component (measured: ≤ 0.2 %, on a kernel
+    lengthscale; the Nyström split itself depends on the hyperparameters)."""
+    m = lowrank_model(max_iter=2)
+
+    def grads():
+        with pyro.settings.context(module_local_params=True):
+            loss = -m._bound().total
+            params = [p for p in m.parameters() if p.requires_grad]
+            g = torch.autograd.grad(loss, params, allow_unused=True)
+        return torch.cat([x.reshape(-1) for x in g if x is not None])
+
+    g_lr = grads()
+    m._piv_f, m._piv_g = None, None
+    g_dense = grads()
+    assert torch.allclose(g_lr, g_dense, rtol=0.0, atol=5e-3 * float(g_dense.abs().max()))
+
+
+def test_predictions_match_the_dense_path():
+    m = lowrank_model(max_iter=3)
+    X = np.array([[1.0, 0.5], [5.0, -1.9], [9.0, 0.2], [3.0, 1.5]])
+    p_lr = m.predict(X)
+    m._piv_f, m._piv_g, m._predictor = None, None, None
+    p_dense = m.predict(X)
+    assert np.allclose(p_lr.mean, p_dense.mean, atol=1e-5)
+    assert np.allclose(p_lr.var, p_dense.var, rtol=1e-4, atol=1e-9)
+    assert np.allclose(p_lr.g_mean, p_dense.g_mean, atol=1e-5)
+    assert np.array_equal(p_lr.selected, p_dense.selected)
+
+
+def test_closed_form_updates_never_lower_the_lowrank_bound():
+    m = lowrank_model(max_iter=1)
+    rng = np.random.default_rng(3)
+    r = rng.dirichlet(np.ones(3), m._S.shape[0])
+    m.r = torch.as_tensor(r, dtype=DT)
+    with torch.no_grad(), m._hyper_values():
+        Kf, qg, beta = m._grams_f(), m._qg(), m.beta
+        m.beta_a, m.beta_b = update_sticks(m.r, beta)
+        bv = collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta)
+        values = [float(bv.total)]
+        for _ in range(6):
+            m.r = update_resp(m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0)
+            values.append(float(collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta).total))
+            m.beta_a, m.beta_b = update_sticks(m.r, beta)
+            bv = collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta)
+            values.append(float(bv.total))
+    assert all(b >= a - 1e-9 * abs(a) for a, b in zip(values, values[1:], strict=False)), values
+
+
+@pytest.mark.parametrize("optimizer", ["lbfgs", "adam"])
+def test_m_step_never_lowers_the_objective(optimizer):
+    S, A = branches(40)
+    m = MHGP(2, seed=0, optimizer=optimizer).setup(S, A)
+    engine = make_engine(m)
+    for _ in range(4):
+        e_step(m)
+        before = _objective(m, engine)
+        after = m_step(m, engine)
+        assert after >= before and after == pytest.approx(_objective(m, engine), rel=1e-12)
+
+
+def test_fit_history_is_monotone_and_lbfgs_beats_adam():
+    """Dense path: the bound never decreases across loops; on these data L-BFGS reaches a higher bound
+    than Adam in the same number of loops."""
+    S, A = branches(60)
+    lb = MHGP(2, seed=0, max_iter=8).fit(S, A)
+    h = np.array(lb.history)
+    assert np.all(np.diff(h) >= -1e-9 * np.abs(h[:-1])), h
+    ad = MHGP(2, seed=0, max_iter=8, optimizer="adam").fit(S, A)
+    assert lb.elbo() > ad.elbo()
+
+
+def test_bad_settings():
+    with pytest.raises(ValueError, match="rank_tol"):
+        MHGP(2, rank_tol=-1.0)
+    with pytest.raises(ValueError, match="optimizer"):
+        MHGP(2, optimizer="sgd")
+
+
+def test_pivots_on_demand_equal_dense_pivots(monkeypatch):
+    """Large N evaluates kernel columns on demand; the pivots are the same as from the full Gram."""
+    import bdi_ppl.inference.mhgp_lowrank as lr
+
+    S = torch.as_tensor(branches(200)[0], dtype=DT)
+    m = MHGP(2).setup(S.numpy(), np.zeros((200, 1)))
+    with torch.no_grad():
+        k = m.kernel_f[0]
+        k.base_kernel.lengthscale = 2.0
+        dense = select_pivots(k, S, 1e-8, 200)
+        monkeypatch.setattr(lr, "DENSE_PIVOT_MAX_N", 0)
+        lazy = lr.select_pivots(k, S, 1e-8, 200)
+        capped = lr.select_pivots(k, S, 1e-8, 3)
+    # the same pivots (symmetric data: ties may be broken in another order by round-off)
+    assert torch.equal(dense.sort().values, lazy.sort().values) and 3 < dense.numel() < 100
+    assert capped is None  # more than max_rank pivots needed → the caller uses the dense path
