@@ -5,10 +5,12 @@ goal through one of two apertures in a wall, with a P-controller that slows down
 states are positions, actions the 2-D velocities (cm/step). Each cell runs in its own subprocess so
 peak memory (max RSS) is per cell.
 
-Per cell it prints: the mean time of one optimisation loop (one E-step run to convergence plus one
-M-step), the total fit time and loop count, peak RSS, the mean time of one ``predict`` of one state
-(all components) over a 10-step rollout, and the mean ``as_policy().act`` latency, next to the thesis's
-numbers (Intel i9-9900K).
+Per cell it prints: the time of one optimisation loop (one E-step run to convergence plus one
+M-step, at the fitted state), the total fit time and loop count, peak RSS, the mean time of one
+``predict`` of one state (all components) over a 10-step rollout, and the median ``as_policy().act``
+latency, next to the thesis's numbers (Intel i9-9900K); then the largest Nyström rank in use and the
+exact (dense) bound minus the low-rank bound at the fitted state (≥ 0: the low-rank bound is a lower
+bound of the exact one).
 
     .venv/bin/python benchmarks/mhgp_fit.py            # full grid
     .venv/bin/python benchmarks/mhgp_fit.py --quick    # N ≈ 700 only
@@ -97,12 +99,18 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0) -> dict:
         acts.append(time.perf_counter() - t)
         x = x + a
     resp = model.posterior().resp
+    lowrank_elbo = model.elbo()
+    ranks = model.ranks
+    model._piv_f, model._piv_g = None, None  # the exact dense bound at the same factors and hyperparameters
+    exact_elbo = model.elbo()
     return {
         "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops,
         "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,
         "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "used_components": int((resp.sum(0) >= 1).sum()), "elbo": model.elbo(),
+        "used_components": int((resp.sum(0) >= 1).sum()), "elbo": lowrank_elbo, "exact_elbo": exact_elbo,
+        "gap": exact_elbo - lowrank_elbo,
+        "max_rank": max([r for r in ranks["f"] + [ranks["g"]] if r is not None] or [0]),
     }
 
 
@@ -129,13 +137,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"done N={N} M={M}", file=sys.stderr)
     thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
     print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
-          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         tl, tp = thesis[(r["N"], r["M"])]
         print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
               f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
-              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} |")
+              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} |")
     return rows
 
 
