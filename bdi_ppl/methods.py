@@ -134,8 +134,9 @@ _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, ba
               dart_scale=1.0)
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
 # max_points: the GP training set is thinned to at most this many evenly spaced points before each fit
-# (consecutive states of a trajectory are nearly redundant). The thesis fits all points; its own Table C.1
-# stops at N ≈ 1400, and a full-N fit on 2 cores takes minutes (benchmarks/mhgp_fit.py). None = all points.
+# (consecutive states of a trajectory are nearly redundant). The thesis fits all points. Kept at 500, the value
+# the README's chapter-4 tables were measured with; since the low-rank path (mhgp_lowrank) a fit on all points
+# is affordable (N = 1400: ≈ 20 s, benchmarks/mhgp_fit.py). None = all points.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=500)
 

@@ -41,6 +41,12 @@ Priors are attributes (Pyro style): after construction, e.g.
 ((2, 1), (2, 2, 1))
 
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
+
+Computation: from 256 points on, every kernel's Gram is split by a Nyström factor on pivoted training
+inputs (``bdi_ppl.inference.mhgp_lowrank``; Titsias's variational family, so the bound is a lower bound
+of the exact one, within about 1e-4 nats on the benchmark data; ``rank_tol=0`` for the exact dense
+path), and the M-step is L-BFGS on :class:`~bdi_ppl.inference.ThesisELBO` (``optimizer="adam"`` for
+Pyro SVI with Adam). ``m.ranks`` reports the ranks in use.
 """
 
 from __future__ import annotations
