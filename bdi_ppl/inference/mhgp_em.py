@@ -116,9 +116,7 @@ class LBFGSEngine:
         self.loss_fn = ThesisELBO().differentiable_loss
 
     def params(self) -> list[torch.nn.Parameter]:
-        guide = self.model.hyper_guide()
-        extra = list(guide.parameters()) if guide is not None else []
-        return [p for p in self.model.parameters() if p.requires_grad] + extra
+        return m_step_parameters(self.model)
 
     def loss(self) -> torch.Tensor:
         with pyro.settings.context(module_local_params=True):
@@ -135,6 +133,13 @@ class LBFGSEngine:
             return loss
 
         opt.step(closure)
+
+
+def m_step_parameters(model) -> list[torch.nn.Parameter]:
+    """Ω': the module's trainable parameters plus the hyper-guide's (MAP values of ``PyroSample`` priors)."""
+    guide = model.hyper_guide()
+    extra = list(guide.parameters()) if guide is not None else []
+    return [p for p in model.parameters() if p.requires_grad] + extra
 
 
 def make_engine(model):
@@ -163,10 +168,7 @@ def m_step(model, engine, steps: int | None = None) -> float:
     """
     steps = model.m_steps if steps is None else steps
     mark_parameters(model)
-    params = engine.params() if isinstance(engine, LBFGSEngine) else None
-    if params is None:
-        guide = model.hyper_guide()
-        params = list(model.parameters()) + (list(guide.parameters()) if guide is not None else [])
+    params = m_step_parameters(model)
     saved = [p.detach().clone() for p in params]
     before = _objective(model, engine)
     if isinstance(engine, LBFGSEngine):
