@@ -225,7 +225,7 @@ def _quick_study(ctx: DemoContext, config: str, methods: Sequence[str], title: s
     path = EXPERIMENTS / config
     if not path.exists():
         raise FileNotFoundError(f"config {path} not found: the demo runs from a source checkout")
-    folder = run_study(path, out=ctx.out / path.stem, methods=list(methods), quick=True)
+    folder = run_study(path, out=ctx.out / path.stem, methods=list(methods), quick=True, print_table=False)
     root = str(EXPERIMENTS.parent)
     if root not in sys.path:  # paper_figures/ sits beside the package
         sys.path.insert(0, root)

@@ -123,6 +123,7 @@ def run_study(
     quick: bool = False,
     overrides: Sequence[str] | None = None,
     progress: bool = True,
+    print_table: bool = True,
 ) -> Path:
     """Run every (method, seed) of ``config`` not yet done in ``out``; print and save the table.
 
@@ -131,6 +132,8 @@ def run_study(
     :param methods: restrict to these labels. :param seeds: restrict to these seeds.
     :param overrides: ``KEY=VALUE`` config overrides (``loop_config.test_episodes=20``); they are part
         of the resolved config written to the run folder.
+    :param progress: show a progress bar. :param print_table: print the summary table (it is always
+        written to ``summary.md``).
     :returns: the run folder.
     """
     from bdi_ppl.config import parse_overrides
@@ -166,5 +169,6 @@ def run_study(
         _write_json(path, metrics)
     table = summary_table(*load_results(folder))
     (folder / "summary.md").write_text(table + "\n")
-    print(table)
+    if print_table:
+        print(table)
     return folder
