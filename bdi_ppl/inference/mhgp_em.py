@@ -151,18 +151,23 @@ def make_engine(model):
 
 
 def _objective(model, engine) -> float:
-    """The M-step objective (bound + log prior of latent hyperparameters) at the current values."""
-    with torch.no_grad():
-        if isinstance(engine, LBFGSEngine):
-            return -float(engine.loss())
-        with pyro.settings.context(module_local_params=True):
-            return -float(engine.evaluate_loss())
+    """The M-step objective (bound + log prior of latent hyperparameters) at the current values
+    (``nan`` where a factorisation fails, e.g. at an overflowing trial point)."""
+    try:
+        with torch.no_grad():
+            if isinstance(engine, LBFGSEngine):
+                return -float(engine.loss())
+            with pyro.settings.context(module_local_params=True):
+                return -float(engine.evaluate_loss())
+    except torch.linalg.LinAlgError:
+        return float("nan")
 
 
 def m_step(model, engine, steps: int | None = None) -> float:
     """One M-step on Ω' (the factors stay fixed): ``steps`` L-BFGS iterations or Adam steps of
     :class:`ThesisELBO`. Safeguarded: if the objective ends lower (or not finite), the
-    hyperparameters are restored, so the bound never decreases across an M-step.
+    hyperparameters are restored, so the bound never decreases across an M-step (likewise if a trial
+    point makes a factorisation fail).
 
     :returns: the objective after the M-step.
     """
@@ -171,12 +176,15 @@ def m_step(model, engine, steps: int | None = None) -> float:
     params = m_step_parameters(model)
     saved = [p.detach().clone() for p in params]
     before = _objective(model, engine)
-    if isinstance(engine, LBFGSEngine):
-        engine.run(steps)
-    else:
-        with pyro.settings.context(module_local_params=True):
-            for _ in range(steps):
-                engine.step()
+    try:
+        if isinstance(engine, LBFGSEngine):
+            engine.run(steps)
+        else:
+            with pyro.settings.context(module_local_params=True):
+                for _ in range(steps):
+                    engine.step()
+    except torch.linalg.LinAlgError:  # a trial point broke a factorisation: undo the M-step below
+        pass
     after = _objective(model, engine)
     if not (after >= before):  # also catches NaN
         with torch.no_grad():

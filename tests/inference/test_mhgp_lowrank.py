@@ -207,3 +207,25 @@ def test_pivots_on_demand_equal_dense_pivots(monkeypatch):
     # the same pivots (symmetric data: ties may be broken in another order by round-off)
     assert torch.equal(dense.sort().values, lazy.sort().values) and 3 < dense.numel() < 100
     assert capped is None  # more than max_rank pivots needed → the caller uses the dense path
+
+
+def test_m_step_survives_a_failing_factorisation(monkeypatch):
+    """A trial point that breaks a Cholesky factorisation undoes the M-step instead of ending the fit."""
+    import bdi_ppl.inference.mhgp_em as em
+
+    S, A = branches(40)
+    m = MHGP(2, seed=0).setup(S, A)
+    engine = make_engine(m)
+    e_step(m)
+    before = [p.detach().clone() for p in em.m_step_parameters(m)]
+    objective = _objective(m, engine)
+
+    def broken(steps):  # leaves the parameters at a far worse point, then fails
+        with torch.no_grad():
+            for p in em.m_step_parameters(m):
+                p.sub_(20.0)
+        raise torch.linalg.LinAlgError("not positive-definite")
+
+    monkeypatch.setattr(engine, "run", broken)
+    assert m_step(m, engine) == objective
+    assert all(torch.equal(a, p) for a, p in zip(before, em.m_step_parameters(m), strict=True))
