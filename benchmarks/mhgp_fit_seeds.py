@@ -1,0 +1,57 @@
+"""Sensitivity of an MHGP-BDI policy to the fit's initialisation seed, on a run folder's demonstrations.
+
+Loads the demonstrations that one (MHGP-BDI, seed) run of a chapter-4 study collected (all iterations),
+refits the model with the study's settings and several initialisation seeds, and prints each fit's
+bound and its policy's success over test episodes (the study's task, test start noise).
+
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --fit-seeds 6
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --adam-dense  # the old defaults
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.loops.common import evaluate_policy
+    from bdi_ppl.methods import _GP
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
+    ap.add_argument("--method", default="MHGP-BDI")
+    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
+    ap.add_argument("--fit-seeds", type=int, default=6)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
+    args = ap.parse_args(argv)
+    folder = args.run / "results" / args.method / f"seed{args.seed}"
+    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
+    if not files:
+        raise SystemExit(f"no iter*_demos.npz in {folder}")
+    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
+    task = json.loads((args.run / "config.json").read_text())["task"]
+    env = make_task(task)
+    kw = {k: v for k, v in _GP.items() if k != "inject"}
+    if args.adam_dense:
+        kw.update(optimizer="adam", m_steps=5, rank_tol=0.0)
+    rows = []
+    for s in range(args.fit_seeds):
+        m = MHGP(**{**kw, "seed": s}).fit(demos.states, demos.actions)
+        res = evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0))
+        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate})
+        print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}", flush=True)
+    print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
+          f"({demos.num_transitions} transitions, task {task})")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
