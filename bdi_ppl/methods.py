@@ -138,7 +138,7 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # the README's chapter-4 tables were measured with; since the low-rank path (mhgp_lowrank) a fit on all points
 # is affordable (N = 1400: ≈ 20 s, benchmarks/mhgp_fit.py). None = all points.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
-           max_points=500)
+           max_points=500, restarts=1)
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

@@ -6,6 +6,7 @@ bound and its policy's success over test episodes (the study's task, test start 
 
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --fit-seeds 6
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --adam-dense  # the old defaults
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --restarts 3
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--restarts", type=int, default=1, help="MHGP restarts per fit (best bound kept)")
     ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
     args = ap.parse_args(argv)
     folder = args.run / "results" / args.method / f"seed{args.seed}"
@@ -42,6 +44,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     kw = {k: v for k, v in _GP.items() if k != "inject"}
     if args.adam_dense:
         kw.update(optimizer="adam", m_steps=5, rank_tol=0.0)
+    kw["restarts"] = args.restarts
     rows = []
     for s in range(args.fit_seeds):
         m = MHGP(**{**kw, "seed": s}).fit(demos.states, demos.actions)

@@ -140,6 +140,9 @@ class MHGP(PyroModule):
         ``0``: always the exact dense path. A kernel that would need more than ``N/3`` pivots uses the
         dense path.
     :param lowrank_min_points: use the dense (exact) path below this many points.
+    :param restarts: fit this many times from different initial responsibilities (restart 0 uses ``seed``)
+        and keep the fit with the highest bound (``restart_bounds`` lists each). The fits are sensitive to
+        the initial q(Z) (``benchmarks/mhgp_fit_seeds.py``); ``1`` is the thesis's single fit.
     :param init: initial responsibilities, ``"kmeans"`` (default) or ``"random"`` (see ``mixture_gp_init.init_resp``).
     :param num_threads: torch intra-op threads while the model computes (``None``: 1, see
         ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
@@ -168,6 +171,7 @@ class MHGP(PyroModule):
         max_points: int | None = None,
         rank_tol: float = 1e-8,
         lowrank_min_points: int = 256,
+        restarts: int = 1,
         init: str = "kmeans",
         num_threads: int | None = None,
         lambda_fixed_point: bool = False,
@@ -184,6 +188,11 @@ class MHGP(PyroModule):
         if rank_tol < 0:
             raise ValueError(f"rank_tol must be >= 0; got {rank_tol}")
         self.rank_tol, self.lowrank_min_points = float(rank_tol), int(lowrank_min_points)
+        if not isinstance(restarts, (int, np.integer)) or restarts < 1:
+            raise ValueError(f"restarts must be an integer >= 1; got {restarts!r}")
+        self.restarts = int(restarts)
+        self.restart_bounds: list[float] = []
+        self.n_iter = 0
         self._piv_f: list[torch.Tensor | None] | None = None
         self._piv_g: torch.Tensor | None = None
         self.num_threads = num_threads
@@ -270,17 +279,27 @@ class MHGP(PyroModule):
         self._set_param("mu0", torch.log(0.01 * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
         self._set_param("noise", 0.01 * var_a, constraints.positive)
-        self.r = torch.as_tensor(_init_resp(S, A, M, self.init, self.seed), dtype=_DT)
-        r = self.r
+        self._init_factors(self.seed)
+        mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
+        return self
+
+    def _init_factors(self, seed: int | None) -> None:
+        """Initial q(Z) (seeded, ``init``), the matching q(v), an empty history and fresh pivots."""
         from bdi_ppl.inference.mhgp_cavi import update_sticks
 
+        S, A = self._S.numpy(), self._A.numpy()
+        self.r = torch.as_tensor(_init_resp(S, A, self.num_components, self.init, seed), dtype=_DT)
         with torch.no_grad(), self._hyper_values():
-            self.beta_a, self.beta_b = update_sticks(r, self.beta.detach())
+            self.beta_a, self.beta_b = update_sticks(self.r, self.beta.detach())
         self._predictor = None
         self.history = []
         self.refresh_pivots()
-        mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
-        return self
+
+    def _restart_seed(self, k: int) -> int | None:
+        """Restart ``k``'s initialisation seed (restart 0 uses ``seed`` itself)."""
+        if k == 0 or self.seed is None:
+            return self.seed
+        return int(np.random.SeedSequence([int(self.seed), k]).generate_state(1)[0])
 
     # ------------------------------------------------------------------ hyperparameter priors
     def _sample_sites(self) -> list[tuple[PyroModule, str]]:
@@ -484,9 +503,39 @@ class MHGP(PyroModule):
         if seed is not None:
             self.seed = seed
         self.setup(S, A)
-        run_em(self)
+        if self.restarts == 1:
+            run_em(self)
+        else:
+            self._fit_restarts(run_em)
         self._predictor = None
         return self
+
+    def _fit_restarts(self, run_em) -> None:
+        """``restarts`` fits from the same hyperparameter initialisation and different initial q(Z);
+        keeps the one with the highest bound (``restart_bounds`` records each)."""
+        guide = self.hyper_guide()
+
+        def snapshot():
+            return (copy.deepcopy(self.state_dict()), copy.deepcopy(guide.state_dict()) if guide is not None else None,
+                    self.r, self.beta_a, self.beta_b, list(self.history), self.n_iter, self._piv_f, self._piv_g)
+
+        def restore(snap):
+            state, gstate, self.r, self.beta_a, self.beta_b, self.history, self.n_iter, self._piv_f, self._piv_g = snap
+            self.load_state_dict(state)
+            if guide is not None:
+                guide.load_state_dict(gstate)
+
+        start, best, self.restart_bounds = snapshot(), None, []
+        for k in range(self.restarts):
+            if k:
+                restore(start)
+                self._init_factors(self._restart_seed(k))
+            run_em(self)
+            value = self.elbo()
+            self.restart_bounds.append(value)
+            if best is None or value > best[0]:
+                best = (value, snapshot())
+        restore(best[1])
 
     def predictor(self) -> MHGPPredictor:
         """Cached factors for prediction (built once per fit)."""

@@ -208,3 +208,17 @@ def test_no_global_param_store_with_priors():
     ThesisELBO().differentiable_loss(m.model, m.guide)
     m.to_inference_data(num_samples=5)
     assert list(pyro.get_param_store().keys()) == []
+
+
+def test_restarts_keep_the_best_bound():
+    """Restart 0 is the single fit; the kept fit is the restart with the highest bound, restored whole."""
+    S, A = two_branches(25)
+    one = MHGP(3, seed=1, max_iter=4).fit(S, A)
+    many = MHGP(3, seed=1, max_iter=4, restarts=3).fit(S, A)
+    assert len(many.restart_bounds) == 3
+    assert many.restart_bounds[0] == pytest.approx(one.elbo(), rel=1e-10)
+    assert len(set(np.round(many.restart_bounds, 6))) > 1  # the restarts really differ
+    assert many.elbo() == pytest.approx(max(many.restart_bounds), rel=1e-10) and many.elbo() >= one.elbo()
+    assert np.all(np.isfinite(many.predict(S[:3]).mean))
+    with pytest.raises(ValueError, match="restarts"):
+        MHGP(2, restarts=0)
