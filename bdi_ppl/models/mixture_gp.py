@@ -262,7 +262,6 @@ class MHGP(PyroModule):
             keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
             S, A = S[keep], A[keep]
         N, D = A.shape
-        M = self.num_components
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
