@@ -1,12 +1,14 @@
 """Sensitivity of an MHGP-BDI policy to the fit's initialisation seed, on a run folder's demonstrations.
 
-Loads the demonstrations that one (MHGP-BDI, seed) run of a chapter-4 study collected (all iterations),
-refits the model with the study's settings and several initialisation seeds, and prints each fit's
-bound and its policy's success over test episodes (the study's task, test start noise).
+Loads the demonstrations that one (GP method, seed) run of a chapter-4 study collected (all iterations),
+refits that method's model with the registry's settings and several initialisation seeds, and prints
+each fit's bound, its f-kernel lengthscales and its policy's success over test episodes (the study's
+task, test start noise).
 
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --fit-seeds 6
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --adam-dense  # the old defaults
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --restarts 3
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_wide_v2 --method UHGP-BDI --fit-seeds 1
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import _GP
+    from bdi_ppl.methods import get_method
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
     task = json.loads((args.run / "config.json").read_text())["task"]
     env = make_task(task)
-    kw = {k: v for k, v in _GP.items() if k != "inject"}
+    kw = {k: v for k, v in get_method("disturbance", args.method).resolve().items() if k != "inject"}
     if args.adam_dense:
         kw.update(optimizer="adam", m_steps=5, rank_tol=0.0)
     kw["restarts"] = args.restarts
@@ -49,8 +51,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for s in range(args.fit_seeds):
         m = MHGP(**{**kw, "seed": s}).fit(demos.states, demos.actions)
         res = evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0))
-        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate})
-        print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}", flush=True)
+        hyper = m.posterior().hyper
+        ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
+        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls})
+        print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}  "
+              f"f lengthscales {np.round(ls, 2).tolist()}", flush=True)
     print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
           f"({demos.num_transitions} transitions, task {task})")
     return rows
