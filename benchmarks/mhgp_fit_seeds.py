@@ -9,6 +9,7 @@ task, test start noise).
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --adam-dense  # the old defaults
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --restarts 3
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_wide_v2 --method UHGP-BDI --fit-seeds 1
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --fit-seeds 2 --trace
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--restarts", type=int, default=1, help="MHGP restarts per fit (best bound kept)")
+    ap.add_argument("--trace", action="store_true",
+                    help="per fit, roll one test episode: selected-component runs, farthest distance from the data")
     ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
     args = ap.parse_args(argv)
     folder = args.run / "results" / args.method / f"seed{args.seed}"
@@ -56,9 +59,25 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls})
         print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}  "
               f"f lengthscales {np.round(ls, 2).tolist()}", flush=True)
+        if args.trace:
+            _trace(m, env, demos)
     print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
           f"({demos.num_transitions} transitions, task {task})")
     return rows
+
+
+def _trace(m, env, demos) -> None:
+    """One test episode of the fitted policy: which component (4.34) acts for how many steps, and how far the
+    agent gets from the nearest demonstrated position."""
+    from bdi_ppl.envs.rollout import run_episode
+
+    ep, summary = run_episode(env, m.as_policy(), seed=123, noise="test")
+    sel = m.predict(ep.states).selected
+    cut = np.flatnonzero(np.diff(sel)) + 1
+    runs = [(int(sel[i]), int(j - i)) for i, j in zip(np.r_[0, cut], np.r_[cut, len(sel)], strict=True)]
+    dist = np.sqrt(((ep.states[:, None, :2] - demos.states[None, :, :2]) ** 2).sum(-1)).min(1)
+    print(f"    episode: {summary['termination']} after {len(sel)} steps; (component, steps) {runs[:12]}"
+          f"{' ...' if len(runs) > 12 else ''}; farthest from the data {dist.max():.2f} at step {int(dist.argmax())}")
 
 
 if __name__ == "__main__":
