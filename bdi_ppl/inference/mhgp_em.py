@@ -204,7 +204,7 @@ def mark_parameters(model) -> None:
 
 
 def make_svi(model) -> pyro.infer.SVI:
-    """The M-step engine: ``SVI(model.model, model.guide, Adam(lr), loss=ThesisELBO())``."""
+    """The Adam M-step engine (``optimizer="adam"``): ``SVI(model.model, model.guide, Adam(lr), loss=ThesisELBO())``."""
     mark_parameters(model)
     lr = 0.05 if model.lr is None else model.lr
     return pyro.infer.SVI(model.model, model.guide, pyro.optim.Adam({"lr": lr}), loss=ThesisELBO())
