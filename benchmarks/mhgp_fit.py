@@ -14,6 +14,7 @@ bound of the exact one).
 
     .venv/bin/python benchmarks/mhgp_fit.py            # full grid
     .venv/bin/python benchmarks/mhgp_fit.py --quick    # N ≈ 700 only
+    .venv/bin/python benchmarks/mhgp_fit.py --optimizer adam --m-steps 5   # the Adam M-step (before 0620ef4)
 """
 
 from __future__ import annotations
@@ -62,12 +63,17 @@ def wall_demos(n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return S[:n_target], A[:n_target]
 
 
-def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0) -> dict:
+def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0) -> dict:
     from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
     S, A = wall_demos(N, seed)
-    model = MHGP(M, seed=seed, **({"max_iter": max_iter} if max_iter else {}))
+    kw: dict = {"optimizer": optimizer}
+    if max_iter:
+        kw["max_iter"] = max_iter
+    if m_steps:
+        kw["m_steps"] = m_steps
+    model = MHGP(M, seed=seed, **kw)
     t0 = time.perf_counter()
     model.fit(S, A)
     fit_time = time.perf_counter() - t0
@@ -119,16 +125,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--quick", action="store_true", help="only N ≈ 700")
     ap.add_argument("--n", type=int, nargs="+", default=None, help="N values (default 700 1400)")
     ap.add_argument("--max-iter", type=int, default=0, help="cap the fit's loops (0: model default)")
+    ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the M-step optimiser")
+    ap.add_argument("--m-steps", type=int, default=0, help="iterations per M-step (0: model default)")
     ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
-        print(json.dumps(run_cell(*args.cell)))
+        print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps)))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
     grid = [(n, m) for n in ns for m in (2, 5, 10)]
     rows = []
     for N, M in grid:
-        cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter)]
+        cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter),
+               "--optimizer", args.optimizer, "--m-steps", str(args.m_steps)]
         out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
@@ -137,13 +146,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"done N={N} M={M}", file=sys.stderr)
     thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
     print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
-          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] "
+          "| bound |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         tl, tp = thesis[(r["N"], r["M"])]
         print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
               f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
-              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} |")
+              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
+              f"| {r['elbo']:.0f} |")
     return rows
 
 

@@ -106,9 +106,11 @@ class LBFGSEngine:
 
     Why not Adam: Adam moves every λ_n by about ``lr`` per step whatever its gradient, and
     ``μ_g = K_g(λ − ½) + μ0`` sums those moves over a kernel row (``≈ N`` entries at the initial
-    lengthscale), so the first M-steps overshoot and the bound collapses (measured on the benchmark
-    data, N = 1400, M = 10: −95 → −94 147 after two loops). The curvature pairs of L-BFGS capture that
+    lengthscale), so Adam's M-steps overshoot and lower the bound. The curvature pairs of L-BFGS capture that
     coupling. The optimiser's memory is reset every M-step (the E-step changes the objective).
+    Measured (``benchmarks/mhgp_fit.py`` with and without ``--optimizer adam --m-steps 5``): final bounds
+    2 123 vs −7 365 at N = 700, M = 2 and 5 030 vs 798 at N = 1400, M = 10 (the safeguarded Adam M-steps
+    are mostly undone).
     """
 
     def __init__(self, model, lr: float = 1.0) -> None:
