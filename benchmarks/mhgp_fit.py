@@ -14,6 +14,7 @@ bound of the exact one).
 
     .venv/bin/python benchmarks/mhgp_fit.py            # full grid
     .venv/bin/python benchmarks/mhgp_fit.py --quick    # N ≈ 700 only
+    .venv/bin/python benchmarks/mhgp_fit.py --n 3000 6000 --m 5   # beyond the thesis's grid
     .venv/bin/python benchmarks/mhgp_fit.py --optimizer adam --m-steps 5   # the Adam M-step (before 0620ef4)
 """
 
@@ -124,6 +125,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="only N ≈ 700")
     ap.add_argument("--n", type=int, nargs="+", default=None, help="N values (default 700 1400)")
+    ap.add_argument("--m", type=int, nargs="+", default=None, help="M values (default 2 5 10)")
     ap.add_argument("--max-iter", type=int, default=0, help="cap the fit's loops (0: model default)")
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the M-step optimiser")
     ap.add_argument("--m-steps", type=int, default=0, help="iterations per M-step (0: model default)")
@@ -133,7 +135,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps)))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
-    grid = [(n, m) for n in ns for m in (2, 5, 10)]
+    grid = [(n, m) for n in ns for m in (args.m or (2, 5, 10))]
     rows = []
     for N, M in grid:
         cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter),
@@ -150,7 +152,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
           "| bound |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        tl, tp = thesis[(r["N"], r["M"])]
+        tl, tp = thesis.get((r["N"], r["M"]), (float("nan"), float("nan")))  # other N: no thesis number
         print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
               f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
               f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
