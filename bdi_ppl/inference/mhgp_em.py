@@ -29,8 +29,8 @@ from bdi_ppl.inference.mhgp_cavi import expected_sq_residual, update_resp, updat
 from bdi_ppl.inference.thesis_elbo import BoundValue, ThesisELBO, collapsed_bound
 
 __all__ = [
-    "e_step", "m_step", "run_em", "make_engine", "make_svi", "LBFGSEngine", "mark_parameters", "torch_threads",
-    "default_threads",
+    "e_step", "m_step", "run_em", "make_engine", "make_svi", "LBFGSEngine", "AdamEngine", "mark_parameters",
+    "torch_threads", "default_threads",
 ]
 
 
@@ -99,6 +99,19 @@ def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
     return False
 
 
+def m_step_parameters(model) -> list[torch.nn.Parameter]:
+    """Ω': the module's trainable parameters plus the hyper-guide's (MAP values of ``PyroSample`` priors)."""
+    guide = model.hyper_guide()
+    extra = list(guide.parameters()) if guide is not None else []
+    return [p for p in model.parameters() if p.requires_grad] + extra
+
+
+def _loss(model) -> torch.Tensor:
+    """The M-step loss, −(bound + log prior of latent hyperparameters), differentiable."""
+    with pyro.settings.context(module_local_params=True):
+        return ThesisELBO().differentiable_loss(model.model, model.guide)
+
+
 class LBFGSEngine:
     """The default M-step engine: ``torch.optim.LBFGS`` (strong-Wolfe line search) on
     ``ThesisELBO().differentiable_loss(model.model, model.guide)`` — the pattern Pyro documents for
@@ -115,79 +128,70 @@ class LBFGSEngine:
 
     def __init__(self, model, lr: float = 1.0) -> None:
         self.model, self.lr = model, lr
-        self.loss_fn = ThesisELBO().differentiable_loss
-
-    def params(self) -> list[torch.nn.Parameter]:
-        return m_step_parameters(self.model)
-
-    def loss(self) -> torch.Tensor:
-        with pyro.settings.context(module_local_params=True):
-            return self.loss_fn(self.model.model, self.model.guide)
 
     def run(self, steps: int) -> None:
-        opt = torch.optim.LBFGS(self.params(), lr=self.lr, max_iter=steps, history_size=20,
+        """``steps`` L-BFGS iterations."""
+        opt = torch.optim.LBFGS(m_step_parameters(self.model), lr=self.lr, max_iter=steps, history_size=20,
                                 line_search_fn="strong_wolfe")
 
         def closure():
             opt.zero_grad()
-            loss = self.loss()
+            loss = _loss(self.model)
             loss.backward()
             return loss
 
         opt.step(closure)
 
 
-def m_step_parameters(model) -> list[torch.nn.Parameter]:
-    """Ω': the module's trainable parameters plus the hyper-guide's (MAP values of ``PyroSample`` priors)."""
-    guide = model.hyper_guide()
-    extra = list(guide.parameters()) if guide is not None else []
-    return [p for p in model.parameters() if p.requires_grad] + extra
+class AdamEngine:
+    """``optimizer="adam"``: ``pyro.infer.SVI`` with ``pyro.optim.Adam`` (:func:`make_svi`), warm-started
+    across loops."""
+
+    def __init__(self, model) -> None:
+        self.model, self.svi = model, make_svi(model)
+
+    def run(self, steps: int) -> None:
+        """``steps`` SVI steps."""
+        mark_parameters(self.model)
+        with pyro.settings.context(module_local_params=True):
+            for _ in range(steps):
+                self.svi.step()
 
 
-def make_engine(model):
-    """The M-step engine of ``model.optimizer``: :class:`LBFGSEngine` (``"lbfgs"``) or
-    ``pyro.infer.SVI`` with ``pyro.optim.Adam`` (``"adam"``, warm-started across loops)."""
+def make_engine(model) -> LBFGSEngine | AdamEngine:
+    """The M-step engine of ``model.optimizer``: :class:`LBFGSEngine` (``"lbfgs"``) or :class:`AdamEngine`."""
     if model.optimizer == "lbfgs":
         return LBFGSEngine(model, lr=1.0 if model.lr is None else model.lr)
-    return make_svi(model)
+    return AdamEngine(model)
 
 
-def _objective(model, engine) -> float:
+def _objective(model) -> float:
     """The M-step objective (bound + log prior of latent hyperparameters) at the current values
     (``nan`` where a factorisation fails, e.g. at an overflowing trial point)."""
     try:
         with torch.no_grad():
-            if isinstance(engine, LBFGSEngine):
-                return -float(engine.loss())
-            with pyro.settings.context(module_local_params=True):
-                return -float(engine.evaluate_loss())
+            return -float(_loss(model))
     except torch.linalg.LinAlgError:
         return float("nan")
 
 
-def m_step(model, engine, steps: int | None = None) -> float:
-    """One M-step on Ω' (the factors stay fixed): ``steps`` L-BFGS iterations or Adam steps of
-    :class:`ThesisELBO`. Safeguarded: if the objective ends lower (or not finite), the
+def m_step(model, engine: LBFGSEngine | AdamEngine, steps: int | None = None) -> float:
+    """One M-step on Ω' (the factors stay fixed): ``engine.run(steps)`` (L-BFGS iterations or Adam
+    steps of :class:`ThesisELBO`). Safeguarded: if the objective ends lower (or not finite), the
     hyperparameters are restored, so the bound never decreases across an M-step (likewise if a trial
     point makes a factorisation fail).
 
     :returns: the objective after the M-step.
     """
     steps = model.m_steps if steps is None else steps
-    mark_parameters(model)
     params = m_step_parameters(model)
     saved = [p.detach().clone() for p in params]
-    before = _objective(model, engine)
+    before = _objective(model)
     try:
-        if isinstance(engine, LBFGSEngine):
-            engine.run(steps)
-        else:
-            with pyro.settings.context(module_local_params=True):
-                for _ in range(steps):
-                    engine.step()
+        engine.run(steps)
     except torch.linalg.LinAlgError:  # a trial point broke a factorisation: undo the M-step below
         pass
-    after = _objective(model, engine)
+    after = _objective(model)
     if not (after >= before):  # also catches NaN
         with torch.no_grad():
             for p, v in zip(params, saved, strict=True):
@@ -241,7 +245,7 @@ def run_em(model) -> list[float]:
 
 
 def _run_em(model) -> list[float]:
-    svi = make_engine(model)
+    engine = make_engine(model)
     prev = None
     bar = tqdm(range(model.max_iter), disable=not model.progress, desc="MHGP fit", leave=False)
     for _ in bar:
@@ -255,7 +259,7 @@ def _run_em(model) -> list[float]:
         if model.lambda_fixed_point:
             lambda_fixed_point(model, bv)
         if model.m_steps > 0:
-            m_step(model, svi)
+            m_step(model, engine)
     bar.close()
     model.n_iter = len(model.history)
     return model.history

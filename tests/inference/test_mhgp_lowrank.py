@@ -168,9 +168,9 @@ def test_m_step_never_lowers_the_objective(optimizer):
     engine = make_engine(m)
     for _ in range(4):
         e_step(m)
-        before = _objective(m, engine)
+        before = _objective(m)
         after = m_step(m, engine)
-        assert after >= before and after == pytest.approx(_objective(m, engine), rel=1e-12)
+        assert after >= before and after == pytest.approx(_objective(m), rel=1e-12)
 
 
 def test_fit_history_is_monotone_and_lbfgs_beats_adam():
@@ -218,7 +218,7 @@ def test_m_step_survives_a_failing_factorisation(monkeypatch):
     engine = make_engine(m)
     e_step(m)
     before = [p.detach().clone() for p in em.m_step_parameters(m)]
-    objective = _objective(m, engine)
+    objective = _objective(m)
 
     def broken(steps):  # leaves the parameters at a far worse point, then fails
         with torch.no_grad():
