@@ -106,6 +106,19 @@ def expected_log_pi(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return e_log_v + cum
 
 
+def _scaled_inverse(L: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """``S C⁻¹ S`` with ``C = L Lᵀ``, ``S = diag(s)``; batched over ``D`` (``L [D, n, n]``, ``s [D, n]``)."""
+    return s[:, :, None] * torch.cholesky_inverse(L) * s[:, None, :]
+
+
+def _posterior_cov(K: torch.Tensor, K_rows: torch.Tensor, s: torch.Tensor, L: torch.Tensor) -> torch.Tensor:
+    """``K − K_rowsᵀ S C⁻¹ S K_rows`` (``[D, N, N]``): the posterior covariance of a GP whose data enter as
+    ``C = I + S K_AA S = L Lᵀ`` on the rows ``K_rows = K[A]`` (B.2–B.4 for f with ``S = B½``; (4.24)
+    for g with ``S = Λ½`` and ``A`` all points)."""
+    V = torch.linalg.solve_triangular(L, s[:, :, None] * K_rows, upper=False)
+    return K - V.mT @ V
+
+
 @dataclass
 class QG:
     """Moments of :math:`q(\\mathbf g)` per action dimension.
@@ -138,10 +151,8 @@ class QG:
             from bdi_ppl.inference.mhgp_lowrank import lowrank_qg_predictive
 
             return lowrank_qg_predictive(self)
-        sl = self.lam.T.sqrt()  # [D, N]
-        P = torch.cholesky_inverse(self.L)
         basis = torch.arange(self.lam.shape[0])
-        return basis, (self.lam - 0.5).T, sl[:, :, None] * P * sl[:, None, :]
+        return basis, (self.lam - 0.5).T, _scaled_inverse(self.L, self.lam.T.sqrt())
 
     def dense_cov(self, Kg: torch.Tensor) -> torch.Tensor:
         """Full covariance ``[D, N, N]`` of :math:`q(\\mathbf g)` (``Kg`` the exact prior Gram)."""
@@ -149,10 +160,7 @@ class QG:
             from bdi_ppl.inference.mhgp_lowrank import lowrank_qg_cov
 
             return lowrank_qg_cov(self, Kg)
-        sl = self.lam.T.sqrt()
-        P = torch.cholesky_inverse(self.L)
-        KS = Kg * sl[:, None, :]  # K Λ½, [D, N, N]
-        return Kg - KS @ P @ KS.mT
+        return _posterior_cov(Kg, Kg, self.lam.T.sqrt(), self.L)
 
 
 def qg_moments(Kg: torch.Tensor, Lambda: torch.Tensor, mu0: torch.Tensor, fast: bool = True) -> QG:
@@ -237,18 +245,14 @@ class FFactor:
         if self.idx.numel() == 0:
             D = self.sb.shape[0]
             return self.idx, self.alpha, self.K.new_zeros(D, 0, 0)
-        P = torch.cholesky_inverse(self.L)
-        return self.idx, self.alpha, self.sb[:, :, None] * P * self.sb[:, None, :]
+        return self.idx, self.alpha, _scaled_inverse(self.L, self.sb)
 
     def dense_cov(self, K: torch.Tensor | None = None) -> torch.Tensor:
         """Full covariance ``[D, N, N]`` of the optimal :math:`q(\\mathbf f^{(m)})`."""
         K = self.K if K is None else K
-        D, N = self.sb.shape[0], K.shape[0]
-        C = K.expand(D, N, N).clone()
-        if self.idx.numel():
-            V = torch.linalg.solve_triangular(self.L, self.sb[:, :, None] * K[self.idx], upper=False)
-            C = C - V.mT @ V
-        return C
+        if self.idx.numel() == 0:
+            return K.expand(self.sb.shape[0], -1, -1).clone()
+        return _posterior_cov(K, K[self.idx], self.sb, self.L)
 
 
 def f_factor(Kf_m: torch.Tensor, A: torch.Tensor, b_m: torch.Tensor, fast: bool = True) -> FFactor:
