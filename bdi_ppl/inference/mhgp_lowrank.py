@@ -101,7 +101,8 @@ def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> tor
     """
     with torch.no_grad():
         N = S.shape[0]
-        d = kernel(S, diag=True).clone()
+        diag = kernel(S, diag=True)
+        d = diag.clone()
         target = rel_tol * float(d.max())
         cap = min(max_rank, N)
         L = S.new_zeros(N, cap)
@@ -122,7 +123,7 @@ def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> tor
             d[j] = 0.0
             piv.append(j)
         if not piv:
-            piv = [int(torch.argmax(kernel(S, diag=True)))]
+            piv = [int(torch.argmax(diag))]
         return torch.tensor(piv, dtype=torch.long)
 
 
