@@ -108,8 +108,8 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     resp = model.posterior().resp
     lowrank_elbo = model.elbo()
     ranks = model.ranks
-    model._piv_f, model._piv_g = None, None  # the exact dense bound at the same factors and hyperparameters
-    exact_elbo = model.elbo()
+    with model.exact():  # the exact dense bound at the same factors and hyperparameters
+        exact_elbo = model.elbo()
     return {
         "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops,
         "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,

@@ -350,6 +350,26 @@ class MHGP(PyroModule):
             if self.heteroscedastic:
                 self._piv_g = select_pivots(self.kernel_g, self._S, self.rank_tol, cap)
 
+    @contextmanager
+    def exact(self):
+        """Inside this block the bound, the posterior and predictions use the exact dense algebra at the
+        current factors and hyperparameters (no Nyström split); the pivots are restored afterwards.
+
+        >>> import numpy as np
+        >>> S = np.linspace(0, 6, 300)[:, None]
+        >>> m = MHGP(num_components=1, max_iter=2).fit(S, np.sin(S))
+        >>> with m.exact():
+        ...     exact = m.elbo()
+        >>> 0.0 <= exact - m.elbo() < 1e-3
+        True
+        """
+        saved = self._piv_f, self._piv_g, self._predictor
+        self._piv_f, self._piv_g, self._predictor = None, None, None
+        try:
+            yield self
+        finally:
+            self._piv_f, self._piv_g, self._predictor = saved
+
     @property
     def ranks(self) -> dict:
         """Nyström ranks in use: ``{"f": [r_m or None (dense)], "g": r or None}``."""

@@ -46,12 +46,8 @@ def lowrank_model(N=300, M=3, het=True, max_iter=3, **kw) -> MHGP:
 
 
 def dense_bound(m: MHGP) -> float:
-    piv = m._piv_f, m._piv_g
-    m._piv_f, m._piv_g = None, None
-    try:
+    with m.exact():
         return m.elbo()
-    finally:
-        m._piv_f, m._piv_g = piv
 
 
 def test_lowrank_path_is_used_and_cheap():
@@ -125,8 +121,8 @@ def test_gradients_match_the_dense_path():
         return torch.cat([x.reshape(-1) for x in g if x is not None])
 
     g_lr = grads()
-    m._piv_f, m._piv_g = None, None
-    g_dense = grads()
+    with m.exact():
+        g_dense = grads()
     assert torch.allclose(g_lr, g_dense, rtol=0.0, atol=5e-3 * float(g_dense.abs().max()))
 
 
@@ -134,8 +130,8 @@ def test_predictions_match_the_dense_path():
     m = lowrank_model(max_iter=3)
     X = np.array([[1.0, 0.5], [5.0, -1.9], [9.0, 0.2], [3.0, 1.5]])
     p_lr = m.predict(X)
-    m._piv_f, m._piv_g, m._predictor = None, None, None
-    p_dense = m.predict(X)
+    with m.exact():
+        p_dense = m.predict(X)
     assert np.allclose(p_lr.mean, p_dense.mean, atol=1e-5)
     assert np.allclose(p_lr.var, p_dense.var, rtol=1e-4, atol=1e-9)
     assert np.allclose(p_lr.g_mean, p_dense.g_mean, atol=1e-5)
