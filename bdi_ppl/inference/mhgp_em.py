@@ -17,9 +17,11 @@ change of pivots at the next E-step (bounded by the low-rank tolerance).
 
 from __future__ import annotations
 
+import copy
 import weakref
 from contextlib import contextmanager
 
+import numpy as np
 import pyro
 import pyro.optim
 import torch
@@ -237,11 +239,49 @@ def default_threads(N: int) -> int | None:
 
 
 def run_em(model) -> list[float]:
-    """Run variational EM on a model after :meth:`MHGP.setup`; fills ``model.history`` with the bound
-    after each loop's E-step and returns it."""
+    """Run variational EM on a model after :meth:`MHGP.setup` (``model.restarts`` times from different
+    initial q(Z), keeping the best bound); fills ``model.history`` with the bound after each loop's
+    E-step and returns it."""
     n = model.num_threads if model.num_threads is not None else default_threads(model._S.shape[0])
     with torch_threads(n):
-        return _run_em(model)
+        return _run_em(model) if model.restarts == 1 else _run_restarts(model)
+
+
+def _restart_seed(seed: int | None, k: int) -> int | None:
+    """Restart ``k``'s initialisation seed (restart 0 uses ``seed`` itself)."""
+    if k == 0 or seed is None:
+        return seed
+    return int(np.random.SeedSequence([int(seed), k]).generate_state(1)[0])
+
+
+def _run_restarts(model) -> list[float]:
+    """``model.restarts`` fits from the same hyperparameter initialisation and different initial q(Z);
+    keeps the one with the highest bound (``model.restart_bounds`` records each)."""
+    guide = model.hyper_guide()
+
+    def snapshot():
+        return (copy.deepcopy(model.state_dict()), copy.deepcopy(guide.state_dict()) if guide is not None else None,
+                model.r, model.beta_a, model.beta_b, list(model.history), model.n_iter, model._piv_f, model._piv_g)
+
+    def restore(snap):
+        state, gstate, model.r, model.beta_a, model.beta_b, model.history, model.n_iter, model._piv_f, \
+            model._piv_g = snap
+        model.load_state_dict(state)
+        if guide is not None:
+            guide.load_state_dict(gstate)
+
+    start, best, model.restart_bounds = snapshot(), None, []
+    for k in range(model.restarts):
+        if k:
+            restore(start)
+            model._init_factors(_restart_seed(model.seed, k))
+        _run_em(model)
+        value = model.elbo()
+        model.restart_bounds.append(value)
+        if best is None or value > best[0]:
+            best = (value, snapshot())
+    restore(best[1])
+    return model.history
 
 
 def _run_em(model) -> list[float]:
