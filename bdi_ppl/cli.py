@@ -1,13 +1,39 @@
-"""``bdi-ppl``: the command line (demo, run, figures, bench)."""
+"""``bdi-ppl``: the command line (demo, run, status, figures, bench).
+
+A user error (a missing config or run folder, malformed TOML, an unknown method, key or seed) prints one
+line, ``bdi-ppl: error: ...``, and exits with status 2, as argparse does; ``--debug`` shows the traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
 from collections.abc import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+if sys.version_info >= (3, 11):
+    from tomllib import TOMLDecodeError
+else:  # pragma: no cover
+    from tomli import TOMLDecodeError
+
+
+class UserError(Exception):
+    """Raised for bad input; printed as one line with exit status 2."""
+
+
+USER_ERRORS = (ValueError, TypeError, FileNotFoundError, NotADirectoryError, TOMLDecodeError)
+
+
+def _user_errors(fn, *args, **kwargs):
+    """Call ``fn``; its bad-input exceptions become :class:`UserError` (only for set-up steps that run
+    no study code, so a bug inside a study is never mistaken for a user's mistake)."""
+    try:
+        return fn(*args, **kwargs)
+    except USER_ERRORS as e:
+        raise UserError(str(e) if not isinstance(e, TOMLDecodeError) else f"malformed TOML: {e}") from e
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -18,10 +44,36 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bdi_ppl.study import run_study
+    from bdi_ppl.executors import BACKENDS, default_workers
+    from bdi_ppl.study import execute_plan, plan_study, summarise
 
-    run_study(args.config, out=args.out, methods=args.methods, seeds=args.seeds, quick=args.quick,
-              overrides=args.set)
+    workers = default_workers() if args.workers is None else args.workers
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1; got {workers}")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise UserError("--backend ray needs Ray: pip install 'bdi_ppl[ray]'")
+    assert args.backend in BACKENDS
+    plan = _user_errors(plan_study, args.config, out=args.out, methods=args.methods, seeds=args.seeds,
+                        quick=args.quick, overrides=args.set)
+    print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, "
+          f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}", file=sys.stderr)
+    try:
+        failures = execute_plan(plan, workers=workers, backend=args.backend, address=args.address)
+    except KeyboardInterrupt:
+        print(f"bdi-ppl: interrupted; finished pairs are kept in {plan.folder}, rerun to resume", file=sys.stderr)
+        return 130
+    summarise(plan, failures)
+    if failures:
+        print(f"bdi-ppl: {len(failures)} pair(s) failed; `bdi-ppl status {plan.folder}` shows their tracebacks",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    from bdi_ppl.run_folder import study_status
+
+    print(_user_errors(study_status, args.run_folder).format())
     return 0
 
 
@@ -32,6 +84,10 @@ def _repo_root() -> str:
 
 
 def _figures(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if not (Path(args.run_folder) / "config.json").exists():
+        raise UserError(f"{args.run_folder} is not a run folder (no config.json)")
     if _repo_root() not in sys.path:  # paper_figures/ sits beside the package in the repository
         sys.path.insert(0, _repo_root())
     from paper_figures import draw_all  # type: ignore[import-not-found]
@@ -47,14 +103,16 @@ def _bench(args: argparse.Namespace) -> int:
 
     script = Path(__file__).resolve().parent.parent / "benchmarks" / f"{args.name}.py"
     if not script.exists():
-        raise SystemExit(f"bench: no benchmark named {args.name!r} (looked for {script})")
+        raise UserError(f"bench: no benchmark named {args.name!r} (looked for {script})")
     sys.argv = [str(script), *args.rest]
     runpy.run_path(str(script), run_name="__main__")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="bdi-ppl", description=__doc__)
+    p = argparse.ArgumentParser(prog="bdi-ppl", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--debug", action="store_true", help="show the traceback of a user error")
     sub = p.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("demo", help="roll out the experts and the quick studies; print what was found")
@@ -71,7 +129,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="use the config's [quick] overrides")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (TOML literal), e.g. --set loop_config.test_episodes=20")
+    r.add_argument("--workers", type=int, default=None,
+                   help="pairs run at once, each single-threaded (default: this machine's cores; 1: in-process)")
+    r.add_argument("--backend", choices=["process", "ray"], default="process",
+                   help="process: a local process pool; ray: Ray tasks (pip install 'bdi_ppl[ray]')")
+    r.add_argument("--address", default=None,
+                   help="Ray cluster address (e.g. auto); default: start a local Ray with --workers CPUs")
     r.set_defaults(func=_run)
+
+    st = sub.add_parser("status", help="which pairs of a run folder are done, running, failed; an ETA")
+    st.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
+    st.set_defaults(func=_status)
 
     f = sub.add_parser("figures", help="draw every thesis figure that applies to a run folder")
     f.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
@@ -86,8 +154,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as e:
+        if args.debug:
+            raise
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,17 +2,29 @@
 
 A config names a loop, a task, seeds, and methods; every key is checked, and an unknown key is an
 error naming it. A ``methods`` entry is a registry name, or a table
-``{label = "...", method = "...", hyperparameters = {...}}`` for variants of one method (the χ sweep).
+``{label = "...", method = "...", hyperparameters = {...}}`` for a variant of one method.
+
+A ``[sweep]`` table lists values and the resolver expands them into labelled runs (the cartesian product
+over its keys, per method). A bare key is a hyperparameter (``sweep.chi = [1e-5, 1e-3]``: every listed
+method that has ``chi`` runs once per value, labelled ``"DP-OnIL_UCB chi=1e-05"``; methods without it run
+once, unlabelled); a dotted key names a value of ``task_options``, ``expert`` or ``loop_config``
+(``sweep.expert.kappa = [0.0, 0.1]``), kept per run under ``run["overrides"]``.
 
 >>> cfg = resolve_config({"name": "t", "loop": "onpolicy", "task": "aperture", "seeds": [0],
 ...                       "methods": ["DAgger"]})
 >>> cfg["runs"][0]["label"], cfg["loop_config"]
 ('DAgger', {})
+>>> cfg = resolve_config({"name": "t", "loop": "onpolicy", "task": "aperture", "seeds": [0],
+...                       "methods": ["BC", "DP-OnIL_UCB"], "sweep": {"chi": [1e-5, 1e-3]}})
+>>> [r["label"] for r in cfg["runs"]]
+['BC', 'DP-OnIL_UCB chi=1e-05', 'DP-OnIL_UCB chi=0.001']
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import itertools
 import sys
 from pathlib import Path
 from typing import Any
@@ -24,10 +36,75 @@ else:  # pragma: no cover
 
 from bdi_ppl.methods import LOOPS, get_method
 
-__all__ = ["load_config", "resolve_config", "parse_overrides"]
+__all__ = ["load_config", "resolve_config", "parse_overrides", "run_sections", "SECTIONS"]
 
 _TOP = {"name", "description", "loop", "task", "seeds", "methods", "loop_config", "task_options", "expert",
-        "hyperparameters", "quick", "thesis"}
+        "hyperparameters", "quick", "thesis", "sweep"}
+SECTIONS = ("loop_config", "task_options", "expert")  # per-run sections a sweep may set
+
+
+def loop_config_fields(loop: str) -> set[str]:
+    """The keys a ``loop_config`` table may hold for ``loop`` (the loop config dataclass's fields)."""
+    if loop == "disturbance":
+        from bdi_ppl.loops.disturbance import DisturbanceLoopConfig as C
+    else:
+        from bdi_ppl.loops.onpolicy import OnPolicyLoopConfig as C
+    return {f.name for f in dataclasses.fields(C)}
+
+
+def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _fmt(value: Any) -> str:
+    return str(value).lower() if isinstance(value, bool) else repr(value) if isinstance(value, float) else str(value)
+
+
+def _sweep_axes(cfg: dict[str, Any]) -> dict[str, list[Any]]:
+    """The ``[sweep]`` table as ``{key: values}`` (dotted keys for sections), validated."""
+    raw = cfg.get("sweep", {})
+    if not isinstance(raw, dict):
+        raise ValueError(f"config key 'sweep' must be a table of lists; got {raw!r}")
+    axes = _flatten(raw)
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"sweep.{key} must be a non-empty list of values; got {values!r}")
+        head = key.split(".")[0]
+        if "." in key and head not in SECTIONS:
+            raise ValueError(f"sweep.{key}: a dotted sweep key must start with one of {SECTIONS}")
+        if head == "loop_config" and key.split(".", 1)[1] not in loop_config_fields(cfg["loop"]):
+            raise ValueError(f"sweep.{key}: {cfg['loop']} loop_config has no key {key.split('.', 1)[1]!r}; "
+                             f"known: {sorted(loop_config_fields(cfg['loop']))}")
+    return axes
+
+
+def _expand(entry: dict[str, Any], spec_defaults: dict[str, Any], axes: dict[str, list[Any]]
+            ) -> list[dict[str, Any]]:
+    """One method entry × the sweep values that apply to it → labelled runs."""
+    keys = [k for k in axes if "." in k or k in spec_defaults]
+    runs = []
+    for values in itertools.product(*(axes[k] for k in keys)):
+        run = {"label": entry.get("label", entry["method"]), "method": entry["method"],
+               "hyperparameters": dict(entry["hyperparameters"])}
+        overrides: dict[str, dict[str, Any]] = {}
+        for key, value in zip(keys, values, strict=True):
+            if "." in key:
+                section, name = key.split(".", 1)
+                overrides.setdefault(section, {})[name] = value
+            else:
+                run["hyperparameters"][key] = value
+            run["label"] += f" {key.split('.')[-1]}={_fmt(value)}"
+        if overrides:
+            run["overrides"] = overrides
+        runs.append(run)
+    return runs
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -83,6 +160,7 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
         raise ValueError(f"config key 'seeds' must be a non-empty list of non-negative ints; got {seeds!r}")
     hyper = cfg.get("hyperparameters", {})
+    axes = _sweep_axes(cfg)
     runs = []
     for entry in cfg["methods"]:
         if isinstance(entry, str):
@@ -95,8 +173,11 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
         spec = get_method(cfg["loop"], entry["method"])
         overrides = {**hyper.get(entry["method"], {}), **entry.get("hyperparameters", {})}
         spec.resolve(overrides)  # raises on unknown hyperparameters
-        runs.append({"label": entry.get("label", entry["method"]), "method": entry["method"],
-                     "hyperparameters": overrides})
+        runs += _expand({**entry, "hyperparameters": overrides}, spec.resolve(), axes)
+    unused = [k for k in axes if "." not in k and not any(k in get_method(cfg["loop"], r["method"]).defaults
+                                                          for r in runs)]
+    if unused:
+        raise ValueError(f"sweep keys {unused} are hyperparameters of none of the config's methods")
     labels = [r["label"] for r in runs]
     if len(set(labels)) != len(labels):
         raise ValueError(f"config 'methods' labels must be unique; got {labels}")
@@ -104,11 +185,22 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     if unknown_h:
         raise ValueError(f"config 'hyperparameters' names methods not in 'methods': {sorted(unknown_h)}")
     cfg["runs"] = runs
-    for key in ("loop_config", "task_options", "expert"):
+    for key in SECTIONS:
         cfg.setdefault(key, {})
         if not isinstance(cfg[key], dict):
             raise ValueError(f"config key {key!r} must be a table")
+    unknown_lc = set(cfg["loop_config"]) - loop_config_fields(cfg["loop"])
+    if unknown_lc:
+        raise ValueError(f"config 'loop_config' has unknown keys {sorted(unknown_lc)} for the {cfg['loop']} loop; "
+                         f"known: {sorted(loop_config_fields(cfg['loop']))}")
     return cfg
+
+
+def run_sections(cfg: dict[str, Any], run: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``loop_config``, ``task_options`` and ``expert`` for one run: the config's, with the run's sweep
+    values merged in."""
+    over = run.get("overrides", {})
+    return {key: {**cfg[key], **over.get(key, {})} for key in SECTIONS}
 
 
 def load_config(path: str | Path, *, quick: bool = False, overrides: dict[str, Any] | None = None

@@ -3,7 +3,9 @@
 A run folder holds ``config.json`` (the resolved config), ``meta.json`` (package version, git commit,
 seeds, library versions), ``results/<label>/seed<k>.json`` (per-(method, seed) metrics, written as each
 finishes — a rerun skips what is done, so an interrupted study resumes), ``results/<label>/seed<k>/``
-(arrays the figures need) and ``summary.md`` (the table that is also printed).
+(arrays the figures need) and ``summary.md`` (the table that is also printed); the layout, failures and
+running markers are in :mod:`bdi_ppl.run_folder`. Pairs run in this process, a local process pool or on
+Ray (:mod:`bdi_ppl.executors`); the driver alone writes the folder.
 
 >>> # bdi-ppl run experiments/ch4_wall_wide.toml --quick      (shell)
 """
@@ -13,28 +15,22 @@ from __future__ import annotations
 import json
 import os
 import platform
-import re
 import subprocess
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tqdm.auto import tqdm
 
 import bdi_ppl
-from bdi_ppl.config import load_config
+from bdi_ppl.config import load_config, run_sections
 from bdi_ppl.methods import get_method
+from bdi_ppl.run_folder import clear_marker, record_outcome, result_path, write_json
 
-__all__ = ["run_study", "run_one", "result_path", "load_results"]
-
-
-def _slug(label: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", label)
-
-
-def result_path(folder: Path, label: str, seed: int) -> Path:
-    return folder / "results" / _slug(label) / f"seed{seed}.json"
+__all__ = ["run_study", "plan_study", "execute_plan", "summarise", "StudyPlan", "run_one", "result_path",
+           "load_results"]
 
 
 def _git_commit() -> str | None:
@@ -44,13 +40,6 @@ def _git_commit() -> str | None:
         return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         return None
-
-
-def _write_json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=float))
-    os.replace(tmp, path)  # atomic: a result file is either complete or absent
 
 
 def _meta(cfg: dict[str, Any]) -> dict[str, Any]:
@@ -72,9 +61,10 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
     from bdi_ppl.envs.experts import make_expert
     from bdi_ppl.seeding import spawn
 
-    env = make_task(cfg["task"], **cfg["task_options"])
+    sections = run_sections(cfg, run)
+    env = make_task(cfg["task"], **sections["task_options"])
     rng_expert, = spawn(seed, 1)
-    expert = make_expert(env, rng_expert, **cfg["expert"])  # the env carries task_options overrides
+    expert = make_expert(env, rng_expert, **sections["expert"])  # the env carries task_options overrides
     spec = get_method(cfg["loop"], run["method"])
     method = spec.build(run["hyperparameters"])
     saver = ArtifactSaver(artifact_dir, env, cfg["loop"]) if artifact_dir is not None else None
@@ -82,12 +72,12 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
     if cfg["loop"] == "disturbance":
         from bdi_ppl.loops.disturbance import DisturbanceLoopConfig, run_disturbance_loop
 
-        result = run_disturbance_loop(env, expert, method, DisturbanceLoopConfig(**cfg["loop_config"]), seed,
+        result = run_disturbance_loop(env, expert, method, DisturbanceLoopConfig(**sections["loop_config"]), seed,
                                       callback=saver)
     else:
         from bdi_ppl.loops.onpolicy import OnPolicyLoopConfig, run_onpolicy_loop
 
-        result = run_onpolicy_loop(env, expert, method, OnPolicyLoopConfig(**cfg["loop_config"]), seed,
+        result = run_onpolicy_loop(env, expert, method, OnPolicyLoopConfig(**sections["loop_config"]), seed,
                                    callback=saver)
     metrics = result.to_dict()
     metrics.update(label=run["label"], method=run["method"], seed=seed,
@@ -114,6 +104,90 @@ def load_results(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any
     return cfg, results
 
 
+@dataclass
+class StudyPlan:
+    """A resolved config, its run folder and the pairs still to run (:func:`plan_study`)."""
+
+    cfg: dict[str, Any]
+    folder: Path
+    todo: list[tuple[dict[str, Any], int]]
+
+
+def plan_study(
+    config: str | Path,
+    *,
+    out: str | Path | None = None,
+    methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
+    quick: bool = False,
+    overrides: Sequence[str] | None = None,
+) -> StudyPlan:
+    """Resolve ``config``, create or check the run folder, and list the pairs not yet done.
+
+    Every user error (a missing config, malformed TOML, an unknown key, method or seed, a folder that
+    holds another config) is raised here, before any work starts. Arguments as :func:`run_study`.
+    """
+    from bdi_ppl.config import parse_overrides
+
+    cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
+    folder = Path(out) if out is not None else Path("runs") / (cfg["name"] + ("-quick" if quick else ""))
+    labels = [r["label"] for r in cfg["runs"]]
+    for name in methods or []:
+        if name not in labels:
+            raise ValueError(f"methods: {name!r} is not in the config; known: {labels}")
+    for s in seeds or []:
+        if s not in cfg["seeds"]:
+            raise ValueError(f"seeds: {s} is not in the config's seeds {cfg['seeds']}")
+    cfg_path = folder / "config.json"
+    stored = json.loads(cfg_path.read_text()) if cfg_path.exists() else None
+    comparable = json.loads(json.dumps(cfg, default=float))
+    if stored is not None and stored != comparable:
+        raise ValueError(f"out folder {folder} holds a different config; use another --out or delete it")
+    folder.mkdir(parents=True, exist_ok=True)
+    if stored is None:
+        write_json(cfg_path, cfg)
+        write_json(folder / "meta.json", _meta(cfg))
+    todo = [(run, seed) for run in cfg["runs"] if not methods or run["label"] in methods
+            for seed in cfg["seeds"] if not seeds or seed in seeds
+            if not result_path(folder, run["label"], seed).exists()]
+    return StudyPlan(cfg, folder, todo)
+
+
+def execute_plan(plan: StudyPlan, *, workers: int = 1, backend: str = "process", address: str | None = None,
+                 progress: bool = True) -> list[dict[str, Any]]:
+    """Run the plan's pairs on a backend (:mod:`bdi_ppl.executors`), recording each outcome as it
+    arrives; returns the failed outcomes. Ctrl-C leaves finished results in place (rerun to resume)."""
+    from bdi_ppl.executors import make_backend, run_pairs
+
+    failures: list[dict[str, Any]] = []
+    if not plan.todo:
+        return failures
+    runner = make_backend(plan.folder, workers, backend, address)
+    write_json(plan.folder / "runner.json", {"backend": runner.name, "workers": runner.capacity,
+                                             "address": address, "started": time.time(), "pid": os.getpid(),
+                                             "pairs": len(plan.todo)})
+    bar = tqdm(total=len(plan.todo), desc=plan.cfg["name"], disable=not progress, unit="pair")
+
+    def on_outcome(outcome: dict[str, Any]) -> None:
+        record_outcome(plan.folder, outcome)
+        if not outcome["ok"]:
+            failures.append(outcome)
+            tqdm.write(f"failed: {outcome['label']} seed {outcome['seed']}: "
+                       f"{outcome['traceback'].strip().splitlines()[-1]}")
+        bar.set_postfix_str(f"{outcome['label']} seed {outcome['seed']}"
+                            + (f", {len(failures)} failed" if failures else ""))
+        bar.update()
+
+    try:
+        run_pairs(runner, plan.cfg, plan.todo, on_outcome)
+    finally:
+        bar.close()
+        for run, seed in plan.todo:  # pairs cut short by Ctrl-C are not running any more
+            if not result_path(plan.folder, run["label"], seed).exists():
+                clear_marker(plan.folder, run["label"], seed)
+    return failures
+
+
 def run_study(
     config: str | Path,
     *,
@@ -122,6 +196,9 @@ def run_study(
     seeds: Sequence[int] | None = None,
     quick: bool = False,
     overrides: Sequence[str] | None = None,
+    workers: int = 1,
+    backend: str = "process",
+    address: str | None = None,
     progress: bool = True,
     print_table: bool = True,
 ) -> Path:
@@ -132,43 +209,29 @@ def run_study(
     :param methods: restrict to these labels. :param seeds: restrict to these seeds.
     :param overrides: ``KEY=VALUE`` config overrides (``loop_config.test_episodes=20``); they are part
         of the resolved config written to the run folder.
+    :param workers: pairs run at once (1: one after another in this process).
+    :param backend: ``"process"`` (a local pool) or ``"ray"`` (see :mod:`bdi_ppl.executors`).
+    :param address: a Ray cluster's address (``"auto"``); ``None`` starts a local instance.
     :param progress: show a progress bar. :param print_table: print the summary table (it is always
         written to ``summary.md``).
-    :returns: the run folder.
+    :returns: the run folder. A pair that raises is recorded as failed (``bdi-ppl status``) and does
+        not stop the others.
     """
-    from bdi_ppl.config import parse_overrides
+    plan = plan_study(config, out=out, methods=methods, seeds=seeds, quick=quick, overrides=overrides)
+    failures = execute_plan(plan, workers=workers, backend=backend, address=address, progress=progress)
+    summarise(plan, failures, print_table=print_table)
+    return plan.folder
+
+
+def summarise(plan: StudyPlan, failures: list[dict[str, Any]], *, print_table: bool = True) -> str:
+    """Write (and print) the run folder's summary table, naming any failed pairs."""
     from bdi_ppl.report import summary_table
 
-    cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
-    folder = Path(out) if out is not None else Path("runs") / (cfg["name"] + ("-quick" if quick else ""))
-    folder.mkdir(parents=True, exist_ok=True)
-    cfg_path = folder / "config.json"
-    stored = json.loads(cfg_path.read_text()) if cfg_path.exists() else None
-    comparable = json.loads(json.dumps(cfg, default=float))
-    if stored is not None and stored != comparable:
-        raise ValueError(f"out folder {folder} holds a different config; use another --out or delete it")
-    if stored is None:
-        _write_json(cfg_path, cfg)
-        _write_json(folder / "meta.json", _meta(cfg))
-    labels = [r["label"] for r in cfg["runs"]]
-    for name in methods or []:
-        if name not in labels:
-            raise ValueError(f"methods: {name!r} is not in the config; known: {labels}")
-    for s in seeds or []:
-        if s not in cfg["seeds"]:
-            raise ValueError(f"seeds: {s} is not in the config's seeds {cfg['seeds']}")
-    todo = [(run, seed) for run in cfg["runs"] if not methods or run["label"] in methods
-            for seed in cfg["seeds"] if not seeds or seed in seeds]
-    bar = tqdm(todo, desc=cfg["name"], disable=not progress, unit="run")
-    for run, seed in bar:
-        path = result_path(folder, run["label"], seed)
-        if path.exists():
-            continue
-        bar.set_postfix_str(f"{run['label']} seed {seed}")
-        metrics = run_one(cfg, run, seed, artifact_dir=path.with_suffix(""))
-        _write_json(path, metrics)
-    table = summary_table(*load_results(folder))
-    (folder / "summary.md").write_text(table + "\n")
+    table = summary_table(*load_results(plan.folder))
+    if failures:
+        table += "\n\nfailed pairs (tracebacks: `bdi-ppl status`): " + ", ".join(
+            f"{f['label']} seed {f['seed']}" for f in failures)
+    (plan.folder / "summary.md").write_text(table + "\n")
     if print_table:
         print(table)
-    return folder
+    return table

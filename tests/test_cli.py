@@ -10,7 +10,7 @@ import pytest
 from bdi_ppl.cli import build_parser
 
 
-@pytest.mark.parametrize("sub", ["demo", "run", "figures", "bench"])
+@pytest.mark.parametrize("sub", ["demo", "run", "status", "figures", "bench"])
 def test_every_subcommand_has_help(sub, capsys):
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args([sub, "--help"])
@@ -21,5 +21,40 @@ def test_every_subcommand_has_help(sub, capsys):
 def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "bdi_ppl.cli", "--help"], capture_output=True, text=True)
     assert out.returncode == 0
-    for sub in ("demo", "run", "figures", "bench"):
+    for sub in ("demo", "run", "status", "figures", "bench"):
         assert sub in out.stdout
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "bdi_ppl.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "no/such/config.toml"], "config no/such/config.toml does not exist"),
+    (["run", "{cfg}", "--methods", "NoSuchMethod"], "methods: 'NoSuchMethod' is not in the config"),
+    (["run", "{cfg}", "--set", "nonsense=1"], "config has unknown keys ['nonsense']"),
+    (["run", "{bad}"], "malformed TOML"),
+    (["run", "{cfg}", "--workers", "0"], "--workers must be at least 1"),
+    (["status", "{tmp}"], "is not a run folder"),
+    (["figures", "{tmp}"], "is not a run folder"),
+    (["bench", "no_such_benchmark"], "no benchmark named 'no_such_benchmark'"),
+], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "status-not-a-run",
+        "figures-not-a-run", "unknown-bench"])
+def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):
+    from pathlib import Path
+
+    cfg = Path(__file__).resolve().parent.parent / "experiments" / "ch3_aperture.toml"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nseeds = [0,\n')
+    args = [a.format(cfg=cfg, bad=bad, tmp=tmp_path) for a in args]
+    out = _cli(*args, "--out", str(tmp_path / "o")) if args[0] == "run" else _cli(*args)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bdi-ppl: error: ") and message in lines[0], out.stderr
+    assert "Traceback" not in out.stderr and not (tmp_path / "o").exists()
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    out = _cli("--debug", "run", str(tmp_path / "missing.toml"))
+    assert out.returncode != 0 and "Traceback" in out.stderr and "does not exist" in out.stderr

@@ -76,3 +76,50 @@ def test_command_line_overrides():
         parse_overrides(["seeds"])
     with pytest.raises(ValueError, match="unknown keys"):
         resolve_config(BASE, overrides=parse_overrides(["colour=1"]))
+
+
+def test_sweep_expands_hyperparameters_into_labelled_runs():
+    raw = {"name": "t", "loop": "onpolicy", "task": "aperture", "seeds": [0],
+           "methods": ["BC", "EnsembleDAgger",
+                       {"label": "UCB", "method": "DP-OnIL_UCB", "hyperparameters": {"num_heads": 3}}],
+           "sweep": {"chi": [1e-05, 0.001]}}
+    cfg = resolve_config(raw)
+    assert [r["label"] for r in cfg["runs"]] == ["BC", "EnsembleDAgger chi=1e-05", "EnsembleDAgger chi=0.001",
+                                                 "UCB chi=1e-05", "UCB chi=0.001"]
+    assert cfg["runs"][4]["hyperparameters"] == {"num_heads": 3, "chi": 0.001} and "overrides" not in cfg["runs"][4]
+
+
+def test_sweep_over_sections_is_a_product_kept_per_run():
+    from bdi_ppl.config import run_sections
+
+    raw = {**BASE, "methods": ["BC"], "loop_config": {"num_iterations": 2}, "expert": {"speed_ratio": 4.0},
+           "sweep": {"expert": {"speed_ratio": [2.0, 4.0]}, "loop_config.test_episodes": [5, 7]}}
+    cfg = resolve_config(raw)
+    assert [r["label"] for r in cfg["runs"]] == [f"BC speed_ratio={r} test_episodes={t}"
+                                                 for r in ("2.0", "4.0") for t in (5, 7)]
+    sec = run_sections(cfg, cfg["runs"][1])
+    assert sec["loop_config"] == {"num_iterations": 2, "test_episodes": 7} and sec["expert"] == {"speed_ratio": 2.0}
+    assert cfg["loop_config"] == {"num_iterations": 2}  # the config's own tables are untouched
+
+
+@pytest.mark.parametrize("sweep, match", [
+    ({"chi": 1e-5}, "sweep.chi must be a non-empty list"),
+    ({"chi": []}, "sweep.chi must be a non-empty list"),
+    ({"nonsense": [1, 2]}, "hyperparameters of none of the config's methods"),
+    ({"hyperparameters": {"chi": [1]}}, "must start with one of"),
+    ({"loop_config": {"no_such_key": [1]}}, "loop_config has no key 'no_such_key'"),
+], ids=["scalar", "empty", "unknown-hyper", "bad-section", "unknown-loop-key"])
+def test_bad_sweeps_are_named(sweep, match):
+    with pytest.raises(ValueError, match=match):
+        resolve_config({**BASE, "sweep": sweep})
+
+
+def test_unknown_loop_config_key_is_named():
+    with pytest.raises(ValueError, match=r"'loop_config' has unknown keys \['test_episode'\]"):
+        resolve_config({**BASE, "loop_config": {"test_episode": 3}})
+
+
+def test_chi_sensitivity_config_is_a_sweep():
+    cfg = load_config(CONFIGS[[p.stem for p in CONFIGS].index("ch3_chi_sensitivity")])
+    labels = [r["label"] for r in cfg["runs"]]
+    assert len(labels) == 10 and "DP-OnIL_UCB chi=0.0003" in labels and "EnsembleDAgger chi=1e-05" in labels

@@ -1,0 +1,191 @@
+"""The run folder on disk: where each (method, seed) pair's result, failure and running marker live.
+
+Only the study's driver process writes here (workers return their outcome to it), and every write is
+atomic, so a folder is consistent whenever the driver is killed::
+
+    config.json  meta.json  runner.json  summary.md
+    results/<label>/seed<k>.json          finished: the pair's metrics (written last)
+    results/<label>/seed<k>/              its artifact arrays (complete whenever the .json exists)
+    results/<label>/seed<k>.failed.json   failed: where, when, and the traceback
+    results/<label>/seed<k>.running.json  running: by whom (host, pid) and since when
+
+:func:`study_status` reads a folder back (``bdi-ppl status RUN_FOLDER``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["result_path", "failed_path", "marker_path", "write_json", "record_outcome", "mark_running",
+           "clear_marker", "study_status", "StudyStatus"]
+
+
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", label)
+
+
+def result_path(folder: Path, label: str, seed: int) -> Path:
+    """``results/<label>/seed<k>.json``; its artifact folder is ``result_path(...).with_suffix("")``."""
+    return Path(folder) / "results" / _slug(label) / f"seed{seed}.json"
+
+
+def failed_path(folder: Path, label: str, seed: int) -> Path:
+    return result_path(folder, label, seed).with_suffix(".failed.json")
+
+
+def marker_path(folder: Path, label: str, seed: int) -> Path:
+    return result_path(folder, label, seed).with_suffix(".running.json")
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` as JSON atomically: the file is either complete or absent."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float))
+    os.replace(tmp, path)
+
+
+def mark_running(folder: Path, label: str, seed: int, driver_pid: int, **who: Any) -> None:
+    """Record that a pair has started: the study driver's pid (the pair runs while it lives), ``who``
+    (``worker_host``, ``worker_pid``, ``backend``) and the time."""
+    write_json(marker_path(folder, label, seed), {"label": label, "seed": seed, "since": time.time(),
+                                                  "driver_host": socket.gethostname(), "driver_pid": driver_pid,
+                                                  **who})
+
+
+def clear_marker(folder: Path, label: str, seed: int) -> None:
+    marker_path(folder, label, seed).unlink(missing_ok=True)
+
+
+def record_outcome(folder: Path, outcome: dict[str, Any]) -> None:
+    """Write one pair's outcome (from :func:`bdi_ppl.executors.execute_pair`) into the folder.
+
+    A success writes the artifact files into a fresh folder, renames it into place, then writes the
+    metrics JSON, so the JSON's presence means the pair is complete. A failure writes ``.failed.json``.
+    """
+    label, seed = outcome["label"], outcome["seed"]
+    path = result_path(folder, label, seed)
+    if outcome["ok"]:
+        art = path.with_suffix("")
+        staging = art.with_name(f".{art.name}.partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        for rel, data in outcome["artifacts"].items():
+            target = staging / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        staging.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(art, ignore_errors=True)  # a previous, interrupted attempt's arrays
+        os.replace(staging, art)
+        write_json(path, {**outcome["metrics"], "worker": outcome["worker"]})
+        failed_path(folder, label, seed).unlink(missing_ok=True)
+    else:
+        write_json(failed_path(folder, label, seed),
+                   {"label": label, "seed": seed, "worker": outcome["worker"], "traceback": outcome["traceback"]})
+    clear_marker(folder, label, seed)
+
+
+def _alive(host: str | None, pid: int | None) -> bool | None:
+    """Whether process ``pid`` on ``host`` is alive (``None``: cannot tell from this host)."""
+    if host != socket.gethostname() or pid is None:
+        return None
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@dataclass
+class StudyStatus:
+    """Which pairs of a run folder are done, running, failed or pending, and an ETA."""
+
+    folder: Path
+    done: list[tuple[str, int]] = field(default_factory=list)
+    running: list[dict[str, Any]] = field(default_factory=list)
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    pending: list[tuple[str, int]] = field(default_factory=list)
+    interrupted: list[tuple[str, int]] = field(default_factory=list)  # marker left by a runner that is gone
+    mean_pair_seconds: float | None = None
+    workers: int | None = None
+    eta_seconds: float | None = None
+
+    @property
+    def total(self) -> int:
+        return len(self.done) + len(self.running) + len(self.failed) + len(self.pending)
+
+    def format(self) -> str:
+        """A report a person can read (what ``bdi-ppl status`` prints)."""
+        now = time.time()
+        lines = [f"{self.folder}: {len(self.done)}/{self.total} done, {len(self.running)} running, "
+                 f"{len(self.failed)} failed, {len(self.pending)} pending"]
+        for r in self.running:
+            who = r.get("worker_host", r.get("driver_host", "?"))
+            pid = r.get("worker_pid", r.get("backend", ""))
+            lines.append(f"  running  {r['label']} seed {r['seed']}: {who} {pid}, "
+                         f"since {time.strftime('%H:%M:%S', time.localtime(r['since']))} "
+                         f"({(now - r['since']) / 60:.1f} min)")
+        for f in self.failed:
+            last = f["traceback"].strip().splitlines()[-1] if f["traceback"].strip() else "?"
+            lines.append(f"  failed   {f['label']} seed {f['seed']}: {last} "
+                         f"(traceback in {failed_path(self.folder, f['label'], f['seed'])})")
+        for label, seed in self.interrupted:
+            lines.append(f"  pending  {label} seed {seed}: its runner is gone (interrupted); a rerun redoes it")
+        if self.mean_pair_seconds is not None:
+            lines.append(f"  mean pair time {self.mean_pair_seconds:.0f} s")
+        if self.eta_seconds is not None:
+            lines.append(f"  ETA {self.eta_seconds / 60:.1f} min with {self.workers} worker(s)")
+        return "\n".join(lines)
+
+
+def study_status(folder: str | Path) -> StudyStatus:
+    """Read a run folder's state (see the module docstring). ETA: the mean finished pair time × the
+    work left (pending pairs, plus what is left of running ones), over the runner's worker count."""
+    folder = Path(folder)
+    cfg_path = folder / "config.json"
+    if not cfg_path.exists():
+        raise FileNotFoundError(f"{folder} is not a run folder (no config.json)")
+    cfg = json.loads(cfg_path.read_text())
+    runner_path = folder / "runner.json"
+    runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
+    st = StudyStatus(folder=folder, workers=runner.get("workers"))
+    seconds = []
+    for run in cfg["runs"]:
+        for seed in cfg["seeds"]:
+            label = run["label"]
+            res, fail, mark = (result_path(folder, label, seed), failed_path(folder, label, seed),
+                               marker_path(folder, label, seed))
+            if res.exists():
+                st.done.append((label, seed))
+                seconds.append(json.loads(res.read_text()).get("wall_seconds"))
+            elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
+                st.running.append(json.loads(mark.read_text()))
+            elif fail.exists():
+                st.failed.append(json.loads(fail.read_text()))
+            else:
+                st.pending.append((label, seed))
+                if mark.exists():
+                    st.interrupted.append((label, seed))
+    seconds = [s for s in seconds if isinstance(s, (int, float))]
+    if seconds:
+        st.mean_pair_seconds = float(sum(seconds) / len(seconds))
+        if st.running and st.workers:
+            now = time.time()
+            left = len(st.pending) * st.mean_pair_seconds + sum(max(0.0, st.mean_pair_seconds - (now - r["since"]))
+                                                                for r in st.running)
+            st.eta_seconds = left / st.workers
+    return st
+
+
+def _who(marker: dict[str, Any]) -> tuple[str | None, int | None]:
+    """The process whose death means the pair is no longer running: the driver (it owns the workers)."""
+    return marker.get("driver_host"), marker.get("driver_pid")

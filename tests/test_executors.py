@@ -1,0 +1,185 @@
+"""Parallel studies: a pair's numbers do not depend on the backend or the number of workers; a killed
+runner loses at most its running pairs and a rerun completes the folder bit for bit; a pair that raises
+is recorded with its traceback and does not stop the others."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bdi_ppl import study
+from bdi_ppl.executors import make_backend
+from bdi_ppl.run_folder import failed_path, marker_path, result_path, study_status
+from bdi_ppl.study import load_results, run_study
+
+CONFIG = """
+name = "tiny"
+loop = "onpolicy"
+task = "aperture"
+seeds = [0, 1, 2]
+methods = ["DAgger", "HG-DAgger"]
+[loop_config]
+num_initial_demos = 1
+pairs_per_iteration = 20
+num_iterations = 2
+test_episodes = 3
+[hyperparameters.DAgger]
+max_epochs = 20
+[hyperparameters.HG-DAgger]
+max_epochs = 20
+"""
+PAIRS = [(label, seed) for label in ("DAgger", "HG-DAgger") for seed in (0, 1, 2)]
+TIMING = {"wall_seconds", "worker", "fit_seconds"}
+
+
+@pytest.fixture(scope="module")
+def config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cfg") / "tiny.toml"
+    path.write_text(CONFIG)
+    return path
+
+
+@pytest.fixture(scope="module")
+def clean(config, tmp_path_factory):
+    """The reference: every pair one after another in this process."""
+    return run_study(config, out=tmp_path_factory.mktemp("clean") / "run", workers=1, progress=False,
+                     print_table=False)
+
+
+def _numbers(d):
+    """A result without its timing and worker fields."""
+    if isinstance(d, dict):
+        return {k: _numbers(v) for k, v in d.items() if k not in TIMING}
+    if isinstance(d, list):
+        return [_numbers(x) for x in d]
+    return d
+
+
+def _assert_same_folder(a: Path, b: Path) -> None:
+    for label, seed in PAIRS:
+        ra, rb = result_path(a, label, seed), result_path(b, label, seed)
+        assert _numbers(json.loads(ra.read_text())) == _numbers(json.loads(rb.read_text())), (label, seed)
+        files_a = sorted(p.name for p in ra.with_suffix("").iterdir())
+        assert files_a == sorted(p.name for p in rb.with_suffix("").iterdir()) and files_a
+        for name in files_a:
+            with np.load(ra.with_suffix("") / name) as za, np.load(rb.with_suffix("") / name) as zb:
+                assert sorted(za.files) == sorted(zb.files)
+                for key in za.files:
+                    np.testing.assert_array_equal(za[key], zb[key], err_msg=f"{label} seed {seed} {name}:{key}")
+    assert (a / "summary.md").read_text() == (b / "summary.md").read_text()
+
+
+def test_two_workers_give_the_same_numbers_as_one(config, clean, tmp_path):
+    out = run_study(config, out=tmp_path / "run", workers=2, progress=False, print_table=False)
+    _assert_same_folder(clean, out)
+    workers = {json.loads(result_path(out, label, s).read_text())["worker"]["pid"] for label, s in PAIRS}
+    assert os.getpid() not in workers and len(workers) == 2  # ran in two other processes
+
+
+def test_ray_backend_gives_the_same_numbers(config, clean, tmp_path):
+    import ray
+
+    out = run_study(config, out=tmp_path / "run", workers=2, backend="ray", progress=False, print_table=False)
+    assert not ray.is_initialized()  # the local instance it started is shut down
+    _assert_same_folder(clean, out)
+    assert {json.loads(result_path(out, lab, s).read_text())["worker"]["backend"] for lab, s in PAIRS} == {"ray"}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_sigkill_loses_only_running_pairs_and_a_rerun_completes_bit_for_bit(config, clean, tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "bdi_ppl.cli", "run", str(config), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while not list(out.glob("results/*/seed*[0-9].json")) and time.time() < deadline:
+        time.sleep(0.02)
+    markers = [json.loads(p.read_text()) for p in out.glob("results/*/*.running.json")]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = {p: p.read_bytes() for p in out.glob("results/*/seed*[0-9].json")}
+    assert 1 <= len(done_before) < len(PAIRS), "the kill should land mid-study"
+    for m in markers:  # the workers die with their driver (PR_SET_PDEATHSIG)
+        for _ in range(100):
+            if not _alive(m["worker_pid"]):
+                break
+            time.sleep(0.05)
+        assert not _alive(m["worker_pid"])
+    st = study_status(out)
+    assert len(st.done) == len(done_before) and not st.running and len(st.pending) == len(PAIRS) - len(done_before)
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    for p, data in done_before.items():
+        assert p.read_bytes() == data  # finished pairs were kept, not redone
+    _assert_same_folder(clean, out)
+    assert not list(out.glob("results/*/*.running.json"))
+
+
+def test_a_failing_pair_is_recorded_and_does_not_stop_the_others(config, tmp_path, monkeypatch):
+    real = study.run_one
+
+    def flaky(cfg, run, seed, artifact_dir=None):
+        if (run["label"], seed) == ("DAgger", 1):
+            raise RuntimeError("simulated bug in one pair")
+        return real(cfg, run, seed, artifact_dir)
+
+    monkeypatch.setattr(study, "run_one", flaky)
+    out = run_study(config, out=tmp_path / "run", progress=False, print_table=False)
+    _, results = load_results(out)
+    assert sorted((r["label"], r["seed"]) for r in results) == sorted(set(PAIRS) - {("DAgger", 1)})
+    failed = json.loads(failed_path(out, "DAgger", 1).read_text())
+    assert "RuntimeError: simulated bug in one pair" in failed["traceback"] and "flaky" in failed["traceback"]
+    assert "DAgger seed 1" in (out / "summary.md").read_text()
+    st = study_status(out)
+    assert [(f["label"], f["seed"]) for f in st.failed] == [("DAgger", 1)] and len(st.done) == 5
+    assert "simulated bug in one pair" in st.format()
+    monkeypatch.setattr(study, "run_one", real)
+    run_study(config, out=out, progress=False, print_table=False)  # a rerun retries the failed pair
+    assert result_path(out, "DAgger", 1).exists() and not failed_path(out, "DAgger", 1).exists()
+
+
+def test_status_reports_running_pairs_by_whom_and_an_eta(config, clean, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(clean, out)
+    for label, seed in [("HG-DAgger", 1), ("HG-DAgger", 2)]:
+        result_path(out, label, seed).unlink()
+    (out / "runner.json").write_text(json.dumps({"workers": 2}))
+    since = time.time() - 1.0
+    marker_path(out, "HG-DAgger", 1).write_text(json.dumps(
+        {"label": "HG-DAgger", "seed": 1, "since": since, "driver_host": os.uname().nodename,
+         "driver_pid": os.getpid(), "worker_host": "nodeA", "worker_pid": 4242}))
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    marker_path(out, "HG-DAgger", 2).write_text(json.dumps(
+        {"label": "HG-DAgger", "seed": 2, "since": since, "driver_host": os.uname().nodename,
+         "driver_pid": dead.pid}))
+    st = study_status(out)
+    assert len(st.done) == 4 and [r["seed"] for r in st.running] == [1]
+    assert st.pending == [("HG-DAgger", 2)] and st.interrupted == [("HG-DAgger", 2)]
+    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done])
+    assert st.eta_seconds == pytest.approx((mean + max(0.0, mean - 1.0)) / 2, rel=0.05, abs=0.5)
+    text = st.format()
+    assert "nodeA 4242" in text and "4/6 done, 1 running" in text and "interrupted" in text and "ETA" in text
+
+
+def test_bad_backend_arguments_are_named(tmp_path):
+    with pytest.raises(ValueError, match="backend must be one of"):
+        make_backend(tmp_path, 2, "threads")
+    with pytest.raises(ValueError, match="workers must be a positive int"):
+        make_backend(tmp_path, 0)
