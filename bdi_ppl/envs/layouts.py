@@ -88,6 +88,9 @@ class Layout:
     inertia_alpha: float  # v ← v + α(u − v); 1.0 = no inertia
     max_action: float  # |u_i| ≤ max_action (cm/step)
     notes: str = field(default="", compare=False)
+    # the robot's execution error: the executed command is u + ε, ε ~ N(0, (σ0 + κ‖u‖)² I) (cm/step)
+    execution_noise_std: float = 0.0  # σ0, speed-independent part
+    execution_noise_scale: float = 0.0  # κ, signal-dependent part (per unit commanded speed)
 
     def __post_init__(self) -> None:
         if self.agent_shape not in ("disc", "rect"):
@@ -101,7 +104,7 @@ class Layout:
         for name in ("goal_radius", "max_action"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
-        for name in ("train_noise", "test_noise"):
+        for name in ("train_noise", "test_noise", "execution_noise_std", "execution_noise_scale"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
         for r in self.routes:

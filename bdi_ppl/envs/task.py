@@ -8,7 +8,10 @@ inertia ``α`` (``layout.inertia_alpha``; α = 1 means the command is executed e
     v_{t+1} = v_t + α (u_t − v_t), \\qquad p_{t+1} = p_t + v_{t+1}.
 
 The velocity ``v`` is hidden simulator state (not observed), as in the thesis where the state is the
-position. Each step is swept exactly against the walls (``Layout.sweep``); the episode ends on
+position. A layout may add the robot's execution error: ``u`` is executed as ``u + ε``,
+``ε ~ N(0, (σ0 + κ‖u‖)² I)`` (``execution_noise_std`` σ0, ``execution_noise_scale`` κ; default 0), drawn
+from the env's generator, so an episode is reproducible from its reset seed. Each step is swept exactly
+against the walls (``Layout.sweep``); the episode ends on
 
 * ``"collision"`` — any wall contact (touching counts); the agent stops at the contact point;
 * ``"out_of_bounds"`` — the footprint leaves ``layout.bounds``; the agent stops on the boundary;
@@ -109,7 +112,11 @@ class ClearanceTaskEnv(gym.Env):
         m = self.layout.max_action
         u = np.clip(u, -m, m)
         lay = self.layout
-        self._vel = self._vel + lay.inertia_alpha * (u - self._vel)
+        executed = u
+        if lay.execution_noise_std > 0 or lay.execution_noise_scale > 0:
+            std = lay.execution_noise_std + lay.execution_noise_scale * float(np.hypot(*u))
+            executed = np.clip(u + std * self.np_random.standard_normal(2), -m, m)
+        self._vel = self._vel + lay.inertia_alpha * (executed - self._vel)
         p, d = self._pos, self._vel
         t_wall = lay.sweep(p, d)
         t_out = exit_time(p, d, lay.center_bounds)
@@ -131,6 +138,7 @@ class ClearanceTaskEnv(gym.Env):
         self._trace.append(self._pos.copy())
         info = self._info()
         info["applied_action"] = u
+        info["executed_action"] = executed
         return self._pos.copy(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:

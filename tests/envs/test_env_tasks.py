@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bdi_ppl.envs import TASK_IDS, TASK_NAMES, get_layout, make_task
+from bdi_ppl.envs.task import ClearanceTaskEnv
 from bdi_ppl.envs.testing import TaskEnvContract
 
 
@@ -98,3 +99,31 @@ def test_rgb_render() -> None:
     env.step(np.zeros(2))
     img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+
+
+def test_execution_noise_is_signal_dependent_and_seeded() -> None:
+    """ε ~ N(0, (σ0 + κ‖u‖)² I) on the executed command; reproducible from the reset seed; 0 by default."""
+    env = ClearanceTaskEnv("aperture", execution_noise_std=0.02, execution_noise_scale=0.1)
+    dev = {0.0: [], 0.5: []}
+    for speed in dev:
+        env.reset(seed=3, options={"noise": "none"})
+        for _ in range(400):
+            if env.get_state()["termination"] is not None or env.position[0] > 10:
+                env.reset(options={"noise": "none"})
+            _, _, _, _, info = env.step([speed, 0.0])
+            dev[speed].append(info["executed_action"] - info["applied_action"])
+    for speed, d in dev.items():
+        d = np.asarray(d)
+        np.testing.assert_allclose(d.std(axis=0), 0.02 + 0.1 * speed, rtol=0.12)
+        assert abs(d.mean()) < 0.02
+    a, b = (ClearanceTaskEnv("aperture", execution_noise_std=0.05) for _ in range(2))
+    for e in (a, b):
+        e.reset(seed=11)
+    for _ in range(20):
+        np.testing.assert_array_equal(a.step([0.3, 0.1])[0], b.step([0.3, 0.1])[0])
+    plain = ClearanceTaskEnv("aperture")
+    plain.reset(seed=0)
+    info = plain.step([0.4, 0.0])[4]
+    np.testing.assert_array_equal(info["executed_action"], info["applied_action"])
+    with pytest.raises(ValueError, match="execution_noise_scale must be >= 0"):
+        ClearanceTaskEnv("aperture", execution_noise_scale=-0.1)
