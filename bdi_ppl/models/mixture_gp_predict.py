@@ -206,7 +206,11 @@ class MHGPPredictor:
             None if p is None else b / p[0] for p, b in zip(self.rbf, self.basis, strict=True)
         ]
         Nm = r.sum(0).numpy()
-        self.active = Nm >= 1.0 if np.any(Nm >= 1.0) else np.ones(self.M, bool)
+        min_mass = float(getattr(model, "min_component_mass", 1.0))
+        self.active = Nm >= min_mass if np.any(Nm >= min_mass) else np.ones(self.M, bool)
+        self.select = getattr(model, "select", "variance")
+        self.select_k = int(getattr(model, "select_k", 16))
+        self.resp = r.numpy().copy()
         a, b = model.beta_a.numpy(), model.beta_b.numpy()
         ev = np.append(a / (a + b), 1.0)
         self.weights = ev * np.concatenate([[1.0], np.cumprod(1 - ev[:-1])])
@@ -286,8 +290,11 @@ class MHGPPredictor:
         mean, c2 = self.components(X)
         g_mean, g_var = self.disturbance(X)
         var = c2 + np.exp(g_mean + 0.5 * g_var)[None]
-        total = np.where(self.active[:, None], var.sum(-1), np.inf)
-        sel = np.argmin(total, axis=0)
+        if self.select == "local":
+            sel = np.array([self._local_choice(x) for x in X], dtype=int)
+        else:
+            total = np.where(self.active[:, None], var.sum(-1), np.inf)
+            sel = np.argmin(total, axis=0)
         action = mean[sel, np.arange(X.shape[0])]
         return MHGPPrediction(
             mean=mean, var=var, selected=sel, action=action, disturbance=np.exp(g_mean),
@@ -300,8 +307,21 @@ class MHGPPredictor:
         with _blas1():
             return self._act(state)
 
+    def _local_choice(self, x: np.ndarray) -> int:
+        """``select="local"``: the active component with the largest mean responsibility over the
+        ``select_k`` training points nearest to ``x`` (Euclidean, in state space)."""
+        d2 = ((self.S - x[None, :]) ** 2).sum(-1)
+        k = min(self.select_k, d2.shape[0])
+        near = np.argpartition(d2, k - 1)[:k] if k < d2.shape[0] else np.arange(d2.shape[0])
+        score = np.where(self.active, self.resp[near].mean(0), -np.inf)
+        return int(np.argmax(score))
+
     def _act(self, state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=np.float64).reshape(1, -1)
+        if self.select == "local":
+            m = self._local_choice(x[0])
+            k, _ = self._kf(m, x)
+            return self.coef[m] @ k[0]
         best, best_v, best_mean = -1, np.inf, None
         for m in range(self.M):
             if not self.active[m]:

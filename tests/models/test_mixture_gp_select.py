@@ -1,0 +1,98 @@
+"""MHGP component selection: (4.34) versus the local-responsibility rule, on a constructed mixture where a
+flat (very long lengthscale) component has the least predictive variance everywhere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from bdi_ppl.inference.mhgp_cavi import update_sticks
+from bdi_ppl.models.mixture_gp import MHGP
+
+
+def flat_versus_local(select: str) -> MHGP:
+    """Two components on 1-D data: component 0 owns ``s ∈ [0, 3]`` where ``a = sin(2s)`` (short
+    lengthscale 0.4), component 1 owns ``s ∈ [6, 9]`` where ``a = 0.5`` (lengthscale 100, i.e. flat).
+    The responsibilities and hyperparameters are set by hand (no fit), so the case is exact."""
+    s0 = np.linspace(0, 3, 40)
+    s1 = np.linspace(6, 9, 40)
+    S = np.r_[s0, s1][:, None]
+    A = np.r_[np.sin(2 * s0), np.full(40, 0.5)][:, None]
+    m = MHGP(2, kernel=MHGP.unit_rbf(), noise_kernel=MHGP.unit_rbf(), select=select, rank_tol=0.0, seed=0)
+    m.setup(S, A)
+    with torch.no_grad():
+        m.kernel_f[0].lengthscale = 0.4
+        m.kernel_f[1].lengthscale = 100.0
+        m.r = torch.tensor(np.c_[np.r_[np.ones(40), np.zeros(40)], np.r_[np.zeros(40), np.ones(40)]])
+        m.beta_a, m.beta_b = update_sticks(m.r, m.beta.detach())
+    return m
+
+
+QUERIES = np.array([[0.4], [1.1], [2.0], [2.7]])  # inside component 0's data, where a = sin(2s) ≠ 0.5
+
+
+def test_variance_rule_picks_the_flat_component():
+    """The premise: (4.34) picks the flat component inside the other component's data."""
+    m = flat_versus_local("variance")
+    pred = m.predict(QUERIES)
+    assert np.all(pred.selected == 1), pred.selected
+    assert np.abs(pred.action[:, 0] - np.sin(2 * QUERIES[:, 0])).max() > 0.3
+
+
+@pytest.mark.parametrize("policy_view", [False, True])
+def test_local_rule_picks_the_owner(policy_view):
+    m = flat_versus_local("local")
+    pred = m.predict(QUERIES)
+    assert np.all(pred.selected == 0), pred.selected
+    assert np.abs(pred.action[:, 0] - np.sin(2 * QUERIES[:, 0])).max() < 0.05
+    if policy_view:  # act() takes the same choice as predict()
+        pol = m.as_policy()
+        for q, a in zip(QUERIES, pred.action, strict=True):
+            assert np.allclose(pol.act(q), a, atol=1e-9)
+    far = m.predict(np.array([[7.5]]))  # inside component 1's data both rules agree
+    assert far.selected[0] == 1
+
+
+def test_local_rule_skips_near_empty_components():
+    m = flat_versus_local("local")
+    m.min_component_mass = 50.0  # component 0 holds 40 points: below the threshold, never selected
+    assert np.all(m.predict(QUERIES).selected == 1)
+
+
+def test_bad_select():
+    with pytest.raises(ValueError, match="select"):
+        MHGP(2, select="nearest")
+
+
+# ----------------------------------------------------------------------------- policy level: two routes
+@pytest.fixture(scope="module")
+def wide_demos():
+    """Eight clean expert demonstrations of ``wall_wide`` (two routes, alternating), thinned to 300 points."""
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.loops.disturbance import collect_demonstrations
+
+    env = make_task("wall_wide")
+    rng = np.random.default_rng(0)
+    kept, _, _, _ = collect_demonstrations(env, make_expert(env, rng), None, 8, rng)
+    return env, Demonstrations.concatenate(kept)
+
+
+def _success(env, model, demos) -> float:
+    from bdi_ppl.loops.common import evaluate_policy
+
+    model.fit(demos.states, demos.actions)
+    return evaluate_policy(env, model.as_policy(), 4, np.random.default_rng(1)).success_rate
+
+
+@pytest.mark.parametrize("config", ["thesis", "default"])
+def test_mixture_beats_unimodal_on_two_routes(wide_demos, config):
+    """Both routes start at the same state: a uni-modal GP averages left and right and drives into the
+    wall between the apertures; the mixture follows one route."""
+    env, demos = wide_demos
+    make = MHGP.thesis_defaults if config == "thesis" else MHGP
+    mixture = _success(env, make(num_components=3, max_points=300, seed=0), demos)
+    unimodal = _success(env, make(num_components=1, max_points=300, seed=0), demos)
+    assert mixture >= 0.75 and unimodal <= 0.25, (mixture, unimodal)
