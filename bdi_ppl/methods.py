@@ -120,7 +120,8 @@ class GPMethod:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p = {k: v for k, v in self.params.items() if k != "inject"}  # `inject` is the loop's, not the model's
-        model = MHGP(seed=_seed_of(rng), **p)
+        make = MHGP.thesis_defaults if p.pop("thesis_config", False) else MHGP  # C.2.1 vs the package's defaults
+        model = make(seed=_seed_of(rng), **p)
         model.fit(demos.states, demos.actions)
         return model.as_policy()
 
@@ -138,7 +139,7 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # the README's chapter-4 tables were measured with; since the low-rank path (mhgp_lowrank) a fit on all points
 # is affordable (N = 1400: ≈ 20 s, benchmarks/mhgp_fit.py). None = all points.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
-           max_points=500, restarts=1)
+           max_points=500, restarts=1, thesis_config=False)
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

@@ -122,6 +122,19 @@ class MHGP(MHGPAlgebra, PyroModule):
         ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
     :param lambda_fixed_point: before each M-step, try a safeguarded fixed-point step on Λ
         (``mhgp_em.lambda_fixed_point``; accepted only if the bound increases).
+    :param select: how a prediction picks its component: ``"variance"`` (4.34, the least predictive
+        variance) or ``"local"`` (the largest mean responsibility ``r_nm`` over the ``select_k`` training
+        points nearest to the query state).
+    :param select_k: neighbours of ``select="local"``.
+    :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
+    :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
+        ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
+    :param warm_start: before the mixture's EM, fit the uni-modal model (``M = 1``) and start every
+        component's hyperparameters (and ``k_g``, ``μ0``, ``Λ``) at its values (see :meth:`_warm_start`).
+        Default ``True``: from the thesis's ``|max S − min S|`` lengthscales the mixture's EM locks into a
+        partition of the points by action value with over-smooth components (bounds ≈ 1,750 vs ≈ 2,400
+        for the uni-modal fit on 500 points of 40 ``wall_complex`` demonstrations) that fail as
+        policies; ``benchmarks/mhgp_fit_seeds.py``. :meth:`thesis_defaults` turns it off.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -149,6 +162,11 @@ class MHGP(MHGPAlgebra, PyroModule):
         init: str = "kmeans",
         num_threads: int | None = None,
         lambda_fixed_point: bool = False,
+        select: str = "variance",
+        select_k: int = 16,
+        min_component_mass: float = 1.0,
+        init_lengthscales: bool = False,
+        warm_start: bool = True,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -171,10 +189,41 @@ class MHGP(MHGPAlgebra, PyroModule):
         self._piv_g: torch.Tensor | None = None
         self.num_threads = num_threads
         self.lambda_fixed_point = bool(lambda_fixed_point)
+        if select not in ("variance", "local"):
+            raise ValueError(f"select must be 'variance' or 'local'; got {select!r}")
+        if int(select_k) < 1:
+            raise ValueError(f"select_k must be >= 1; got {select_k!r}")
+        if min_component_mass < 0:
+            raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
+        self.select, self.select_k, self.min_component_mass = select, int(select_k), float(min_component_mass)
+        self.init_lengthscales = bool(init_lengthscales)
+        self.warm_start = bool(warm_start)
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
         self._predictor: MHGPPredictor | None = None
         self.history: list[float] = []
+
+    @staticmethod
+    def unit_rbf() -> gpytorch.kernels.Kernel:
+        """The thesis's kernel (C.2.1): a unit-variance RBF, ``k(x, y) = exp(−‖x − y‖² / (2ω²))``
+        (``raw_lengthscale`` is ``log ω``)."""
+        return gpytorch.kernels.RBFKernel(lengthscale_constraint=_exp_positive())
+
+    @classmethod
+    def thesis_defaults(cls, **overrides) -> MHGP:
+        """The thesis's configuration (C.2.1, section 4.3.2): a unit-variance RBF for every GP
+        (lengthscales initialised at ``|max S − min S|``), ``β = 100``, ``λ_n = ½``,
+        ``μ0 = log(0.01·var(a*))``, all points, one fit, no uni-modal warm start, selection (4.34). ``overrides`` go to the
+        constructor (e.g. ``num_components``, ``seed``).
+
+        >>> m = MHGP.thesis_defaults(num_components=3)
+        >>> m.select, m.max_points, type(m.kernel_f[0]).__name__
+        ('variance', None, 'RBFKernel')
+        """
+        kw = dict(kernel=cls.unit_rbf(), noise_kernel=cls.unit_rbf(), beta=100.0, max_points=None,
+                  restarts=1, select="variance", init_lengthscales=True, warm_start=False)
+        kw.update(overrides)
+        return cls(**kw)
 
     def _init(self, num_components, heteroscedastic, kernel, noise_kernel, beta) -> None:
         super().__init__()
@@ -241,13 +290,17 @@ class MHGP(MHGPAlgebra, PyroModule):
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
         ls0 = float(max(abs(S.max() - S.min()), 1e-6))
         free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
+        init_f = self._default_f or self.init_lengthscales
+        init_g = self._default_g or self.init_lengthscales
         with torch.no_grad():
-            for k, os0 in [(k, float(var_a.mean())) for k in self.kernel_f] * self._default_f + [
+            for k, os0 in [(k, float(var_a.mean())) for k in self.kernel_f] * init_f + [
                 (self.kernel_g, 1.0)
-            ] * self._default_g:
-                if free(k.base_kernel, "raw_lengthscale"):
-                    k.base_kernel.lengthscale = ls0
-                if free(k, "raw_outputscale"):
+            ] * init_g:
+                scaled = isinstance(k, gpytorch.kernels.ScaleKernel)
+                base = k.base_kernel if scaled else k
+                if hasattr(base, "raw_lengthscale") and free(base, "raw_lengthscale"):
+                    base.lengthscale = ls0
+                if scaled and free(k, "raw_outputscale"):
                     k.outputscale = os0
         self._set_param("mu0", torch.log(0.01 * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
@@ -386,9 +439,42 @@ class MHGP(MHGPAlgebra, PyroModule):
         if seed is not None:
             self.seed = seed
         self.setup(S, A)
+        if self.warm_start and self.num_components > 1:
+            self._warm_start()
         run_em(self)
         self._predictor = None
         return self
+
+    def _warm_start(self) -> None:
+        """Start every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the constant noise), at the
+        fitted values of the uni-modal model (``M = 1``) on the same data: the mixture's EM then
+        begins from one good regressor per component instead of ``|max S − min S|`` lengthscales,
+        from which it locks into a partition by action value."""
+        from bdi_ppl.inference.mhgp_em import run_em
+
+        uni = copy.deepcopy(self)
+        uni.num_components = 1
+        uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
+        uni.warm_start = False
+        uni.restarts = 1
+        uni.max_points = None
+        uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
+        uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
+        uni._hyper_guide_cache = None
+        uni.__dict__.pop("_hyper_guide_cache", None)
+        uni.history = []
+        uni.refresh_pivots()
+        run_em(uni)
+        with torch.no_grad():
+            for k in self.kernel_f:
+                k.load_state_dict(uni.kernel_f[0].state_dict())
+            self.kernel_g.load_state_dict(uni.kernel_g.state_dict())
+            for name in ("mu0", "Lambda", "noise"):
+                if name not in self._pyro_samples:
+                    setattr(self, name, PyroParam(getattr(uni, name).detach().clone(),
+                                                  constraints.real if name == "mu0" else constraints.positive))
+        self._init_factors(self.seed)
+        mark_parameters(self)
 
     def predictor(self) -> MHGPPredictor:
         """Cached factors for prediction (built once per fit)."""
