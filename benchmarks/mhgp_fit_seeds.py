@@ -1,9 +1,15 @@
-"""Sensitivity of an MHGP-BDI policy to the fit's initialisation seed, on a run folder's demonstrations.
+"""Sensitivity of an MHGP-BDI policy to the fit's initialisation seed, on a run folder's demonstrations
+or on freshly generated clean expert demonstrations.
 
 Loads the demonstrations that one (GP method, seed) run of a chapter-4 study collected (all iterations),
-refits that method's model with the registry's settings and several initialisation seeds, and prints
-each fit's bound, its f-kernel lengthscales and its policy's success over test episodes (the study's
-task, test start noise).
+or (``--task``) collects ``--demos`` clean expert demonstrations of a task with ``--demo-seed``, refits
+that method's model with the registry's settings (or ``--config thesis``: ``MHGP.thesis_defaults()``)
+and several initialisation seeds, and prints each fit's bound, its f-kernel lengthscales and its
+policy's success over test episodes (the task's test start noise). ``--set key=value`` overrides any
+MHGP keyword (values are read as Python literals); ``--kernel rbf|scale`` chooses the f/g kernels.
+
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py --task wall_complex --demos 40 --config thesis --max-points 500
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py --task wall_complex --demos 40 --set select="'local'"
 
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --fit-seeds 6
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --adam-dense  # the old defaults
@@ -15,6 +21,7 @@ task, test start noise).
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 from pathlib import Path
 
@@ -29,41 +36,112 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
+    ap.add_argument("run", type=Path, nargs="?", help="a chapter-4 run folder (or use --task)")
+    ap.add_argument("--task", help="generate clean expert demonstrations of this task instead of a run folder")
+    ap.add_argument("--demos", type=int, default=40, help="with --task: number of successful demonstrations")
+    ap.add_argument("--demo-seed", type=int, default=0, help="with --task: seed of the demonstrations")
+    ap.add_argument("--config", choices=("registry", "thesis"), default="registry",
+                    help="registry: the method's registry settings; thesis: MHGP.thesis_defaults() (C.2.1)")
+    ap.add_argument("--kernel", choices=("rbf", "scale"), help="f and g kernels: unit-variance RBF or ScaleKernel(RBF)")
+    ap.add_argument("--max-points", type=int, default=-1, help="thin to this many points (0: all; -1: config's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
+    ap.add_argument("--ls-prior", type=float, default=0.0,
+                    help="if > 0: a LogNormal(log(value), 1) prior (cm) on every f lengthscale through PyroSample")
+    ap.add_argument("--json", type=Path, help="write the rows here")
     ap.add_argument("--method", default="MHGP-BDI")
     ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--restarts", type=int, default=1, help="MHGP restarts per fit (best bound kept)")
+    ap.add_argument("--restarts", type=int, default=None, help="MHGP restarts per fit (best bound kept)")
     ap.add_argument("--trace", action="store_true",
                     help="per fit, roll one test episode: selected-component runs, farthest distance from the data")
     ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
     args = ap.parse_args(argv)
-    folder = args.run / "results" / args.method / f"seed{args.seed}"
-    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
-    if not files:
-        raise SystemExit(f"no iter*_demos.npz in {folder}")
-    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
-    task = json.loads((args.run / "config.json").read_text())["task"]
+    if args.task is not None:
+        task = args.task
+        demos = expert_demonstrations(task, args.demos, args.demo_seed)
+    else:
+        if args.run is None:
+            raise SystemExit("pass a run folder or --task")
+        folder = args.run / "results" / args.method / f"seed{args.seed}"
+        files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
+        if not files:
+            raise SystemExit(f"no iter*_demos.npz in {folder}")
+        demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
+        task = json.loads((args.run / "config.json").read_text())["task"]
     env = make_task(task)
-    kw = {k: v for k, v in get_method("disturbance", args.method).resolve().items() if k != "inject"}
+    spec = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
+            if k not in ("inject", "thesis_config")}
+    if args.config == "thesis":
+        kw = {k: spec[k] for k in ("num_components", "heteroscedastic")}
+    else:
+        kw = spec
     if args.adam_dense:
         kw.update(optimizer="adam", m_steps=5, rank_tol=0.0)
-    kw["restarts"] = args.restarts
+    if args.restarts is not None:
+        kw["restarts"] = args.restarts
+    if args.max_points >= 0:
+        kw["max_points"] = args.max_points or None
+    for item in args.set:
+        key, _, value = item.partition("=")
+        kw[key] = ast.literal_eval(value)
     rows = []
     for s in range(args.fit_seeds):
-        m = MHGP(**{**kw, "seed": s}).fit(demos.states, demos.actions)
+        m = _build(args, kw, s).fit(demos.states, demos.actions)
         res = evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0))
         hyper = m.posterior().hyper
         ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
-        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls})
+        mass = m.posterior().resp.sum(0)
+        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls,
+                     "mass": mass.tolist(), "terminations": res.terminations})
         print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}  "
-              f"f lengthscales {np.round(ls, 2).tolist()}", flush=True)
+              f"f lengthscales {np.round(ls, 2).tolist()}  mass {np.round(mass).astype(int).tolist()}  "
+              f"{res.terminations}", flush=True)
         if args.trace:
             _trace(m, env, demos)
     print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
-          f"({demos.num_transitions} transitions, task {task})")
+          f"({demos.num_transitions} transitions, task {task}); per seed "
+          f"{[round(100 * r['success']) for r in rows]} %")
+    if args.json is not None:
+        args.json.write_text(json.dumps({"argv": argv, "rows": rows}, indent=1))
     return rows
+
+
+def expert_demonstrations(task: str, num: int, seed: int):
+    """``num`` successful clean (no injected disturbance) expert demonstrations of ``task``, seeded."""
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.loops.disturbance import collect_demonstrations
+
+    env = make_task(task)
+    rng = np.random.default_rng(seed)
+    kept, _, _, _ = collect_demonstrations(env, make_expert(env, rng), None, num, rng)
+    return Demonstrations.concatenate(kept)
+
+
+def _build(args, kw: dict, seed: int):
+    import gpytorch
+    import pyro.distributions as dist
+    import torch
+    from pyro.nn import PyroSample
+
+    from bdi_ppl.models.mixture_gp import MHGP, _default_kernel
+
+    kw = dict(kw, seed=seed)
+    if args.kernel == "rbf":
+        kw.setdefault("kernel", MHGP.unit_rbf())
+        kw.setdefault("noise_kernel", MHGP.unit_rbf())
+    elif args.kernel == "scale":
+        kw.setdefault("kernel", None)
+        kw.setdefault("noise_kernel", None)
+    m = MHGP.thesis_defaults(**kw) if args.config == "thesis" else MHGP(**kw)
+    if args.ls_prior > 0:
+        for k in m.kernel_f:
+            base = k.base_kernel if isinstance(k, gpytorch.kernels.ScaleKernel) else k
+            base.raw_lengthscale = PyroSample(dist.Normal(
+                torch.full((1, 1), float(np.log(args.ls_prior)), dtype=torch.float64), 1.0).to_event(2))
+    return m
 
 
 def _trace(m, env, demos) -> None:
