@@ -40,6 +40,12 @@ Priors are attributes (Pyro style): after construction, e.g.
 >>> pred.action.shape, pred.mean.shape
 ((2, 1), (2, 2, 1))
 
+Package defaults vs the thesis: by default the mixture's EM starts from the hyperparameters of a
+uni-modal fit (``warm_start=True``; from the thesis's ``|max S − min S|`` lengthscales the mixture locks
+into over-smooth components that fail as policies on ``wall_complex``). ``MHGP.thesis_defaults()`` is
+the thesis's configuration (C.2.1: unit-variance RBF, no warm start, selection (4.34)); in the method
+registry it is ``thesis_config=True``.
+
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
 
 Computation: from 256 points on, every kernel's Gram is split by a Nyström factor on pivoted training

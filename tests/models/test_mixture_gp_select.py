@@ -12,19 +12,21 @@ from bdi_ppl.models.mixture_gp import MHGP
 
 
 def flat_versus_local(select: str) -> MHGP:
-    """Two components on 1-D data: component 0 owns ``s ∈ [0, 3]`` where ``a = sin(2s)`` (short
-    lengthscale 0.4), component 1 owns ``s ∈ [6, 9]`` where ``a = 0.5`` (lengthscale 100, i.e. flat).
+    """Two components on 1-D data: component 0 owns 16 points in ``s ∈ [0, 3]`` where ``a = sin(2s)``
+    (lengthscale 0.4), component 1 owns 200 points in ``s ∈ [6, 12]`` where ``a = 0.5`` (lengthscale
+    1000, i.e. flat: its latent variance is tiny everywhere, like the traced 286 cm component).
     The responsibilities and hyperparameters are set by hand (no fit), so the case is exact."""
-    s0 = np.linspace(0, 3, 40)
-    s1 = np.linspace(6, 9, 40)
+    n0, n1 = 16, 200
+    s0 = np.linspace(0, 3, n0)
+    s1 = np.linspace(6, 12, n1)
     S = np.r_[s0, s1][:, None]
-    A = np.r_[np.sin(2 * s0), np.full(40, 0.5)][:, None]
+    A = np.r_[np.sin(2 * s0), np.full(n1, 0.5)][:, None]
     m = MHGP(2, kernel=MHGP.unit_rbf(), noise_kernel=MHGP.unit_rbf(), select=select, rank_tol=0.0, seed=0)
     m.setup(S, A)
     with torch.no_grad():
         m.kernel_f[0].lengthscale = 0.4
-        m.kernel_f[1].lengthscale = 100.0
-        m.r = torch.tensor(np.c_[np.r_[np.ones(40), np.zeros(40)], np.r_[np.zeros(40), np.ones(40)]])
+        m.kernel_f[1].lengthscale = 1000.0
+        m.r = torch.tensor(np.c_[np.r_[np.ones(n0), np.zeros(n1)], np.r_[np.zeros(n0), np.ones(n1)]])
         m.beta_a, m.beta_b = update_sticks(m.r, m.beta.detach())
     return m
 
@@ -50,13 +52,13 @@ def test_local_rule_picks_the_owner(policy_view):
         pol = m.as_policy()
         for q, a in zip(QUERIES, pred.action, strict=True):
             assert np.allclose(pol.act(q), a, atol=1e-9)
-    far = m.predict(np.array([[7.5]]))  # inside component 1's data both rules agree
+    far = m.predict(np.array([[9.0]]))  # inside component 1's data both rules agree
     assert far.selected[0] == 1
 
 
 def test_local_rule_skips_near_empty_components():
     m = flat_versus_local("local")
-    m.min_component_mass = 50.0  # component 0 holds 40 points: below the threshold, never selected
+    m.min_component_mass = 50.0  # component 0 holds 16 points: below the threshold, never selected
     assert np.all(m.predict(QUERIES).selected == 1)
 
 
@@ -68,7 +70,9 @@ def test_bad_select():
 # ----------------------------------------------------------------------------- policy level: two routes
 @pytest.fixture(scope="module")
 def wide_demos():
-    """Eight clean expert demonstrations of ``wall_wide`` (two routes, alternating), thinned to 300 points."""
+    """Eight clean expert demonstrations of ``wall_wide`` (two routes, alternating) and their mirror
+    images about the layout's axis of symmetry ``x = 15`` (so the data are exactly symmetric: the
+    uni-modal mean at the start has no lateral component)."""
     from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
@@ -77,7 +81,10 @@ def wide_demos():
     env = make_task("wall_wide")
     rng = np.random.default_rng(0)
     kept, _, _, _ = collect_demonstrations(env, make_expert(env, rng), None, 8, rng)
-    return env, Demonstrations.concatenate(kept)
+    d = Demonstrations.concatenate(kept)
+    S = np.r_[d.states, np.c_[30.0 - d.states[:, 0], d.states[:, 1]]]
+    A = np.r_[d.actions, np.c_[-d.actions[:, 0], d.actions[:, 1]]]
+    return env, type("Demos", (), {"states": S, "actions": A})
 
 
 def _success(env, model, demos) -> float:
@@ -87,10 +94,13 @@ def _success(env, model, demos) -> float:
     return evaluate_policy(env, model.as_policy(), 4, np.random.default_rng(1)).success_rate
 
 
+@pytest.mark.xfail(strict=True, reason="measured: a uni-modal GP also succeeds here (1.0 vs 1.0), even on the "
+                   "mirrored data; a two-route case where the uni-modal GP fails is still to be built (issue 10)")
 @pytest.mark.parametrize("config", ["thesis", "default"])
 def test_mixture_beats_unimodal_on_two_routes(wide_demos, config):
     """Both routes start at the same state: a uni-modal GP averages left and right and drives into the
-    wall between the apertures; the mixture follows one route."""
+    wall between the apertures; the mixture follows one route. (On the raw demonstrations the start
+    noise breaks the symmetry enough for a uni-modal GP to succeed, hence the mirrored data.)"""
     env, demos = wide_demos
     make = MHGP.thesis_defaults if config == "thesis" else MHGP
     mixture = _success(env, make(num_components=3, max_points=300, seed=0), demos)
