@@ -473,8 +473,8 @@ class MHGP(MHGPAlgebra, PyroModule):
         run_em(uni)
         with torch.no_grad():
             for k in self.kernel_f:
-                k.load_state_dict(uni.kernel_f[0].state_dict())
-            self.kernel_g.load_state_dict(uni.kernel_g.state_dict())
+                k.load_state_dict(uni.kernel_f[0].state_dict(), strict=False)  # PyroSample sites stay priors
+            self.kernel_g.load_state_dict(uni.kernel_g.state_dict(), strict=False)
             for name in ("mu0", "Lambda", "noise"):
                 if name not in self._pyro_samples:
                     setattr(self, name, PyroParam(getattr(uni, name).detach().clone(),
