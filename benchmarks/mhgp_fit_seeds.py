@@ -33,7 +33,6 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import get_method
-    from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, nargs="?", help="a chapter-4 run folder (or use --task)")
@@ -92,9 +91,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
         hyper = m.posterior().hyper
         ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
         mass = m.posterior().resp.sum(0)
+        starts = dict(zip(m.start_names, m.restart_bounds, strict=False))
         rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls,
-                     "mass": mass.tolist(), "terminations": res.terminations})
-        print(f"fit seed {s}: bound {m.elbo():.1f}  success {res.success_rate:.2f}  "
+                     "mass": mass.tolist(), "terminations": res.terminations, "start_bounds": starts})
+        print(f"fit seed {s}: bound {m.elbo():.1f}  starts {({k: round(v, 1) for k, v in starts.items()})}  "
+              f"success {res.success_rate:.2f}  "
               f"f lengthscales {np.round(ls, 2).tolist()}  mass {np.round(mass).astype(int).tolist()}  "
               f"{res.terminations}", flush=True)
         if args.trace:
@@ -126,7 +127,7 @@ def _build(args, kw: dict, seed: int):
     import torch
     from pyro.nn import PyroSample
 
-    from bdi_ppl.models.mixture_gp import MHGP, _default_kernel
+    from bdi_ppl.models.mixture_gp import MHGP
 
     kw = dict(kw, seed=seed)
     if args.kernel == "rbf":

@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import copy
 import weakref
+from collections.abc import Callable
 from contextlib import contextmanager
+from functools import partial
 
 import numpy as np
 import pyro
@@ -239,12 +241,19 @@ def default_threads(N: int) -> int | None:
 
 
 def run_em(model) -> list[float]:
-    """Run variational EM on a model after :meth:`MHGP.setup` (``model.restarts`` times from different
-    initial q(Z), keeping the best bound); fills ``model.history`` with the bound after each loop's
-    E-step and returns it."""
+    """Run variational EM on a model after :meth:`MHGP.setup` from each of its starts (:func:`starts`:
+    ``model.restarts`` initial q(Z), cold and/or warm), keeping the best bound; fills ``model.history``
+    with the bound after each loop's E-step and returns it."""
     n = model.num_threads if model.num_threads is not None else default_threads(model._S.shape[0])
     with torch_threads(n):
-        return _run_em(model) if model.restarts == 1 else _run_restarts(model)
+        todo = starts(model)
+        if len(todo) == 1:
+            name, init = todo[0]
+            if init is not None:
+                init()
+            model.start_names, model.restart_bounds = [name], []
+            return _run_em(model)
+        return _run_starts(model, todo)
 
 
 def _restart_seed(seed: int | None, k: int) -> int | None:
@@ -254,9 +263,25 @@ def _restart_seed(seed: int | None, k: int) -> int | None:
     return int(np.random.SeedSequence([int(seed), k]).generate_state(1)[0])
 
 
-def _run_restarts(model) -> list[float]:
-    """``model.restarts`` fits from the same hyperparameter initialisation and different initial q(Z);
-    keeps the one with the highest bound (``model.restart_bounds`` records each)."""
+def starts(model) -> list[tuple[str, Callable[[], None] | None]]:
+    """The fits :func:`run_em` compares: ``(name, init)`` with ``init`` run from the state
+    :meth:`MHGP.setup` left (``None``: that state itself). ``cold<k>``: the thesis's initialisation with
+    restart ``k``'s initial q(Z); ``warm<k>``: :meth:`MHGP.warm_init` with the same q(Z). Which are
+    included follows ``model.warm_start`` (``False``: cold, ``True``: warm, ``"best"``: both); a
+    single-component model has nothing to warm-start."""
+    seeds = [_restart_seed(model.seed, k) for k in range(model.restarts)]
+    warm = getattr(model, "warm_start", False) if model.num_components > 1 else False
+    out: list[tuple[str, Callable[[], None] | None]] = []
+    if warm is not True:
+        out += [(f"cold{k}", None if k == 0 else partial(model._init_factors, s)) for k, s in enumerate(seeds)]
+    if warm:
+        out += [(f"warm{k}", partial(model.warm_init, s)) for k, s in enumerate(seeds)]
+    return out
+
+
+def _run_starts(model, todo: list[tuple[str, Callable[[], None] | None]]) -> list[float]:
+    """One fit per start, each from the same post-``setup`` state; keeps the one with the highest bound
+    (``model.start_names`` and ``model.restart_bounds`` record each)."""
     guide = model.hyper_guide()
 
     def snapshot():
@@ -270,11 +295,13 @@ def _run_restarts(model) -> list[float]:
         if guide is not None:
             guide.load_state_dict(gstate)
 
-    start, best, model.restart_bounds = snapshot(), None, []
-    for k in range(model.restarts):
+    initial, best = snapshot(), None
+    model.start_names, model.restart_bounds = [name for name, _ in todo], []
+    for k, (_name, init) in enumerate(todo):
         if k:
-            restore(start)
-            model._init_factors(_restart_seed(model.seed, k))
+            restore(initial)
+        if init is not None:
+            init()
         _run_em(model)
         value = model.elbo()
         model.restart_bounds.append(value)

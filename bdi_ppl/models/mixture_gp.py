@@ -40,11 +40,12 @@ Priors are attributes (Pyro style): after construction, e.g.
 >>> pred.action.shape, pred.mean.shape
 ((2, 1), (2, 2, 1))
 
-Package defaults vs the thesis: by default the mixture's EM starts from the hyperparameters of a
-uni-modal fit (``warm_start=True``; from the thesis's ``|max S − min S|`` lengthscales the mixture locks
-into over-smooth components that fail as policies on ``wall_complex``). ``MHGP.thesis_defaults()`` is
-the thesis's configuration (C.2.1: unit-variance RBF, no warm start, selection (4.34)); in the method
-registry it is ``thesis_config=True``.
+Starts: by default EM starts from the thesis's initialisation; ``warm_start=True`` starts it from a
+uni-modal fit's hyperparameters instead (the chapter-4 method registry does: from the thesis's
+``|max S − min S|`` lengthscales the mixture locks into over-smooth components that fail as policies on
+``wall_complex``), and ``warm_start="best"`` runs both and keeps the higher bound.
+``MHGP.thesis_defaults()`` is the thesis's configuration (C.2.1: unit-variance RBF, one cold start,
+selection (4.34)); in the method registry it is ``thesis_config=True``.
 
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
 
@@ -135,12 +136,17 @@ class MHGP(MHGPAlgebra, PyroModule):
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
     :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
         ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
-    :param warm_start: before the mixture's EM, fit the uni-modal model (``M = 1``) and start every
-        component's hyperparameters (and ``k_g``, ``μ0``, ``Λ``) at its values (see :meth:`_warm_start`).
-        Default ``True``: from the thesis's ``|max S − min S|`` lengthscales the mixture's EM locks into a
-        partition of the points by action value with over-smooth components (bounds ≈ 1,750 vs ≈ 2,400
-        for the uni-modal fit on 500 points of 40 ``wall_complex`` demonstrations) that fail as
-        policies; ``benchmarks/mhgp_fit_seeds.py``. :meth:`thesis_defaults` turns it off.
+    :param warm_start: where EM starts from. ``False`` (default): the thesis's initialisation (C.2.1;
+        "cold"). ``True``: a *warm* start (:meth:`warm_init`: every component's hyperparameters, ``k_g``,
+        ``μ0`` and ``Λ`` at the values of a uni-modal fit on the same data). ``"best"``: both, keeping the
+        fit with the higher bound (``start_names`` / ``restart_bounds`` record each). Measured with
+        ``benchmarks/mhgp_fit_seeds.py`` (README, MHGP policy section): on ``wall_complex`` the cold start
+        locks into over-smooth components that partition the points by action value and fail as
+        policies on most fit seeds, and the warm start succeeds on all six; but on branches that overlap
+        in state space (``tests/models/test_mixture_gp.py``) the warm start inherits the uni-modal fit's
+        large noise and keeps one component, where the cold start separates them. The bound does not
+        tell good from bad fits on ``wall_complex`` (cold and warm bounds within ≈ 20 nats), so
+        ``"best"`` is no cure there. The chapter-4 registry uses ``True``.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -172,7 +178,7 @@ class MHGP(MHGPAlgebra, PyroModule):
         select_k: int = 16,
         min_component_mass: float = 1.0,
         init_lengthscales: bool = False,
-        warm_start: bool = True,
+        warm_start: bool | str = False,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -190,6 +196,7 @@ class MHGP(MHGPAlgebra, PyroModule):
             raise ValueError(f"restarts must be an integer >= 1; got {restarts!r}")
         self.restarts = int(restarts)
         self.restart_bounds: list[float] = []
+        self.start_names: list[str] = []
         self.n_iter = 0
         self._piv_f: list[torch.Tensor | None] | None = None
         self._piv_g: torch.Tensor | None = None
@@ -203,7 +210,10 @@ class MHGP(MHGPAlgebra, PyroModule):
             raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
         self.select, self.select_k, self.min_component_mass = select, int(select_k), float(min_component_mass)
         self.init_lengthscales = bool(init_lengthscales)
-        self.warm_start = bool(warm_start)
+        if warm_start not in (False, True, "best"):
+            raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
+        self.warm_start = warm_start
+        self._uni_cache: dict | None = None
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
         self._predictor: MHGPPredictor | None = None
@@ -219,8 +229,8 @@ class MHGP(MHGPAlgebra, PyroModule):
     def thesis_defaults(cls, **overrides) -> MHGP:
         """The thesis's configuration (C.2.1, section 4.3.2): a unit-variance RBF for every GP
         (lengthscales initialised at ``|max S − min S|``), ``β = 100``, ``λ_n = ½``,
-        ``μ0 = log(0.01·var(a*))``, all points, one fit, no uni-modal warm start, selection (4.34). ``overrides`` go to the
-        constructor (e.g. ``num_components``, ``seed``).
+        ``μ0 = log(0.01·var(a*))``, all points, one fit from the thesis's initialisation (no warm start),
+        selection (4.34). ``overrides`` go to the constructor (e.g. ``num_components``, ``seed``).
 
         >>> m = MHGP.thesis_defaults(num_components=3)
         >>> m.select, m.max_points, type(m.kernel_f[0]).__name__
@@ -291,6 +301,7 @@ class MHGP(MHGPAlgebra, PyroModule):
             keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
             S, A = S[keep], A[keep]
         N, D = A.shape
+        self._uni_cache = None
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
@@ -445,19 +456,17 @@ class MHGP(MHGPAlgebra, PyroModule):
         if seed is not None:
             self.seed = seed
         self.setup(S, A)
-        if self.warm_start and self.num_components > 1:
-            self._warm_start()
         run_em(self)
         self._predictor = None
         return self
 
-    def _warm_start(self) -> None:
-        """Start every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the constant noise), at the
-        fitted values of the uni-modal model (``M = 1``) on the same data: the mixture's EM then
-        begins from one good regressor per component instead of ``|max S − min S|`` lengthscales,
-        from which it locks into a partition by action value."""
+    def _unimodal_values(self) -> dict:
+        """The uni-modal model (``M = 1``) fitted on this model's data: its kernel states and its
+        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached)."""
         from bdi_ppl.inference.mhgp_em import run_em
 
+        if self._uni_cache is not None:
+            return self._uni_cache
         uni = copy.deepcopy(self)
         uni.num_components = 1
         uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
@@ -466,20 +475,31 @@ class MHGP(MHGPAlgebra, PyroModule):
         uni.max_points = None
         uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
         uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
-        uni._hyper_guide_cache = None
         uni.__dict__.pop("_hyper_guide_cache", None)
         uni.history = []
         uni.refresh_pivots()
         run_em(uni)
+        self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
+                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
+                           **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
+                           "bound": uni.elbo()}
+        return self._uni_cache
+
+    def warm_init(self, seed: int | None = None) -> None:
+        """A *warm* start (``warm_start``): every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the
+        constant noise), at the fitted values of the uni-modal model on the same data
+        (:meth:`_unimodal_values`), then initial q(Z) from ``seed``. EM from here begins with one good
+        regressor per component instead of ``|max S − min S|`` lengthscales."""
+        values = self._unimodal_values()
         with torch.no_grad():
             for k in self.kernel_f:
-                k.load_state_dict(uni.kernel_f[0].state_dict(), strict=False)  # PyroSample sites stay priors
-            self.kernel_g.load_state_dict(uni.kernel_g.state_dict(), strict=False)
+                k.load_state_dict(values["kernel_f"], strict=False)  # PyroSample sites stay priors
+            self.kernel_g.load_state_dict(values["kernel_g"], strict=False)
             for name in ("mu0", "Lambda", "noise"):
                 if name not in self._pyro_samples:
-                    setattr(self, name, PyroParam(getattr(uni, name).detach().clone(),
+                    setattr(self, name, PyroParam(values[name].clone(),
                                                   constraints.real if name == "mu0" else constraints.positive))
-        self._init_factors(self.seed)
+        self._init_factors(self.seed if seed is None else seed)
         mark_parameters(self)
 
     def predictor(self) -> MHGPPredictor:

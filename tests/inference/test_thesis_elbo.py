@@ -35,7 +35,10 @@ def _data(N: int, D: int, seed: int):
 
 def _fitted(M: int, D: int, het: bool, N: int = 7, seed: int = 0) -> MHGP:
     S, A = _data(N, D, seed)
-    m = MHGP(M, heteroscedastic=het, seed=seed, max_iter=2, m_steps=3, max_e_sweeps=3, prune_tol=0.0)
+    # one cold start (the thesis's initialisation): these tests check the bound's algebra at a fitted state,
+    # not the choice of start
+    m = MHGP(M, heteroscedastic=het, seed=seed, max_iter=2, m_steps=3, max_e_sweeps=3, prune_tol=0.0,
+             warm_start=False)
     m.fit(S, A)
     with torch.no_grad():  # move Λ off its fixed point so q(g) is non-trivial
         m.Lambda = torch.as_tensor(np.random.default_rng(seed).uniform(0.2, 1.5, (N, D)), dtype=DT)

@@ -213,12 +213,30 @@ def test_no_global_param_store_with_priors():
 def test_restarts_keep_the_best_bound():
     """Restart 0 is the single fit; the kept fit is the restart with the highest bound, restored whole."""
     S, A = two_branches(25)
-    one = MHGP(3, seed=1, max_iter=4).fit(S, A)
-    many = MHGP(3, seed=1, max_iter=4, restarts=3).fit(S, A)
-    assert len(many.restart_bounds) == 3
+    one = MHGP(3, seed=1, max_iter=4, warm_start=False).fit(S, A)
+    many = MHGP(3, seed=1, max_iter=4, restarts=3, warm_start=False).fit(S, A)
+    assert len(many.restart_bounds) == 3 and many.start_names == ["cold0", "cold1", "cold2"]
     assert many.restart_bounds[0] == pytest.approx(one.elbo(), rel=1e-10)
     assert len(set(np.round(many.restart_bounds, 6))) > 1  # the restarts really differ
     assert many.elbo() == pytest.approx(max(many.restart_bounds), rel=1e-10) and many.elbo() >= one.elbo()
     assert np.all(np.isfinite(many.predict(S[:3]).mean))
     with pytest.raises(ValueError, match="restarts"):
         MHGP(2, restarts=0)
+
+
+def test_best_start_keeps_the_higher_bound_of_cold_and_warm():
+    """``warm_start="best"`` fits from the thesis's initialisation and from the uni-modal warm start and
+    keeps the higher bound; on branches that overlap in state space the warm start inherits the
+    uni-modal fit's large noise and keeps one component, so there the cold start must win."""
+    S, A = two_branches(40)
+    cold = MHGP(3, seed=0, max_iter=8, warm_start=False).fit(S, A)
+    warm = MHGP(3, seed=0, max_iter=8, warm_start=True).fit(S, A)
+    best = MHGP(3, seed=0, max_iter=8, warm_start="best").fit(S, A)
+    assert best.start_names == ["cold0", "warm0"] and warm.start_names == ["warm0"]
+    assert best.restart_bounds == pytest.approx([cold.elbo(), warm.elbo()], rel=1e-9)
+    assert best.elbo() == pytest.approx(max(cold.elbo(), warm.elbo()), rel=1e-10)
+    assert cold.elbo() > warm.elbo() + 50  # measured: ≈ +210 nats at n = 60
+    assert np.sort(warm.posterior().resp.sum(0))[-2] < 5  # the warm start keeps (almost) one component
+    assert np.sort(best.posterior().resp.sum(0))[-2] > 30  # the kept fit has both branches
+    with pytest.raises(ValueError, match="warm_start"):
+        MHGP(2, warm_start="sometimes")

@@ -94,6 +94,7 @@ def _success(env, model, demos) -> float:
     return evaluate_policy(env, model.as_policy(), 4, np.random.default_rng(1)).success_rate
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured: a uni-modal GP also succeeds here (1.0 vs 1.0), even on the "
                    "mirrored data; a two-route case where the uni-modal GP fails is still to be built (issue 10)")
 @pytest.mark.parametrize("config", ["thesis", "default"])
