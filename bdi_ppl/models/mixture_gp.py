@@ -40,6 +40,13 @@ Priors are attributes (Pyro style): after construction, e.g.
 >>> pred.action.shape, pred.mean.shape
 ((2, 1), (2, 2, 1))
 
+Starts: by default EM starts from the thesis's initialisation; ``warm_start=True`` starts it from a
+uni-modal fit's hyperparameters instead (the chapter-4 method registry does: from the thesis's
+``|max S − min S|`` lengthscales the mixture locks into over-smooth components that fail as policies on
+``wall_complex``), and ``warm_start="best"`` runs both and keeps the higher bound.
+``MHGP.thesis_defaults()`` is the thesis's configuration (C.2.1: unit-variance RBF, one cold start,
+selection (4.34)); in the method registry it is ``thesis_config=True``.
+
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
 
 Computation: from 256 points on, every kernel's Gram is split by a Nyström factor on pivoted training
@@ -122,6 +129,24 @@ class MHGP(MHGPAlgebra, PyroModule):
         ``mhgp_em.default_threads``; the caller's setting is restored afterwards).
     :param lambda_fixed_point: before each M-step, try a safeguarded fixed-point step on Λ
         (``mhgp_em.lambda_fixed_point``; accepted only if the bound increases).
+    :param select: how a prediction picks its component: ``"variance"`` (4.34, the least predictive
+        variance) or ``"local"`` (the largest mean responsibility ``r_nm`` over the ``select_k`` training
+        points nearest to the query state).
+    :param select_k: neighbours of ``select="local"``.
+    :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
+    :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
+        ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
+    :param warm_start: where EM starts from. ``False`` (default): the thesis's initialisation (C.2.1;
+        "cold"). ``True``: a *warm* start (:meth:`warm_init`: every component's hyperparameters, ``k_g``,
+        ``μ0`` and ``Λ`` at the values of a uni-modal fit on the same data). ``"best"``: both, keeping the
+        fit with the higher bound (``start_names`` / ``restart_bounds`` record each). Measured with
+        ``benchmarks/mhgp_fit_seeds.py`` (README, MHGP policy section): on ``wall_complex`` the cold start
+        locks into over-smooth components that partition the points by action value and fail as
+        policies on most fit seeds, and the warm start succeeds on all six; but on branches that overlap
+        in state space (``tests/models/test_mixture_gp.py``) the warm start inherits the uni-modal fit's
+        large noise and keeps one component, where the cold start separates them. The bound does not
+        tell good from bad fits on ``wall_complex`` (cold and warm bounds within ≈ 20 nats), so
+        ``"best"`` is no cure there. The chapter-4 registry uses ``True``.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -149,6 +174,11 @@ class MHGP(MHGPAlgebra, PyroModule):
         init: str = "kmeans",
         num_threads: int | None = None,
         lambda_fixed_point: bool = False,
+        select: str = "variance",
+        select_k: int = 16,
+        min_component_mass: float = 1.0,
+        init_lengthscales: bool = False,
+        warm_start: bool | str = False,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -166,15 +196,50 @@ class MHGP(MHGPAlgebra, PyroModule):
             raise ValueError(f"restarts must be an integer >= 1; got {restarts!r}")
         self.restarts = int(restarts)
         self.restart_bounds: list[float] = []
+        self.start_names: list[str] = []
         self.n_iter = 0
         self._piv_f: list[torch.Tensor | None] | None = None
         self._piv_g: torch.Tensor | None = None
         self.num_threads = num_threads
         self.lambda_fixed_point = bool(lambda_fixed_point)
+        if select not in ("variance", "local"):
+            raise ValueError(f"select must be 'variance' or 'local'; got {select!r}")
+        if int(select_k) < 1:
+            raise ValueError(f"select_k must be >= 1; got {select_k!r}")
+        if min_component_mass < 0:
+            raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
+        self.select, self.select_k, self.min_component_mass = select, int(select_k), float(min_component_mass)
+        self.init_lengthscales = bool(init_lengthscales)
+        if warm_start not in (False, True, "best"):
+            raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
+        self.warm_start = warm_start
+        self._uni_cache: dict | None = None
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
         self._predictor: MHGPPredictor | None = None
         self.history: list[float] = []
+
+    @staticmethod
+    def unit_rbf() -> gpytorch.kernels.Kernel:
+        """The thesis's kernel (C.2.1): a unit-variance RBF, ``k(x, y) = exp(−‖x − y‖² / (2ω²))``
+        (``raw_lengthscale`` is ``log ω``)."""
+        return gpytorch.kernels.RBFKernel(lengthscale_constraint=_exp_positive())
+
+    @classmethod
+    def thesis_defaults(cls, **overrides) -> MHGP:
+        """The thesis's configuration (C.2.1, section 4.3.2): a unit-variance RBF for every GP
+        (lengthscales initialised at ``|max S − min S|``), ``β = 100``, ``λ_n = ½``,
+        ``μ0 = log(0.01·var(a*))``, all points, one fit from the thesis's initialisation (no warm start),
+        selection (4.34). ``overrides`` go to the constructor (e.g. ``num_components``, ``seed``).
+
+        >>> m = MHGP.thesis_defaults(num_components=3)
+        >>> m.select, m.max_points, type(m.kernel_f[0]).__name__
+        ('variance', None, 'RBFKernel')
+        """
+        kw = dict(kernel=cls.unit_rbf(), noise_kernel=cls.unit_rbf(), beta=100.0, max_points=None,
+                  restarts=1, select="variance", init_lengthscales=True, warm_start=False)
+        kw.update(overrides)
+        return cls(**kw)
 
     def _init(self, num_components, heteroscedastic, kernel, noise_kernel, beta) -> None:
         super().__init__()
@@ -236,18 +301,23 @@ class MHGP(MHGPAlgebra, PyroModule):
             keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
             S, A = S[keep], A[keep]
         N, D = A.shape
+        self._uni_cache = None
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
         ls0 = float(max(abs(S.max() - S.min()), 1e-6))
         free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
+        init_f = self._default_f or self.init_lengthscales
+        init_g = self._default_g or self.init_lengthscales
         with torch.no_grad():
-            for k, os0 in [(k, float(var_a.mean())) for k in self.kernel_f] * self._default_f + [
+            for k, os0 in [(k, float(var_a.mean())) for k in self.kernel_f] * init_f + [
                 (self.kernel_g, 1.0)
-            ] * self._default_g:
-                if free(k.base_kernel, "raw_lengthscale"):
-                    k.base_kernel.lengthscale = ls0
-                if free(k, "raw_outputscale"):
+            ] * init_g:
+                scaled = isinstance(k, gpytorch.kernels.ScaleKernel)
+                base = k.base_kernel if scaled else k
+                if hasattr(base, "raw_lengthscale") and free(base, "raw_lengthscale"):
+                    base.lengthscale = ls0
+                if scaled and free(k, "raw_outputscale"):
                     k.outputscale = os0
         self._set_param("mu0", torch.log(0.01 * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
@@ -389,6 +459,48 @@ class MHGP(MHGPAlgebra, PyroModule):
         run_em(self)
         self._predictor = None
         return self
+
+    def _unimodal_values(self) -> dict:
+        """The uni-modal model (``M = 1``) fitted on this model's data: its kernel states and its
+        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached)."""
+        from bdi_ppl.inference.mhgp_em import run_em
+
+        if self._uni_cache is not None:
+            return self._uni_cache
+        uni = copy.deepcopy(self)
+        uni.num_components = 1
+        uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
+        uni.warm_start = False
+        uni.restarts = 1
+        uni.max_points = None
+        uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
+        uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
+        uni.__dict__.pop("_hyper_guide_cache", None)
+        uni.history = []
+        uni.refresh_pivots()
+        run_em(uni)
+        self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
+                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
+                           **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
+                           "bound": uni.elbo()}
+        return self._uni_cache
+
+    def warm_init(self, seed: int | None = None) -> None:
+        """A *warm* start (``warm_start``): every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the
+        constant noise), at the fitted values of the uni-modal model on the same data
+        (:meth:`_unimodal_values`), then initial q(Z) from ``seed``. EM from here begins with one good
+        regressor per component instead of ``|max S − min S|`` lengthscales."""
+        values = self._unimodal_values()
+        with torch.no_grad():
+            for k in self.kernel_f:
+                k.load_state_dict(values["kernel_f"], strict=False)  # PyroSample sites stay priors
+            self.kernel_g.load_state_dict(values["kernel_g"], strict=False)
+            for name in ("mu0", "Lambda", "noise"):
+                if name not in self._pyro_samples:
+                    setattr(self, name, PyroParam(values[name].clone(),
+                                                  constraints.real if name == "mu0" else constraints.positive))
+        self._init_factors(self.seed if seed is None else seed)
+        mark_parameters(self)
 
     def predictor(self) -> MHGPPredictor:
         """Cached factors for prediction (built once per fit)."""
