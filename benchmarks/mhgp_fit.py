@@ -16,6 +16,11 @@ bound of the exact one).
     .venv/bin/python benchmarks/mhgp_fit.py --quick    # N ≈ 700 only
     .venv/bin/python benchmarks/mhgp_fit.py --n 3000 6000 --m 5   # beyond the thesis's grid
     .venv/bin/python benchmarks/mhgp_fit.py --optimizer adam --m-steps 5   # the Adam M-step (before 0620ef4)
+    .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 --m 5   # a chapter-4 task's demos
+
+``--task``: clean expert demonstrations of a chapter-4 task (seeded, as many as it takes to reach the largest
+N, evenly thinned to each N) instead of the synthetic data; the exact bound is only computed up to
+``EXACT_MAX_N`` points (its dense algebra is O(N³)).
 """
 
 from __future__ import annotations
@@ -64,11 +69,36 @@ def wall_demos(n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return S[:n_target], A[:n_target]
 
 
-def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0) -> dict:
+EXACT_MAX_N = 3000
+
+
+def task_demos(task: str, n_target: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Clean expert demonstrations of ``task`` (40, or more until there are ``n_target`` transitions),
+    evenly thinned to ``n_target`` rows."""
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.rollout import collect
+
+    env = make_task(task)
+    rng = np.random.default_rng(seed)
+    expert = make_expert(env, rng)
+    d = collect(env, expert, 40, rng)
+    S, A = [d.states], [d.actions]
+    while sum(len(s) for s in S) < n_target:
+        more = collect(env, expert, 40, rng)
+        S.append(more.states)
+        A.append(more.actions)
+    S, A = np.concatenate(S), np.concatenate(A)
+    keep = np.unique(np.linspace(0, len(S) - 1, n_target).round().astype(int))
+    return S[keep], A[keep]
+
+
+def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
+             task: str | None = None) -> dict:
     from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
-    S, A = wall_demos(N, seed)
+    S, A = task_demos(task, N, seed) if task else wall_demos(N, seed)
     kw: dict = {"optimizer": optimizer}
     if max_iter:
         kw["max_iter"] = max_iter
@@ -108,8 +138,10 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     resp = model.posterior().resp
     lowrank_elbo = model.elbo()
     ranks = model.ranks
-    with model.exact():  # the exact dense bound at the same factors and hyperparameters
-        exact_elbo = model.elbo()
+    exact_elbo = float("nan")
+    if N <= EXACT_MAX_N:
+        with model.exact():  # the exact dense bound at the same factors and hyperparameters
+            exact_elbo = model.elbo()
     return {
         "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops,
         "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,
@@ -129,10 +161,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--max-iter", type=int, default=0, help="cap the fit's loops (0: model default)")
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the M-step optimiser")
     ap.add_argument("--m-steps", type=int, default=0, help="iterations per M-step (0: model default)")
+    ap.add_argument("--task", default=None, help="a chapter-4 task's expert demonstrations instead of synthetic data")
     ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
-        print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps)))
+        print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps, task=args.task)))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
     grid = [(n, m) for n in ns for m in (args.m or (2, 5, 10))]
@@ -140,6 +173,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for N, M in grid:
         cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter),
                "--optimizer", args.optimizer, "--m-steps", str(args.m_steps)]
+        cmd += ["--task", args.task] if args.task else []
         out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
