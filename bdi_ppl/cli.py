@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -57,6 +58,7 @@ def _run(args: argparse.Namespace) -> int:
                         quick=args.quick, overrides=args.set)
     print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, "
           f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}", file=sys.stderr)
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill` is handled like Ctrl-C: finished pairs kept, markers cleared
     try:
         failures = execute_plan(plan, workers=workers, backend=args.backend, address=args.address)
     except KeyboardInterrupt:
@@ -68,6 +70,10 @@ def _run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def _status(args: argparse.Namespace) -> int:

@@ -120,8 +120,9 @@ class GPMethod:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p = {k: v for k, v in self.params.items() if k != "inject"}  # `inject` is the loop's, not the model's
-        if p.pop("thesis_config", False):  # C.2.1's kernels, one cold start; the registry's thinning and EM settings
+        if p.pop("thesis_config", False):  # C.2.1's kernels, one cold start, (4.34); the registry's thinning and EM
             p.pop("warm_start", None)
+            p.pop("select", None)
             model = MHGP.thesis_defaults(seed=_seed_of(rng), **p)
         else:
             model = MHGP(seed=_seed_of(rng), **p)
@@ -141,10 +142,11 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # (consecutive states of a trajectory are nearly redundant). The thesis fits all points. Kept at 500, the value
 # the README's chapter-4 tables were measured with; since the low-rank path (mhgp_lowrank) a fit on all points
 # is affordable (N = 1400: ≈ 20 s, benchmarks/mhgp_fit.py). None = all points.
-# warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters (MHGP docstring; measured in the
-# README's MHGP policy section); thesis_config=True: MHGP.thesis_defaults() (C.2.1) with this thinning.
+# warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters; select="gated": (4.34) among the
+# components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
+# thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with this thinning.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
-           max_points=500, restarts=1, thesis_config=False, warm_start=True)
+           max_points=500, restarts=1, thesis_config=False, warm_start=True, select="gated")
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

@@ -129,14 +129,15 @@ def test_sigkill_loses_only_running_pairs_and_a_rerun_completes_bit_for_bit(conf
     assert not list(out.glob("results/*/*.running.json"))
 
 
-def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config, clean, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config, clean, tmp_path, sig):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "bdi_ppl.cli", "run", str(config), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 240
     while not list(out.glob("results/*/seed*[0-9].json")) and time.time() < deadline:
         time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "rerun to resume" in err
     assert not list(out.glob("results/*/*.running.json"))

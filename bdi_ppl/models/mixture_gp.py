@@ -130,9 +130,12 @@ class MHGP(MHGPAlgebra, PyroModule):
     :param lambda_fixed_point: before each M-step, try a safeguarded fixed-point step on Λ
         (``mhgp_em.lambda_fixed_point``; accepted only if the bound increases).
     :param select: how a prediction picks its component: ``"variance"`` (4.34, the least predictive
-        variance) or ``"local"`` (the largest mean responsibility ``r_nm`` over the ``select_k`` training
-        points nearest to the query state).
-    :param select_k: neighbours of ``select="local"``.
+        variance), ``"local"`` (the largest mean responsibility ``r_nm`` over the ``select_k`` training
+        points nearest to the query state) or ``"gated"`` ((4.34) among the components that hold at least
+        ``select_min_resp`` of that local responsibility: a component is not chosen where it explains no
+        data).
+    :param select_k: neighbours of ``select="local"`` / ``"gated"``.
+    :param select_min_resp: the local-responsibility share a component needs under ``select="gated"``.
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
     :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
         ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
@@ -176,6 +179,7 @@ class MHGP(MHGPAlgebra, PyroModule):
         lambda_fixed_point: bool = False,
         select: str = "variance",
         select_k: int = 16,
+        select_min_resp: float = 0.1,
         min_component_mass: float = 1.0,
         init_lengthscales: bool = False,
         warm_start: bool | str = False,
@@ -202,8 +206,11 @@ class MHGP(MHGPAlgebra, PyroModule):
         self._piv_g: torch.Tensor | None = None
         self.num_threads = num_threads
         self.lambda_fixed_point = bool(lambda_fixed_point)
-        if select not in ("variance", "local"):
-            raise ValueError(f"select must be 'variance' or 'local'; got {select!r}")
+        if select not in ("variance", "local", "gated"):
+            raise ValueError(f"select must be 'variance', 'local' or 'gated'; got {select!r}")
+        if not 0.0 <= select_min_resp <= 1.0:
+            raise ValueError(f"select_min_resp must lie in [0, 1]; got {select_min_resp!r}")
+        self.select_min_resp = float(select_min_resp)
         if int(select_k) < 1:
             raise ValueError(f"select_k must be >= 1; got {select_k!r}")
         if min_component_mass < 0:

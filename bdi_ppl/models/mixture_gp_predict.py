@@ -210,6 +210,7 @@ class MHGPPredictor:
         self.active = Nm >= min_mass if np.any(Nm >= min_mass) else np.ones(self.M, bool)
         self.select = getattr(model, "select", "variance")
         self.select_k = int(getattr(model, "select_k", 16))
+        self.select_min_resp = float(getattr(model, "select_min_resp", 0.1))
         self.resp = r.numpy().copy()
         a, b = model.beta_a.numpy(), model.beta_b.numpy()
         ev = np.append(a / (a + b), 1.0)
@@ -293,7 +294,8 @@ class MHGPPredictor:
         if self.select == "local":
             sel = np.array([self._local_choice(x) for x in X], dtype=int)
         else:
-            total = np.where(self.active[:, None], var.sum(-1), np.inf)
+            allowed = np.stack([self._allowed(x) for x in X], axis=1)  # [M, N*]
+            total = np.where(allowed, var.sum(-1), np.inf)
             sel = np.argmin(total, axis=0)
         action = mean[sel, np.arange(X.shape[0])]
         return MHGPPrediction(
@@ -307,14 +309,26 @@ class MHGPPredictor:
         with _blas1():
             return self._act(state)
 
-    def _local_choice(self, x: np.ndarray) -> int:
-        """``select="local"``: the active component with the largest mean responsibility over the
-        ``select_k`` training points nearest to ``x`` (Euclidean, in state space)."""
+    def _local_resp(self, x: np.ndarray) -> np.ndarray:
+        """``[M]``: each component's mean responsibility ``r_nm`` over the ``select_k`` training points
+        nearest to ``x`` (Euclidean, in state space)."""
         d2 = ((self.S - x[None, :]) ** 2).sum(-1)
         k = min(self.select_k, d2.shape[0])
         near = np.argpartition(d2, k - 1)[:k] if k < d2.shape[0] else np.arange(d2.shape[0])
-        score = np.where(self.active, self.resp[near].mean(0), -np.inf)
-        return int(np.argmax(score))
+        return self.resp[near].mean(0)
+
+    def _local_choice(self, x: np.ndarray) -> int:
+        """``select="local"``: the active component with the largest local responsibility at ``x``."""
+        return int(np.argmax(np.where(self.active, self._local_resp(x), -np.inf)))
+
+    def _allowed(self, x: np.ndarray) -> np.ndarray:
+        """``[M]`` bool: the components (4.34) may choose from at ``x``. ``"variance"``: every active one;
+        ``"gated"``: the active ones holding at least ``select_min_resp`` of the local responsibility
+        (all active ones if none does), so a component cannot be chosen where it explains no data."""
+        if self.select != "gated":
+            return self.active
+        ok = self.active & (self._local_resp(x) >= self.select_min_resp)
+        return ok if ok.any() else self.active
 
     def _act(self, state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=np.float64).reshape(1, -1)
@@ -323,8 +337,9 @@ class MHGPPredictor:
             k, _ = self._kf(m, x)
             return self.coef[m] @ k[0]
         best, best_v, best_mean = -1, np.inf, None
+        allowed = self._allowed(x[0])
         for m in range(self.M):
-            if not self.active[m]:
+            if not allowed[m]:
                 continue
             p = self.rbf[m]
             if p is not None:

@@ -43,8 +43,9 @@ def test_variance_rule_picks_the_flat_component():
 
 
 @pytest.mark.parametrize("policy_view", [False, True])
-def test_local_rule_picks_the_owner(policy_view):
-    m = flat_versus_local("local")
+@pytest.mark.parametrize("select", ["local", "gated"])
+def test_local_rules_pick_the_owner(policy_view, select):
+    m = flat_versus_local(select)
     pred = m.predict(QUERIES)
     assert np.all(pred.selected == 0), pred.selected
     assert np.abs(pred.action[:, 0] - np.sin(2 * QUERIES[:, 0])).max() < 0.05
@@ -54,6 +55,22 @@ def test_local_rule_picks_the_owner(policy_view):
             assert np.allclose(pol.act(q), a, atol=1e-9)
     far = m.predict(np.array([[9.0]]))  # inside component 1's data both rules agree
     assert far.selected[0] == 1
+
+
+def test_gated_rule_keeps_the_variance_choice_where_several_explain_the_data():
+    """Where two components share the local responsibility, "gated" is (4.34) between them; where no
+    component reaches the share, it falls back to (4.34) over all active components."""
+    m = flat_versus_local("gated")
+    with torch.no_grad():  # the flat component also explains half of component 0's points
+        r = m.r.clone()
+        r[:16, 0], r[:16, 1] = 0.5, 0.5
+        m.r = r
+    assert np.all(m.predict(QUERIES).selected == 1)  # both allowed: the flat one has the least variance
+    m.select_min_resp = 0.6
+    m._predictor = None
+    assert np.all(m.predict(QUERIES).selected == 1)  # none reaches 0.6: every active one is allowed
+    with pytest.raises(ValueError, match="select_min_resp"):
+        MHGP(2, select="gated", select_min_resp=1.5)
 
 
 def test_local_rule_skips_near_empty_components():
