@@ -93,8 +93,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
         mass = m.posterior().resp.sum(0)
         starts = dict(zip(m.start_names, m.restart_bounds, strict=False))
         rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls,
-                     "mass": mass.tolist(), "terminations": res.terminations, "start_bounds": starts})
-        print(f"fit seed {s}: bound {m.elbo():.1f}  starts {({k: round(v, 1) for k, v in starts.items()})}  "
+                     "mass": mass.tolist(), "terminations": res.terminations, "start_bounds": starts,
+                     "loops": m.n_iter, "last_gain": m.history[-1] - m.history[-2] if len(m.history) > 1 else None})
+        print(f"fit seed {s}: bound {m.elbo():.1f}  loops {m.n_iter} (last gain {rows[-1]['last_gain'] or 0:.1f})  "
+              f"starts {({k: round(v, 1) for k, v in starts.items()})}  "
               f"success {res.success_rate:.2f}  "
               f"f lengthscales {np.round(ls, 2).tolist()}  mass {np.round(mass).astype(int).tolist()}  "
               f"{res.terminations}", flush=True)
