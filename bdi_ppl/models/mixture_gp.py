@@ -40,12 +40,9 @@ Priors are attributes (Pyro style): after construction, e.g.
 >>> pred.action.shape, pred.mean.shape
 ((2, 1), (2, 2, 1))
 
-Starts: by default EM starts from the thesis's initialisation; ``warm_start=True`` starts it from a
-uni-modal fit's hyperparameters instead (the chapter-4 method registry does: from the thesis's
-``|max S − min S|`` lengthscales the mixture locks into over-smooth components that fail as policies on
-``wall_complex``), and ``warm_start="best"`` runs both and keeps the higher bound.
-``MHGP.thesis_defaults()`` is the thesis's configuration (C.2.1: unit-variance RBF, one cold start,
-selection (4.34)); in the method registry it is ``thesis_config=True``.
+Starts: EM starts from the thesis's initialisation, or from a uni-modal fit (``warm_start``, see
+:mod:`~bdi_ppl.models.mixture_gp_starts`). ``MHGP.thesis_defaults()`` is the thesis's configuration
+(C.2.1: unit-variance RBF, one cold start, selection (4.34)); in the method registry ``thesis_config=True``.
 
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
 
@@ -76,6 +73,7 @@ from bdi_ppl.models.mixture_gp_algebra import _DT, MHGPAlgebra, _local
 from bdi_ppl.models.mixture_gp_init import as_2d as _as_2d
 from bdi_ppl.models.mixture_gp_init import init_resp as _init_resp
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
+from bdi_ppl.models.mixture_gp_starts import MHGPStarts
 
 __all__ = ["MHGP"]
 
@@ -91,7 +89,7 @@ def _default_kernel() -> gpytorch.kernels.Kernel:
     )
 
 
-class MHGP(MHGPAlgebra, PyroModule):
+class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
     r"""Stick-breaking mixture of GPs with a log-GP heteroscedastic disturbance (MHGP-BDI's model).
 
     :param num_components: truncation level ``M`` of the stick-breaking prior (``≥ 1``).
@@ -139,17 +137,10 @@ class MHGP(MHGPAlgebra, PyroModule):
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
     :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
         ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
-    :param warm_start: where EM starts from. ``False`` (default): the thesis's initialisation (C.2.1;
-        "cold"). ``True``: a *warm* start (:meth:`warm_init`: every component's hyperparameters, ``k_g``,
-        ``μ0`` and ``Λ`` at the values of a uni-modal fit on the same data). ``"best"``: both, keeping the
-        fit with the higher bound (``start_names`` / ``restart_bounds`` record each). Measured with
-        ``benchmarks/mhgp_fit_seeds.py`` (README, MHGP policy section): on ``wall_complex`` the cold start
-        locks into over-smooth components that partition the points by action value and fail as
-        policies on most fit seeds, and the warm start succeeds on all six; but on branches that overlap
-        in state space (``tests/models/test_mixture_gp.py``) the warm start inherits the uni-modal fit's
-        large noise and keeps one component, where the cold start separates them. The bound does not
-        tell good from bad fits on ``wall_complex`` (cold and warm bounds within ≈ 20 nats), so
-        ``"best"`` is no cure there. The chapter-4 registry uses ``True``.
+    :param warm_start: where EM starts from: ``False`` (default) the thesis's initialisation (C.2.1;
+        "cold"), ``True`` a *warm* start from a uni-modal fit (:meth:`warm_init`), ``"best"`` both, keeping
+        the higher bound (``start_names`` / ``restart_bounds`` record each). When each helps, measured:
+        :mod:`~bdi_ppl.models.mixture_gp_starts`. The chapter-4 registry uses ``True``.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -466,48 +457,6 @@ class MHGP(MHGPAlgebra, PyroModule):
         run_em(self)
         self._predictor = None
         return self
-
-    def _unimodal_values(self) -> dict:
-        """The uni-modal model (``M = 1``) fitted on this model's data: its kernel states and its
-        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached)."""
-        from bdi_ppl.inference.mhgp_em import run_em
-
-        if self._uni_cache is not None:
-            return self._uni_cache
-        uni = copy.deepcopy(self)
-        uni.num_components = 1
-        uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
-        uni.warm_start = False
-        uni.restarts = 1
-        uni.max_points = None
-        uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
-        uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
-        uni.__dict__.pop("_hyper_guide_cache", None)
-        uni.history = []
-        uni.refresh_pivots()
-        run_em(uni)
-        self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
-                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
-                           **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
-                           "bound": uni.elbo()}
-        return self._uni_cache
-
-    def warm_init(self, seed: int | None = None) -> None:
-        """A *warm* start (``warm_start``): every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the
-        constant noise), at the fitted values of the uni-modal model on the same data
-        (:meth:`_unimodal_values`), then initial q(Z) from ``seed``. EM from here begins with one good
-        regressor per component instead of ``|max S − min S|`` lengthscales."""
-        values = self._unimodal_values()
-        with torch.no_grad():
-            for k in self.kernel_f:
-                k.load_state_dict(values["kernel_f"], strict=False)  # PyroSample sites stay priors
-            self.kernel_g.load_state_dict(values["kernel_g"], strict=False)
-            for name in ("mu0", "Lambda", "noise"):
-                if name not in self._pyro_samples:
-                    setattr(self, name, PyroParam(values[name].clone(),
-                                                  constraints.real if name == "mu0" else constraints.positive))
-        self._init_factors(self.seed if seed is None else seed)
-        mark_parameters(self)
 
     def predictor(self) -> MHGPPredictor:
         """Cached factors for prediction (built once per fit)."""

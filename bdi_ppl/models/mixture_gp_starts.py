@@ -1,0 +1,74 @@
+"""Where :class:`~bdi_ppl.models.MHGP`'s EM starts: the *warm* start from a uni-modal fit.
+
+:class:`MHGPStarts` is a mixin of :class:`~bdi_ppl.models.MHGP`. :meth:`MHGPStarts.warm_init` is the
+``init`` of a ``warm<k>`` start in :func:`bdi_ppl.inference.mhgp_em.starts` (``warm_start=True`` or
+``"best"``); the thesis's own initialisation (``cold<k>``) is :meth:`MHGP.setup` plus ``_init_factors``.
+It reads and sets the model's kernels (``kernel_f``, ``kernel_g``), variational parameters (``mu0``,
+``Lambda``, ``noise``) and data (``_S``).
+
+When each start helps (``benchmarks/mhgp_fit_seeds.py``; README, "MHGP as a policy"): on ``wall_complex``
+the cold start locks into over-smooth components that partition the points by action value and fail as
+policies on most fit seeds, and the warm start succeeds on all six; but on branches that overlap in state
+space (``tests/models/test_mixture_gp.py``) the warm start inherits the uni-modal fit's large noise and
+keeps one component, where the cold start separates them. The bound does not tell good from bad fits on
+``wall_complex`` (cold and warm bounds within ≈ 20 nats), so ``"best"`` is no cure there.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from pyro.nn.module import PyroParam
+from torch.distributions import constraints
+
+from bdi_ppl.inference.mhgp_em import mark_parameters
+from bdi_ppl.models.mixture_gp_algebra import _DT
+
+__all__ = ["MHGPStarts"]
+
+
+class MHGPStarts:
+    """The warm start of an MHGP (a mixin; see the module docstring)."""
+
+    def _unimodal_values(self) -> dict:
+        """The uni-modal model (``M = 1``) fitted on this model's data: its kernel states and its
+        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached)."""
+        from bdi_ppl.inference.mhgp_em import run_em
+
+        if self._uni_cache is not None:
+            return self._uni_cache
+        uni = copy.deepcopy(self)
+        uni.num_components = 1
+        uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
+        uni.warm_start = False
+        uni.restarts = 1
+        uni.max_points = None
+        uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
+        uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
+        uni.__dict__.pop("_hyper_guide_cache", None)
+        uni.history = []
+        uni.refresh_pivots()
+        run_em(uni)
+        self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
+                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
+                           **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
+                           "bound": uni.elbo()}
+        return self._uni_cache
+
+    def warm_init(self, seed: int | None = None) -> None:
+        """A *warm* start (``warm_start``): every component's kernel, and ``k_g``, ``μ0``, ``Λ`` (or the
+        constant noise), at the fitted values of the uni-modal model on the same data
+        (:meth:`_unimodal_values`), then initial q(Z) from ``seed``. EM from here begins with one good
+        regressor per component instead of ``|max S − min S|`` lengthscales."""
+        values = self._unimodal_values()
+        with torch.no_grad():
+            for k in self.kernel_f:
+                k.load_state_dict(values["kernel_f"], strict=False)  # PyroSample sites stay priors
+            self.kernel_g.load_state_dict(values["kernel_g"], strict=False)
+            for name in ("mu0", "Lambda", "noise"):
+                if name not in self._pyro_samples:
+                    setattr(self, name, PyroParam(values[name].clone(),
+                                                  constraints.real if name == "mu0" else constraints.positive))
+        self._init_factors(self.seed if seed is None else seed)
+        mark_parameters(self)
