@@ -45,7 +45,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bdi_ppl.executors import BACKENDS, default_workers
+    from bdi_ppl.executors import default_workers
     from bdi_ppl.study import execute_plan, plan_study, summarise
 
     workers = default_workers() if args.workers is None else args.workers
@@ -53,7 +53,6 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError(f"--workers must be at least 1; got {workers}")
     if args.backend == "ray" and importlib.util.find_spec("ray") is None:
         raise UserError("--backend ray needs Ray: pip install 'bdi_ppl[ray]'")
-    assert args.backend in BACKENDS
     plan = _user_errors(plan_study, args.config, out=args.out, methods=args.methods, seeds=args.seeds,
                         quick=args.quick, overrides=args.set)
     print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, "
@@ -116,6 +115,8 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from bdi_ppl.executors import BACKENDS  # light: no torch at import
+
     p = argparse.ArgumentParser(prog="bdi-ppl", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--debug", action="store_true", help="show the traceback of a user error")
@@ -137,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a config value (TOML literal), e.g. --set loop_config.test_episodes=20")
     r.add_argument("--workers", type=int, default=None,
                    help="pairs run at once, each single-threaded (default: this machine's cores; 1: in-process)")
-    r.add_argument("--backend", choices=["process", "ray"], default="process",
+    r.add_argument("--backend", choices=BACKENDS, default="process",
                    help="process: a local process pool; ray: Ray tasks (pip install 'bdi_ppl[ray]')")
     r.add_argument("--address", default=None,
                    help="Ray cluster address (e.g. auto); default: start a local Ray with --workers CPUs")

@@ -53,17 +53,14 @@ def default_workers() -> int:
 
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
-    """Torch and every threadpool (BLAS, OpenMP) limited to one thread; restored after."""
-    import torch
+    """Torch (:func:`bdi_ppl.models.nets.single_thread`) and every threadpool (BLAS, OpenMP) limited to
+    one thread; restored after."""
     from threadpoolctl import threadpool_limits
 
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        with threadpool_limits(limits=1):
-            yield
-    finally:
-        torch.set_num_threads(old)
+    from bdi_ppl.models.nets import single_thread
+
+    with single_thread(), threadpool_limits(limits=1):
+        yield
 
 
 def execute_pair(cfg: dict[str, Any], run: dict[str, Any], seed: int, marker_folder: str | None = None,

@@ -206,11 +206,9 @@ class MHGPPredictor:
             None if p is None else b / p[0] for p, b in zip(self.rbf, self.basis, strict=True)
         ]
         Nm = r.sum(0).numpy()
-        min_mass = float(getattr(model, "min_component_mass", 1.0))
+        min_mass = model.min_component_mass
         self.active = Nm >= min_mass if np.any(Nm >= min_mass) else np.ones(self.M, bool)
-        self.select = getattr(model, "select", "variance")
-        self.select_k = int(getattr(model, "select_k", 16))
-        self.select_min_resp = float(getattr(model, "select_min_resp", 0.1))
+        self.select, self.select_k, self.select_min_resp = model.select, model.select_k, model.select_min_resp
         self.resp = r.numpy().copy()
         a, b = model.beta_a.numpy(), model.beta_b.numpy()
         ev = np.append(a / (a + b), 1.0)
