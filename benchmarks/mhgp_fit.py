@@ -17,6 +17,7 @@ bound of the exact one).
     .venv/bin/python benchmarks/mhgp_fit.py --n 3000 6000 --m 5   # beyond the thesis's grid
     .venv/bin/python benchmarks/mhgp_fit.py --optimizer adam --m-steps 5   # the Adam M-step (before 0620ef4)
     .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 --m 5   # a chapter-4 task's demos
+    .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 20000 --m 5 --set max_rank=256
 
 ``--task``: clean expert demonstrations of a chapter-4 task (seeded, as many as it takes to reach the largest
 N, evenly thinned to each N) instead of the synthetic data; the exact bound is only computed up to
@@ -26,6 +27,7 @@ N, evenly thinned to each N) instead of the synthetic data; the exact bound is o
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import resource
 import subprocess
@@ -94,7 +96,7 @@ def task_demos(task: str, n_target: int, seed: int = 0) -> tuple[np.ndarray, np.
 
 
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
-             task: str | None = None) -> dict:
+             task: str | None = None, overrides: dict | None = None) -> dict:
     from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
@@ -104,6 +106,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
         kw["max_iter"] = max_iter
     if m_steps:
         kw["m_steps"] = m_steps
+    kw.update(overrides or {})
     model = MHGP(M, seed=seed, **kw)
     t0 = time.perf_counter()
     model.fit(S, A)
@@ -143,7 +146,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
         with model.exact():  # the exact dense bound at the same factors and hyperparameters
             exact_elbo = model.elbo()
     return {
-        "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops,
+        "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops, "ranks": ranks,
         "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,
         "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -162,10 +165,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the M-step optimiser")
     ap.add_argument("--m-steps", type=int, default=0, help="iterations per M-step (0: model default)")
     ap.add_argument("--task", default=None, help="a chapter-4 task's expert demonstrations instead of synthetic data")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an MHGP keyword (a Python literal), e.g. --set max_rank=256 --set warm_start=True")
+    ap.add_argument("--json", default=None, help="also write the rows to this file")
     ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
-        print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps, task=args.task)))
+        overrides = {k: ast.literal_eval(v) for k, _, v in (item.partition("=") for item in args.set)}
+        print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps, task=args.task,
+                                  overrides=overrides)))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
     grid = [(n, m) for n in ns for m in (args.m or (2, 5, 10))]
@@ -174,6 +182,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         cmd = [sys.executable, __file__, "--cell", str(N), str(M), str(args.max_iter),
                "--optimizer", args.optimizer, "--m-steps", str(args.m_steps)]
         cmd += ["--task", args.task] if args.task else []
+        cmd += [a for item in args.set for a in ("--set", item)]
         out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
@@ -191,6 +200,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
               f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
               f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
               f"| {r['elbo']:.0f} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"argv": sys.argv[1:], "rows": rows}, fh, indent=1)
     return rows
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -86,7 +87,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         kw[key] = ast.literal_eval(value)
     rows = []
     for s in range(args.fit_seeds):
+        t0 = time.perf_counter()
         m = _build(args, kw, s).fit(demos.states, demos.actions)
+        fit_s = time.perf_counter() - t0
         res = evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0))
         hyper = m.posterior().hyper
         ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
@@ -94,8 +97,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
         starts = dict(zip(m.start_names, m.restart_bounds, strict=False))
         rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls,
                      "mass": mass.tolist(), "terminations": res.terminations, "start_bounds": starts,
-                     "loops": m.n_iter, "last_gain": m.history[-1] - m.history[-2] if len(m.history) > 1 else None})
-        print(f"fit seed {s}: bound {m.elbo():.1f}  loops {m.n_iter} (last gain {rows[-1]['last_gain'] or 0:.1f})  "
+                     "loops": m.n_iter, "fit_s": fit_s, "ranks": m.ranks,
+                     "last_gain": m.history[-1] - m.history[-2] if len(m.history) > 1 else None})
+        print(f"fit seed {s}: bound {m.elbo():.1f}  loops {m.n_iter} (last gain {rows[-1]['last_gain'] or 0:.1f}, "
+              f"{fit_s:.0f} s, ranks {m.ranks})  "
               f"starts {({k: round(v, 1) for k, v in starts.items()})}  "
               f"success {res.success_rate:.2f}  "
               f"f lengthscales {np.round(ls, 2).tolist()}  mass {np.round(mass).astype(int).tolist()}  "

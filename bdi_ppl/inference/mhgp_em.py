@@ -315,12 +315,14 @@ def _run_em(model) -> list[float]:
     engine = make_engine(model)
     prev = None
     bar = tqdm(range(model.max_iter), disable=not model.progress, desc="MHGP fit", leave=False)
-    for _ in bar:
+    for it in bar:
         bv, _sweeps = e_step(model)
         value = float(bv.total)
         model.history.append(value)
         bar.set_postfix(elbo=f"{value:.4g}")
         if prev is not None and abs(value - prev) <= model.tol * abs(prev):
+            break
+        if it == model.max_iter - 1:  # the fit ends on an E-step: pivots and factors fit the final Ω'
             break
         prev = value
         if model.lambda_fixed_point:

@@ -1,8 +1,8 @@
 r"""Low-rank (Nyström) factors of the MHGP bound: inducing inputs at pivoted training inputs.
 
 For smooth kernels on trajectory data the Gram matrix :math:`\mathbf K_0` (jitter-free) is numerically
-low-rank: a greedy pivoted Cholesky reaches a residual trace of :math:`10^{-8}\max_n k_{nn}` with a
-few dozen pivots whatever ``N`` is (the data lie on curves). With pivots ``P`` and
+low-rank: a greedy pivoted Cholesky reaches a tiny residual with a number of pivots that grows with the
+length of the demonstrated paths over the lengthscale, not with ``N`` (the data lie on curves). With pivots ``P`` and
 :math:`\mathbf U = \mathbf K_{0,NP}\mathbf L_{PP}^{-\top}` (:math:`\mathbf L_{PP}\mathbf L_{PP}^\top =
 \mathbf K_{0,PP}`), the Gram used by the model, :math:`\mathbf K = \mathbf K_0 + \delta\mathbf I`
 (``δ`` = ``JITTER``), splits into
@@ -47,8 +47,12 @@ With a precision (or Λ) vector ``b ≥ 0`` and :math:`w_n = b_n/(1+\delta b_n)`
     \qquad \mathrm{Cov}_q(\mathbf v) = \mathbf R^{-1}
 
 (``v = L_PP⁻¹ f_0(P)`` whitened). A point with ``b_n = 0`` contributes exactly nothing. Pivots are
-chosen from the kernel alone (not from ``r``), once per E-step: they are variational parameters held
-fixed while the M-step moves the hyperparameters, so the M-step optimises a valid bound too.
+chosen once per E-step, for each factor where *its* precisions are (:func:`select_pivots` with weights
+``Σ_d b_nd``: ``r_nm E[e^{-g_nd}]`` for component ``m``, ``λ_nd`` for ``q(g)``) until its trace term
+``½ Σ_n w_n Δ_nn`` is below a tolerance in nats. A component that explains a fifth of the data then
+needs about a fifth of the pivots, and the ``O(N r²)`` algebra shrinks by the square. Pivots are
+variational parameters (any choice gives a valid bound) held fixed while the M-step moves the
+hyperparameters, so the M-step optimises a valid bound too.
 """
 
 from __future__ import annotations
@@ -72,6 +76,8 @@ class Nystrom:
     :ivar Lpp: ``[r, r]`` ``chol(K_0[P, P])``.
     :ivar resid: ``[N]`` :math:`\\Delta_{nn} = k_0(s_n, s_n) - \\|\\mathbf U_n\\|^2 \\ge 0`.
     :ivar delta: the jitter ``δ`` (kept exactly).
+    :ivar rows: ``None`` (``U`` and ``resid`` on every training input) or the training inputs they are on
+        (a factor's support, where its precisions are nonzero: all its bound term needs).
     """
 
     piv: torch.Tensor
@@ -79,6 +85,7 @@ class Nystrom:
     Lpp: torch.Tensor
     resid: torch.Tensor
     delta: float
+    rows: torch.Tensor | None = None
 
     @property
     def rank(self) -> int:
@@ -89,29 +96,43 @@ class Nystrom:
         return self.U @ self.U.T + self.delta * torch.eye(self.U.shape[0], dtype=self.U.dtype)
 
 
-def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> torch.Tensor | None:
-    """Greedy pivoted Cholesky of the jitter-free Gram ``kernel(S)`` (Harbrecht et al. 2012) until the
-    residual trace is at most ``rel_tol · max_n k_nn``. Up to ``DENSE_PIVOT_MAX_N`` points the Gram is
-    formed once (fastest); beyond, only the pivot columns are evaluated (``O(N r)`` memory).
+def select_pivots(kernel, S: torch.Tensor, tol: float, max_rank: int,
+                  weights: torch.Tensor | None = None, dense_fallback: bool = True) -> torch.Tensor | None:
+    r"""Greedy pivoted Cholesky of the jitter-free Gram ``kernel(S)`` (Harbrecht et al. 2012).
 
-    (``linear_operator.functions.pivoted_cholesky`` implements the same rule on a lazy kernel tensor;
-    this loop was 2–5× faster at N = 1400 on the benchmark data.)
+    With ``weights`` :math:`w_n \ge 0` (a factor's precisions, summed over ``d``) the next pivot is
+    :math:`\arg\max_n w_n\Delta_{nn}` and the loop stops once the factor's Titsias trace term
+    :math:`\tfrac12\sum_n w_n\Delta_{nn}` is at most ``tol`` **nats**: the pivots go where the factor
+    has data and precision, a point with ``w_n = 0`` (pruned, ``r_nm = 0``) needs none, and ``tol``
+    bounds what the split costs the bound directly. Without ``weights``: every point weighs 1 and the
+    loop stops at a residual trace of ``tol · max_n k_nn``.
 
-    :returns: ``[r]`` pivots, or ``None`` if more than ``max_rank`` are needed (use the dense path).
+    Up to ``DENSE_PIVOT_MAX_N`` points the Gram is formed once (fastest); beyond, only the pivot
+    columns are evaluated (``O(N r)`` memory).
+
+    (``linear_operator.functions.pivoted_cholesky`` implements the unweighted rule on a lazy kernel
+    tensor; this loop was 2–5× faster at N = 1400 on the benchmark data.)
+
+    :returns: ``[r]`` pivots; if more than ``max_rank`` are needed, ``None`` when ``dense_fallback``
+        and ``N ≤ DENSE_PIVOT_MAX_N`` (the caller's exact dense path is affordable), else the first
+        ``max_rank`` pivots (a valid but looser bound: a rank budget).
     """
     with torch.no_grad():
         N = S.shape[0]
         diag = kernel(S, diag=True)
         d = diag.clone()
-        target = rel_tol * float(d.max())
+        if weights is None:
+            w, target = torch.ones_like(d), tol * float(d.max())
+        else:
+            w, target = 0.5 * weights.clamp_min(0.0).to(d.dtype), float(tol)
         cap = min(max_rank, N)
         L = S.new_zeros(N, cap)
         piv: list[int] = []
         dense = kernel(S).to_dense() if N <= DENSE_PIVOT_MAX_N else None
-        while float(d.clamp_min(0).sum()) > target:
+        while float((w * d.clamp_min(0)).sum()) > target:
             if len(piv) == cap:
-                return None
-            j = int(torch.argmax(d))
+                return None if dense_fallback and dense is not None else torch.tensor(piv, dtype=torch.long)
+            j = int(torch.argmax(w * d))
             kj = dense[:, j] if dense is not None else kernel(S, S[j : j + 1]).to_dense()[:, 0]
             m = len(piv)
             col = kj - L[:, :m] @ L[j, :m]
@@ -123,25 +144,29 @@ def select_pivots(kernel, S: torch.Tensor, rel_tol: float, max_rank: int) -> tor
             d[j] = 0.0
             piv.append(j)
         if not piv:
-            piv = [int(torch.argmax(diag))]
+            piv = [int(torch.argmax(w * diag if weights is not None and float(w.max()) > 0 else diag))]
         return torch.tensor(piv, dtype=torch.long)
 
 
-def nystrom(kernel, S: torch.Tensor, piv: torch.Tensor, delta: float) -> Nystrom | None:
-    """The Nyström split on given pivots, differentiable in the kernel's hyperparameters.
+def nystrom(kernel, S: torch.Tensor, piv: torch.Tensor, delta: float,
+            rows: torch.Tensor | None = None) -> Nystrom | None:
+    """The Nyström split on given pivots, differentiable in the kernel's hyperparameters; with ``rows``
+    (indices), only on those training inputs (``O(|rows| r²)``: the M-step evaluates a component's bound
+    term on its support only, which is exact, since a point with ``b_n = 0`` contributes nothing).
 
     :returns: ``None`` if ``K_0[P, P]`` is not numerically positive definite at the current
         hyperparameters (the caller falls back to the dense path).
     """
-    K_NP = kernel(S, S[piv]).to_dense()
-    K_PP = K_NP[piv]
+    S_rows = S if rows is None else S[rows]
+    K_NP = kernel(S_rows, S[piv]).to_dense()
+    K_PP = K_NP[piv] if rows is None else kernel(S[piv]).to_dense()
     Lpp, info = torch.linalg.cholesky_ex(0.5 * (K_PP + K_PP.T))
     if int(info) != 0:
         return None
     U = torch.linalg.solve_triangular(Lpp, K_NP.T, upper=False).T
-    kdiag = kernel(S, diag=True)
+    kdiag = kernel(S_rows, diag=True)
     resid = (kdiag - (U * U).sum(-1)).clamp_min(0.0)
-    return Nystrom(piv=piv, U=U, Lpp=Lpp, resid=resid, delta=float(delta))
+    return Nystrom(piv=piv, U=U, Lpp=Lpp, resid=resid, delta=float(delta), rows=rows)
 
 
 def _woodbury(ny: Nystrom, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -192,6 +217,8 @@ class LowRankFactor:
         """Marginal mean and variance ``[N, D]`` of :math:`q(\\mathbf f^{(m)})` at the training inputs
         (the :math:`\\mathbb E_q(a - f)^2` that the :math:`q(\\mathbf Z)` update needs)."""
         ny, mv = self.ny, self._m_v()
+        if ny.rows is not None:
+            raise ValueError("marginals need the split on every training input (rows=None)")
         Um = mv @ ny.U.T  # [D, N]
         alpha = self.w * (self.a - Um)  # (K̃ + B⁻¹)⁻¹ a
         mean = Um + ny.delta * alpha
@@ -231,9 +258,12 @@ def lowrank_f_factor(ny: Nystrom, A: torch.Tensor, b_m: torch.Tensor) -> LowRank
     (the dense term of ``mhgp_terms.f_factor`` with :math:`\mathbf K\to\tilde{\mathbf K}`, plus
     Titsias's trace term).
 
-    :param A: ``[N, D]`` actions. :param b_m: ``[N, D]`` precisions :math:`b_{nmd}`.
+    :param A: ``[N, D]`` actions. :param b_m: ``[N, D]`` precisions :math:`b_{nmd}` (on ``ny.rows`` only
+        if the split is restricted to them; every other point must have ``b = 0``).
     """
     a, b = A.T, b_m.T
+    if ny.rows is not None:
+        a, b = a[:, ny.rows], b[:, ny.rows]
     w, LR, logdet = _woodbury(ny, b)
     wa = w * a
     c = torch.linalg.solve_triangular(LR, (wa @ ny.U).unsqueeze(-1), upper=False).squeeze(-1)

@@ -114,10 +114,15 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
     :param max_points: if set and ``N > max_points``, :meth:`fit` keeps ``max_points`` evenly spaced
         rows (trajectory data is highly redundant). Default ``None``: all points (faithful).
     :param rank_tol: Nyström low-rank path (``mhgp_lowrank``): inducing inputs are pivoted training inputs,
-        chosen per kernel until the residual trace of its jitter-free Gram is at most ``rank_tol · max k_nn``;
-        the bound is then a lower bound of the exact one (Titsias), equal when the residual is zero.
-        ``0``: always the exact dense path. A kernel that would need more than ``N/3`` pivots uses the
-        dense path.
+        chosen per factor where its precisions are, until the factor's Titsias trace term
+        ``½ Σ_n w_n Δ_nn`` is at most ``rank_tol`` nats; the bound is then a lower bound of the exact one
+        (Titsias), equal when the residual is zero. ``0``: always the exact dense path. A kernel that
+        would need more than ``N/3`` pivots uses the dense path up to 4,096 points and ``N/3`` pivots
+        beyond (a looser bound).
+    :param max_rank: a rank budget: at most this many pivots per factor (``None``: as many as
+        ``rank_tol`` needs, up to ``N/3``). Every point still enters the bound (Titsias's, a valid lower
+        bound of the exact one), but past the budget the trace term ``½ Σ_n w_n Δ_nn`` can be large,
+        and the M-step then favours hyperparameters (longer lengthscales) the pivots can represent.
     :param lowrank_min_points: use the dense (exact) path below this many points.
     :param restarts: fit this many times from different initial responsibilities (restart 0 uses ``seed``)
         and keep the fit with the highest bound (``restart_bounds`` lists each). The fits are sensitive to
@@ -131,7 +136,9 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
         variance), ``"local"`` (the largest mean responsibility ``r_nm`` over the ``select_k`` training
         points nearest to the query state) or ``"gated"`` ((4.34) among the components that hold at least
         ``select_min_resp`` of that local responsibility: a component is not chosen where it explains no
-        data).
+        data; the default, measured: with the cold start it succeeds on 12 of 12 fits of the two-route
+        task of ``tests/models/test_mixture_gp_policy.py`` where (4.34) succeeds on 3, and it is best or
+        tied on ``wall_complex``; README, "MHGP as a policy"). ``MHGP.thesis_defaults()`` keeps (4.34).
     :param select_k: neighbours of ``select="local"`` / ``"gated"``.
     :param select_min_resp: the local-responsibility share a component needs under ``select="gated"``.
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
@@ -162,13 +169,14 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
         lr: float | None = None,
         prune_tol: float = DEFAULT_PRUNE_TOL,
         max_points: int | None = None,
-        rank_tol: float = 1e-8,
+        rank_tol: float = 1e-6,
+        max_rank: int | None = None,
         lowrank_min_points: int = 256,
         restarts: int = 1,
         init: str = "kmeans",
         num_threads: int | None = None,
         lambda_fixed_point: bool = False,
-        select: str = "variance",
+        select: str = "gated",
         select_k: int = 16,
         select_min_resp: float = 0.1,
         min_component_mass: float = 1.0,
@@ -187,6 +195,9 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
         if rank_tol < 0:
             raise ValueError(f"rank_tol must be >= 0; got {rank_tol}")
         self.rank_tol, self.lowrank_min_points = float(rank_tol), int(lowrank_min_points)
+        if max_rank is not None and (not isinstance(max_rank, (int, np.integer)) or max_rank < 1):
+            raise ValueError(f"max_rank must be None or an integer >= 1; got {max_rank!r}")
+        self.max_rank = None if max_rank is None else int(max_rank)
         if not isinstance(restarts, (int, np.integer)) or restarts < 1:
             raise ValueError(f"restarts must be an integer >= 1; got {restarts!r}")
         self.restarts = int(restarts)
@@ -232,7 +243,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
 
         >>> m = MHGP.thesis_defaults(num_components=3)
         >>> m.select, m.max_points, type(m.kernel_f[0]).__name__
-        ('variance', None, 'RBFKernel')
+        ('variance', None, 'PyroRBFKernel')
         """
         kw = dict(kernel=cls.unit_rbf(), noise_kernel=cls.unit_rbf(), beta=100.0, max_points=None,
                   restarts=1, select="variance", init_lengthscales=True, warm_start=False)
@@ -340,7 +351,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
     def _bound(self) -> BoundValue:
         """The bound at the current factors, differentiable in the hyperparameters."""
         self._check_fitted()
-        return collapsed_bound(self._grams_f(), self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
+        grams = self._grams_f(support_only=torch.is_grad_enabled())  # the M-step: O(support · r²) per component
+        return collapsed_bound(grams, self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
 
     def elbo(self) -> float:
         """The analytic bound :math:`\\mathcal L(q, \\Omega')` (B.15, generalised to ``D``) at the current

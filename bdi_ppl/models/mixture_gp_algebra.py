@@ -5,7 +5,7 @@ hyper-guide), the Gram matrices the bound uses (dense, or the Nyström split of
 
 :class:`MHGPAlgebra` is a mixin of :class:`~bdi_ppl.models.MHGP`; it reads the model's data (``_S``),
 kernels (``kernel_f``, ``kernel_g``), variational parameters (``Lambda``, ``mu0``, ``noise``) and
-settings (``rank_tol``, ``lowrank_min_points``, ``heteroscedastic``).
+settings (``rank_tol``, ``max_rank``, ``lowrank_min_points``, ``heteroscedastic``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pyro.infer.autoguide.initialization import init_to_mean
 from pyro.nn.module import PyroModule
 
 from bdi_ppl.inference.mhgp_em import torch_threads
-from bdi_ppl.inference.mhgp_lowrank import lowrank_qg, nystrom, select_pivots
+from bdi_ppl.inference.mhgp_lowrank import DENSE_PIVOT_MAX_N, lowrank_qg, nystrom, select_pivots
 from bdi_ppl.inference.mhgp_terms import JITTER, QG, qg_homoscedastic, qg_moments
 
 __all__ = ["MHGPAlgebra"]
@@ -86,19 +86,25 @@ class MHGPAlgebra:
 
     # ------------------------------------------------------------------ Gram matrices and q(g)
     def refresh_pivots(self) -> None:
-        """Choose the Nyström pivots (inducing inputs) of every kernel at the current hyperparameters
-        (``mhgp_lowrank.select_pivots``); ``None`` entries use the exact dense path. Called by
-        :meth:`setup` and at the start of every E-step; the M-step keeps them fixed."""
+        """Choose the Nyström pivots (inducing inputs) of every kernel at the current hyperparameters and
+        factors (``mhgp_lowrank.select_pivots``, weighted by each factor's precisions: ``Σ_d λ_nd`` for
+        ``q(g)``, then ``Σ_d r_nm E[e^{-g_nd}]`` for component ``m``, each until its Titsias trace term is
+        at most ``rank_tol`` nats); ``None`` entries use the exact dense path. Called by :meth:`setup` and
+        at the start of every E-step; the M-step keeps them fixed."""
         self._check_fitted()
         N, M = self._S.shape[0], self.num_components
         self._piv_f, self._piv_g = [None] * M, None
         if self.rank_tol <= 0 or N < self.lowrank_min_points:
             return
-        cap = max(1, N // 3)
+        budget = self.max_rank is not None
+        cap = max(1, min(N // 3, self.max_rank) if budget else N // 3)
+        pivots = functools.partial(select_pivots, S=self._S, tol=self.rank_tol, max_rank=cap,
+                                   dense_fallback=not budget)
         with torch.no_grad(), self._hyper_values():
-            self._piv_f = [select_pivots(k, self._S, self.rank_tol, cap) for k in self.kernel_f]
             if self.heteroscedastic:
-                self._piv_g = select_pivots(self.kernel_g, self._S, self.rank_tol, cap)
+                self._piv_g = pivots(self.kernel_g, weights=self.Lambda.sum(1))
+            b = self.r[:, :, None] * self._qg().e_inv[:, None, :]  # [N, M, D] precisions b_nmd
+            self._piv_f = [pivots(k, weights=b[:, m].sum(-1)) for m, k in enumerate(self.kernel_f)]
 
     @contextmanager
     def exact(self):
@@ -127,29 +133,47 @@ class MHGPAlgebra:
         f = [None if p is None else int(p.numel()) for p in (self._piv_f or [None] * self.num_components)]
         return {"f": f, "g": None if self._piv_g is None else int(self._piv_g.numel())}
 
-    def _grams_f(self) -> list:
+    def _grams_f(self, support_only: bool = False) -> list:
         """Per-component Grams as the bound uses them: a low-rank :class:`Nystrom` split where pivots
-        exist, else the dense ``[N, N]`` Gram (jitter included)."""
+        exist, else the dense ``[N, N]`` Gram (jitter included). ``support_only``: each split on its
+        component's support (``r_nm > 0``) only; the bound term is the same, but the factors then
+        have no marginals at the other points (the M-step's bound needs none)."""
         piv = self._piv_f or [None] * self.num_components
-        eye = JITTER * torch.eye(self._S.shape[0], dtype=_DT)
         out = []
-        for k, p in zip(self.kernel_f, piv, strict=True):
-            ny = None if p is None else nystrom(k, self._S, p, JITTER)
-            out.append(ny if ny is not None else k(self._S).to_dense() + eye)
+        for m, (k, p) in enumerate(zip(self.kernel_f, piv, strict=True)):
+            rows = None
+            if p is not None and support_only:
+                support = torch.nonzero(self.r[:, m] > 0).squeeze(-1)
+                rows = support if support.numel() < self._S.shape[0] else None
+            ny = None if p is None else self._nystrom(k, p, rows)
+            out.append(ny if ny is not None else k(self._S).to_dense() + self._jitter_eye())
         return out
+
+    def _nystrom(self, kernel, piv: torch.Tensor, rows: torch.Tensor | None = None):
+        """The Nyström split on ``piv``, or ``None`` (use the dense path) if ``K_PP`` is not positive
+        definite at the current hyperparameters; above ``DENSE_PIVOT_MAX_N`` points a dense Gram would
+        not fit, so that raises ``LinAlgError`` instead (an M-step trial point is then undone)."""
+        ny = nystrom(kernel, self._S, piv, JITTER, rows)
+        if ny is None and self._S.shape[0] > DENSE_PIVOT_MAX_N:
+            raise torch.linalg.LinAlgError("Nyström pivot block not positive definite (and N too large to go dense)")
+        return ny
+
+    def _jitter_eye(self, n: int | None = None) -> torch.Tensor:
+        n = self._S.shape[0] if n is None else n
+        return JITTER * torch.eye(n, dtype=_DT)
 
     def _gram_f(self, S: torch.Tensor | None = None) -> torch.Tensor:
         S = self._S if S is None else S
-        eye = JITTER * torch.eye(S.shape[0], dtype=_DT)
+        eye = self._jitter_eye(S.shape[0])
         return torch.stack([k(S).to_dense() + eye for k in self.kernel_f])
 
     def _gram_g(self) -> torch.Tensor:
-        return self.kernel_g(self._S).to_dense() + JITTER * torch.eye(self._S.shape[0], dtype=_DT)
+        return self.kernel_g(self._S).to_dense() + self._jitter_eye()
 
     def _qg(self, fast: bool = True, Lambda: torch.Tensor | None = None) -> QG:
         lam = self.Lambda if Lambda is None else Lambda
         if self.heteroscedastic:
-            ny = None if self._piv_g is None else nystrom(self.kernel_g, self._S, self._piv_g, JITTER)
+            ny = None if self._piv_g is None else self._nystrom(self.kernel_g, self._piv_g)
             if ny is not None:
                 return lowrank_qg(ny, lam, self.mu0)
             return qg_moments(self._gram_g(), lam, self.mu0, fast=fast)

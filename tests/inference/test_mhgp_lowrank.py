@@ -127,15 +127,21 @@ def test_gradients_match_the_dense_path():
 
 
 def test_predictions_match_the_dense_path():
+    """Where a component has data the split is as good as exact; where it has none its pivots are
+    sparse (they follow the component's precisions), so its prediction there is only close."""
     m = lowrank_model(max_iter=3)
-    X = np.array([[1.0, 0.5], [5.0, -1.9], [9.0, 0.2], [3.0, 1.5]])
+    x = np.linspace(0.3, 9.7, 25)
+    y = 2.0 * np.sin(np.pi * x / 10)
+    X = np.concatenate([np.stack([x, y], 1), np.stack([x, -y], 1)])  # on both demonstrated branches
     p_lr = m.predict(X)
     with m.exact():
         p_dense = m.predict(X)
-    assert np.allclose(p_lr.mean, p_dense.mean, atol=1e-5)
-    assert np.allclose(p_lr.var, p_dense.var, rtol=1e-4, atol=1e-9)
-    assert np.allclose(p_lr.g_mean, p_dense.g_mean, atol=1e-5)
     assert np.array_equal(p_lr.selected, p_dense.selected)
+    i, sel = np.arange(len(X)), p_dense.selected
+    assert np.allclose(p_lr.mean[sel, i], p_dense.mean[sel, i], atol=1e-5)
+    assert np.allclose(p_lr.var[sel, i], p_dense.var[sel, i], rtol=1e-4, atol=1e-9)
+    assert np.allclose(p_lr.mean, p_dense.mean, atol=1e-3)  # every component, anywhere on the branches
+    assert np.allclose(p_lr.g_mean, p_dense.g_mean, atol=1e-5)
 
 
 def test_closed_form_updates_never_lower_the_lowrank_bound():
@@ -197,12 +203,14 @@ def test_pivots_on_demand_equal_dense_pivots(monkeypatch):
         k = m.kernel_f[0]
         k.base_kernel.lengthscale = 2.0
         dense = select_pivots(k, S, 1e-8, 200)
+        dense_capped = select_pivots(k, S, 1e-8, 3)
         monkeypatch.setattr(lr, "DENSE_PIVOT_MAX_N", 0)
         lazy = lr.select_pivots(k, S, 1e-8, 200)
         capped = lr.select_pivots(k, S, 1e-8, 3)
     # the same pivots (symmetric data: ties may be broken in another order by round-off)
     assert torch.equal(dense.sort().values, lazy.sort().values) and 3 < dense.numel() < 100
-    assert capped is None  # more than max_rank pivots needed → the caller uses the dense path
+    assert dense_capped is None  # more than max_rank pivots needed → the caller uses the dense path
+    assert torch.equal(capped, lazy[:3])  # … unless N is too large for it: then the first max_rank pivots
 
 
 def test_m_step_survives_a_failing_factorisation(monkeypatch):
@@ -225,3 +233,62 @@ def test_m_step_survives_a_failing_factorisation(monkeypatch):
     monkeypatch.setattr(engine, "run", broken)
     assert m_step(m, engine) == objective
     assert all(torch.equal(a, p) for a, p in zip(before, em.m_step_parameters(m), strict=True))
+
+
+def test_weighted_pivots_follow_the_precisions():
+    """Weighted pivots: none where the weight is zero, the trace term ½Σ w Δ within the tolerance (nats),
+    and fewer pivots for a factor that has data on one branch only."""
+    S = torch.as_tensor(branches(300)[0], dtype=DT)
+    m = MHGP(2).setup(S.numpy(), np.zeros((300, 1)))
+    k = m.kernel_f[0]
+    with torch.no_grad():
+        k.base_kernel.lengthscale, k.outputscale = 1.0, 1.0
+        w = torch.full((300,), 1e3, dtype=DT)
+        w_half = torch.where(S[:, 1] > 0, w, torch.zeros_like(w))  # one branch only (y > 0)
+        both = select_pivots(k, S, 1e-6, 300, weights=w)
+        half = select_pivots(k, S, 1e-6, 300, weights=w_half)
+        assert bool((S[half, 1] > 0).all())
+        assert half.numel() < 0.7 * both.numel(), (half.numel(), both.numel())
+        for piv, wt in ((both, w), (half, w_half)):
+            resid = nystrom(k, S, piv, JITTER).resid
+            assert 0.5 * float((wt * resid).sum()) <= 1e-6
+
+
+def test_no_dense_fallback_above_the_dense_limit(monkeypatch):
+    """Above ``DENSE_PIVOT_MAX_N`` a failing pivot block raises (an M-step trial point is undone) instead of
+    allocating an ``N × N`` Gram; below it the exact dense path takes over."""
+    import bdi_ppl.models.mixture_gp_algebra as alg
+
+    m = lowrank_model(max_iter=1)
+    monkeypatch.setattr(alg, "nystrom", lambda *a, **k: None)
+    assert all(isinstance(g, torch.Tensor) and g.shape == (300, 300) for g in m._grams_f())
+    monkeypatch.setattr(alg, "DENSE_PIVOT_MAX_N", 100)
+    with pytest.raises(torch.linalg.LinAlgError):
+        m._grams_f()
+
+
+def test_rank_budget_caps_every_factor():
+    m = lowrank_model(max_iter=2, max_rank=5)
+    ranks = m.ranks
+    assert all(r is not None and r <= 5 for r in ranks["f"]) and ranks["g"] <= 5, ranks
+    assert dense_bound(m) - m.elbo() > 0.0  # still a lower bound of the exact one, now a looser one
+    with pytest.raises(ValueError, match="max_rank"):
+        MHGP(2, max_rank=0)
+
+
+def test_support_only_bound_is_the_same_bound():
+    """The M-step evaluates each component's factor on its support only: the same value (points with
+    ``r_nm = 0`` contribute nothing), fewer rows."""
+    m = lowrank_model(max_iter=3)
+    with torch.no_grad():
+        m.r[:150, 0] = 0.0  # one component gives up half of the points
+        m.r = m.r / m.r.sum(1, keepdim=True)
+    with torch.no_grad(), m._hyper_values():
+        full = m._grams_f()
+        part = m._grams_f(support_only=True)
+        args = (m._A, m.r, m.beta_a, m.beta_b, m._qg(), m.beta)
+        assert part[0].U.shape[0] == 150 and full[0].U.shape[0] == 300
+        assert float(collapsed_bound(part, *args).total) == pytest.approx(float(collapsed_bound(full, *args).total),
+                                                                          rel=1e-11)
+    with pytest.raises(ValueError, match="marginals"):
+        collapsed_bound(part, *args).factors[0].marginals()
