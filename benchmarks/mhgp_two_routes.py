@@ -1,0 +1,70 @@
+"""MHGP configurations on the two-route check task (:mod:`bdi_ppl.envs.two_routes`): how many fits go
+round the wall, over demonstration seeds × fit seeds (3 starts each: the origin and ±0.02 off it; a fit
+counts as a success if all three reach the goal).
+
+    .venv/bin/python benchmarks/mhgp_two_routes.py                       # every configuration, 4 × 3 fits
+    .venv/bin/python benchmarks/mhgp_two_routes.py --configs thesis default --demo-seeds 4 --fit-seeds 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+STARTS = [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]
+
+
+def configs() -> dict:
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    t = MHGP.thesis_defaults
+    return {
+        "thesis": lambda m, s: t(num_components=m, seed=s),                          # (4.34), cold, unit RBF
+        "thesis_gated": lambda m, s: t(num_components=m, seed=s, select="gated"),
+        "thesis_warm_gated": lambda m, s: t(num_components=m, seed=s, select="gated", warm_start=True),
+        "default": lambda m, s: MHGP(num_components=m, seed=s),                        # cold, gated, ScaleKernel
+        "cold_variance": lambda m, s: MHGP(num_components=m, seed=s, select="variance"),
+        "registry": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True),      # warm, gated (methods._GP)
+        "best_gated": lambda m, s: MHGP(num_components=m, seed=s, warm_start="best"),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    from bdi_ppl.envs.two_routes import two_routes_demos, two_routes_outcome
+
+    table = configs()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--configs", nargs="+", default=list(table), choices=list(table))
+    ap.add_argument("--components", type=int, default=3)
+    ap.add_argument("--demo-seeds", type=int, default=4)
+    ap.add_argument("--fit-seeds", type=int, default=3)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    out = {}
+    for name in args.configs:
+        rows = []
+        for ds in range(args.demo_seeds):
+            S, A = two_routes_demos(seed=ds)
+            for fs in range(args.fit_seeds):
+                t0 = time.perf_counter()
+                m = table[name](args.components, fs).fit(S, A)
+                ends = [two_routes_outcome(m.as_policy().act, s) for s in STARTS]
+                rows.append({"demo_seed": ds, "fit_seed": fs, "outcomes": ends, "elbo": m.elbo(),
+                             "mass": np.round(m.posterior().resp.sum(0)).astype(int).tolist(),
+                             "fit_s": time.perf_counter() - t0})
+                print(f"{name} demo seed {ds} fit seed {fs}: {ends} bound {m.elbo():.1f} mass {rows[-1]['mass']}",
+                      flush=True)
+        wins = sum(all(e == "goal" for e in r["outcomes"]) for r in rows)
+        print(f"{name}: {wins}/{len(rows)} fits go round the wall", flush=True)
+        out[name] = {"wins": wins, "fits": len(rows), "rows": rows}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"argv": argv, "results": out}, fh, indent=1)
+    return out
+
+
+if __name__ == "__main__":
+    main()
