@@ -98,6 +98,8 @@ def task_demos(task: str, n_target: int, seed: int = 0) -> tuple[np.ndarray, np.
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
              task: str | None = None, overrides: dict | None = None) -> dict:
     from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
+    import torch
+
     from bdi_ppl.models.mixture_gp import MHGP
 
     S, A = task_demos(task, N, seed) if task else wall_demos(N, seed)
@@ -140,6 +142,9 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
         x = x + a
     resp = model.posterior().resp
     lowrank_elbo = model.elbo()
+    with torch.no_grad(), model._hyper_values():  # the Titsias trace terms ½ Σ_n w_n Δ_nn: what the split costs
+        bv = model._bound()
+        trace_nats = sum(0.5 * float((f.b * f.ny.resid).sum()) for f in bv.factors if hasattr(f, "ny"))
     ranks = model.ranks
     exact_elbo = float("nan")
     if N <= EXACT_MAX_N:
@@ -151,7 +156,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
         "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "used_components": int((resp.sum(0) >= 1).sum()), "elbo": lowrank_elbo, "exact_elbo": exact_elbo,
-        "gap": exact_elbo - lowrank_elbo,
+        "gap": exact_elbo - lowrank_elbo, "f_trace_nats": trace_nats,
         "max_rank": max([r for r in ranks["f"] + [ranks["g"]] if r is not None] or [0]),
     }
 

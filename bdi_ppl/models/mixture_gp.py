@@ -47,9 +47,9 @@ Starts: EM starts from the thesis's initialisation, or from a uni-modal fit (``w
 A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBFKernel()])``.
 
 Computation: from 256 points on, every kernel's Gram is split by a Nyström factor on pivoted training
-inputs (``bdi_ppl.inference.mhgp_lowrank``; Titsias's variational family, so the bound is a lower bound
-of the exact one, within about 1e-4 nats on the benchmark data; ``rank_tol=0`` for the exact dense
-path), and the M-step is L-BFGS on :class:`~bdi_ppl.inference.ThesisELBO` (``optimizer="adam"`` for
+inputs placed where that factor's precisions are (``bdi_ppl.inference.mhgp_lowrank``; Titsias's variational
+family, so the bound is a lower bound of the exact one, within 1e-6 to 1e-5 nats on the benchmark data;
+``max_rank`` sets a rank budget, ``rank_tol=0`` the exact dense path), and the M-step is L-BFGS on :class:`~bdi_ppl.inference.ThesisELBO` (``optimizer="adam"`` for
 Pyro SVI with Adam). ``m.ranks`` reports the ranks in use.
 """
 
@@ -100,7 +100,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, PyroModule):
     :param noise_kernel: GPyTorch kernel ``k_g`` of the disturbance GP (default as ``kernel``).
     :param beta: initial stick-breaking concentration ``β`` (C.2.1: 100).
     :param seed: seed of the random initial responsibilities (no global RNG is touched).
-    :param max_iter: max optimisation loops (E-step + M-step) in :meth:`fit`.
+    :param max_iter: max optimisation loops (E-step + M-step) in :meth:`fit`; the fit always ends on an
+        E-step (the last loop has no M-step), so pivots and factors match the final hyperparameters.
     :param tol: :meth:`fit` stops when the bound's relative change between loops is below ``tol``.
     :param e_tol: relative tolerance of the E-step (closed-form sweeps).
     :param max_e_sweeps: max closed-form sweeps per E-step.
