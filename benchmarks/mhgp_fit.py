@@ -97,9 +97,9 @@ def task_demos(task: str, n_target: int, seed: int = 0) -> tuple[np.ndarray, np.
 
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
              task: str | None = None, overrides: dict | None = None) -> dict:
-    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     import torch
 
+    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
     from bdi_ppl.models.mixture_gp import MHGP
 
     S, A = task_demos(task, N, seed) if task else wall_demos(N, seed)
