@@ -49,8 +49,9 @@ A different GPyTorch kernel per component: ``MHGP(2, kernel=[MaternKernel(), RBF
 Computation: from 256 points on, every kernel's Gram is split by a Nyström factor on pivoted training
 inputs placed where that factor's precisions are (``bdi_ppl.inference.mhgp_lowrank``; Titsias's variational
 family, so the bound is a lower bound of the exact one, within 1e-6 to 1e-5 nats on the benchmark data;
-``max_rank`` sets a rank budget, ``rank_tol=0`` the exact dense path), and the M-step is L-BFGS on :class:`~bdi_ppl.inference.ThesisELBO` (``optimizer="adam"`` for
-Pyro SVI with Adam). ``m.ranks`` reports the ranks in use.
+``max_rank`` sets a rank budget, ``rank_tol=0`` the exact dense path), and the M-step is L-BFGS on
+:class:`~bdi_ppl.inference.ThesisELBO` (``optimizer="adam"`` for Pyro SVI with Adam). ``m.ranks`` reports the
+ranks in use.
 """
 
 from __future__ import annotations
