@@ -1,0 +1,60 @@
+"""Selection rules on the same fits: refit a (method, seed) run's demonstrations with the registry's settings and
+several initialisation seeds, then test every fit's policy under each selection setting (``select``,
+``select_k``, ``select_min_resp``; selection acts at prediction time only, so the fits are shared).
+
+    .venv/bin/python benchmarks/mhgp_select_variants.py runs/ch4_wall_complex_v5 --seed 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+VARIANTS = [("gated", 16, 0.1), ("gated", 16, 0.3), ("gated", 16, 0.5), ("gated", 48, 0.1),
+            ("local", 16, 0.1), ("local", 48, 0.1), ("variance", 16, 0.1)]
+
+
+def main(argv: list[str] | None = None) -> dict:
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.loops.common import evaluate_policy
+    from bdi_ppl.methods import get_method
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--method", default="MHGP-BDI")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fit-seeds", type=int, default=6)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    folder = args.run / "results" / args.method / f"seed{args.seed}"
+    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
+    if not files:
+        raise SystemExit(f"no iter*_demos.npz in {folder}")
+    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
+    env = make_task(json.loads((args.run / "config.json").read_text())["task"])
+    spec = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
+            if k not in ("inject", "thesis_config")}
+    res: dict[str, list[float]] = {f"{s}/{k}/{r}": [] for s, k, r in VARIANTS}
+    for fs in range(args.fit_seeds):
+        m = MHGP(**dict(spec, seed=fs)).fit(demos.states, demos.actions)
+        for s, k, r in VARIANTS:
+            m.select, m.select_k, m.select_min_resp = s, k, r
+            m._predictor = None  # rebuilt with the new selection settings
+            res[f"{s}/{k}/{r}"].append(evaluate_policy(env, m.as_policy(), args.episodes,
+                                                       np.random.default_rng(0)).success_rate)
+        print(f"fit seed {fs}: " + "  ".join(f"{name} {v[-1]:.2f}" for name, v in res.items()), flush=True)
+    for name, v in res.items():
+        print(f"{name}: {[round(100 * x) for x in v]} % (mean {100 * np.mean(v):.0f} %)")
+    if args.json:
+        args.json.write_text(json.dumps({"argv": argv, "results": res}, indent=1))
+    return res
+
+
+if __name__ == "__main__":
+    main()
