@@ -138,15 +138,14 @@ class GPMethod:
 _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
               dart_scale=1.0)
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
-# max_points: the GP training set is thinned to at most this many evenly spaced points before each fit
-# (consecutive states of a trajectory are nearly redundant). The thesis fits all points. Kept at 500, the value
-# the README's chapter-4 tables were measured with; since the low-rank path (mhgp_lowrank) a fit on all points
-# is affordable (N = 1400: ≈ 20 s, benchmarks/mhgp_fit.py). None = all points.
+# max_points=None: every demonstrated point enters the fit, as in the thesis; max_rank=256: a rank budget for each
+# factor of the low-rank path (a valid, looser bound), which keeps a fit on ≈ 10,000 wall_complex points at ≈ 3 min
+# (README, "Fits on all the points"; on 500 thinned points, as measured before, one seed's refits failed 2 of 6).
 # warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters; select="gated": (4.34) among the
 # components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
-# thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with this thinning.
+# thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with these settings.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
-           max_points=500, restarts=1, thesis_config=False, warm_start=True, select="gated")
+           max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated")
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
