@@ -118,6 +118,7 @@ class StudyStatus:
     mean_pair_seconds: float | None = None
     workers: int | None = None
     eta_seconds: float | None = None
+    queued: int | None = None  # pending pairs the current runner was asked for (``None``: unknown, all)
 
     @property
     def total(self) -> int:
@@ -127,7 +128,9 @@ class StudyStatus:
         """A report a person can read (what ``bdi-ppl status`` prints)."""
         now = time.time()
         lines = [f"{self.folder}: {len(self.done)}/{self.total} done, {len(self.running)} running, "
-                 f"{len(self.failed)} failed, {len(self.pending)} pending"]
+                 f"{len(self.failed)} failed, {len(self.pending)} pending"
+                 + (f" ({self.queued} of them queued in the current run)"
+                    if self.queued is not None and self.queued != len(self.pending) else "")]
         for r in self.running:
             who = r.get("worker_host", r.get("driver_host", "?"))
             pid = r.get("worker_pid", r.get("backend", ""))
@@ -175,12 +178,16 @@ def study_status(folder: str | Path) -> StudyStatus:
                 st.pending.append((label, seed))
                 if mark.exists():
                     st.interrupted.append((label, seed))
+    if "todo" in runner:  # a run started with --methods/--seeds: only its own pairs are still to come
+        asked = {(label, int(seed)) for label, seed in runner["todo"]}
+        st.queued = sum(1 for pair in st.pending if pair in asked)
     seconds = [s for s in seconds if isinstance(s, (int, float))]
     if seconds:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
         if st.running and st.workers:
             now = time.time()
-            left = len(st.pending) * st.mean_pair_seconds + sum(max(0.0, st.mean_pair_seconds - (now - r["since"]))
+            waiting = len(st.pending) if st.queued is None else st.queued
+            left = waiting * st.mean_pair_seconds + sum(max(0.0, st.mean_pair_seconds - (now - r["since"]))
                                                                 for r in st.running)
             st.eta_seconds = left / st.workers
     return st

@@ -165,7 +165,8 @@ def execute_plan(plan: StudyPlan, *, workers: int = 1, backend: str = "process",
     runner = make_backend(plan.folder, workers, backend, address)
     write_json(plan.folder / "runner.json", {"backend": runner.name, "workers": runner.capacity,
                                              "address": address, "started": time.time(), "pid": os.getpid(),
-                                             "pairs": len(plan.todo)})
+                                             "pairs": len(plan.todo),
+                                             "todo": [[run["label"], seed] for run, seed in plan.todo]})
     bar = tqdm(total=len(plan.todo), desc=plan.cfg["name"], disable=not progress, unit="pair")
 
     def on_outcome(outcome: dict[str, Any]) -> None:

@@ -200,3 +200,22 @@ def test_bad_backend_arguments_are_named(tmp_path):
         make_backend(tmp_path, 2, "threads")
     with pytest.raises(ValueError, match="workers must be a positive int"):
         make_backend(tmp_path, 0)
+
+
+def test_status_eta_counts_only_the_pairs_the_current_run_was_asked_for(config, clean, tmp_path):
+    """A run started with ``--methods`` leaves other methods' pairs pending: they are not in its ETA."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(clean, out)
+    for label, seed in [("HG-DAgger", 1), ("HG-DAgger", 2)]:
+        result_path(out, label, seed).unlink()
+    (out / "runner.json").write_text(json.dumps({"workers": 1, "todo": [["HG-DAgger", 1]]}))
+    marker_path(out, "HG-DAgger", 1).write_text(json.dumps(
+        {"label": "HG-DAgger", "seed": 1, "since": time.time(), "driver_host": os.uname().nodename,
+         "driver_pid": os.getpid()}))
+    st = study_status(out)
+    assert st.pending == [("HG-DAgger", 2)] and st.queued == 0
+    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done])
+    assert st.eta_seconds == pytest.approx(mean, rel=0.05, abs=0.5)  # the running pair only
+    assert "0 of them queued" in st.format()
