@@ -10,8 +10,11 @@ When each start helps (``benchmarks/mhgp_fit_seeds.py``; README, "MHGP as a poli
 the cold start locks into over-smooth components that partition the points by action value and fail as
 policies on most fit seeds, and the warm start succeeds on all six; but on branches that overlap in state
 space (``tests/models/test_mixture_gp.py``) the warm start inherits the uni-modal fit's large noise and
-keeps one component, where the cold start separates them. The bound does not tell good from bad fits on
-``wall_complex`` (cold and warm bounds within ≈ 20 nats), so ``"best"`` is no cure there.
+keeps one component, where the cold start separates them; likewise on the two-route check
+(:mod:`bdi_ppl.envs.two_routes`, ``benchmarks/mhgp_two_routes.py``) the warm start with the gate succeeds on 8 of
+12 fits and the cold start with the gate on 12. The bound does not tell good from bad fits on ``wall_complex``
+(cold and warm bounds within ≈ 20 nats; ``"best"`` succeeds on 4 of 6 clean 500-point fits there, 12 of 12 on the
+two-route check), so ``"best"`` is no cure there.
 """
 
 from __future__ import annotations
