@@ -1,0 +1,80 @@
+"""The generative program and the guide of :class:`~bdi_ppl.models.MHGP` as Pyro callables.
+
+:class:`MHGPProgram` is a mixin of :class:`~bdi_ppl.models.MHGP`: ``model`` is (4.14)–(4.19) with its sample
+sites named as ArviZ shows them, ``guide`` the variational family at the current closed-form factors. They read
+the model's data (``_A``, ``_S``), Grams (``_gram_f``, ``_gram_g``), hyperparameters (``beta``, ``mu0``,
+``noise``), factors (``r``, ``beta_a``, ``beta_b``) and its posterior (``_posterior_tensors``).
+"""
+
+from __future__ import annotations
+
+import pyro
+import pyro.distributions as dist
+import torch
+
+from bdi_ppl.models.mixture_gp_algebra import _DT, _local
+
+__all__ = ["MHGPProgram"]
+
+
+class MHGPProgram:
+    """``model`` and ``guide`` of an MHGP (a mixin; see the module docstring)."""
+
+    def _stick_pi(self, v: torch.Tensor | None) -> torch.Tensor:
+        if v is None:
+            return torch.ones(1, dtype=_DT)
+        v_full = torch.cat([v, torch.ones(v.shape[:-1] + (1,), dtype=_DT)], -1)
+        one_minus = torch.cat([torch.ones(v.shape[:-1] + (1,), dtype=_DT), torch.cumprod(1 - v, -1)], -1)
+        return v_full * one_minus
+
+    @_local
+    def model(self) -> None:
+        """The generative program (4.14)–(4.19). Sample sites (ArviZ variable names):
+
+        * ``v`` ``[M-1]`` sticks (absent when ``M = 1``; ``v_M = 1`` is fixed);
+        * ``g`` ``[D, N]`` log noise variances (absent when homoscedastic);
+        * ``f`` ``[M, D, N]`` latent policy functions;
+        * ``z`` ``[N]`` component assignments (in ``plate("data")``; enumerable);
+        * ``a`` ``[N, D]`` observed actions.
+        """
+        self._check_fitted()
+        A = self._A
+        N, D = A.shape
+        M = self.num_components
+        Kf = self._gram_f()
+        v = pyro.sample("v", dist.Beta(torch.ones(M - 1, dtype=_DT), self.beta).to_event(1)) if M > 1 else None
+        pi = self._stick_pi(v)
+        if self.heteroscedastic:
+            Lg = torch.linalg.cholesky(self._gram_g())
+            g = pyro.sample("g", dist.MultivariateNormal(self.mu0[:, None].expand(D, N), scale_tril=Lg).to_event(1))
+            var = torch.exp(g).T
+        else:
+            var = self.noise.expand(N, D)
+        Lf = torch.linalg.cholesky(Kf)[:, None].expand(M, D, N, N)
+        f = pyro.sample("f", dist.MultivariateNormal(torch.zeros(M, D, N, dtype=_DT), scale_tril=Lf).to_event(2))
+        fz = f.transpose(-1, -2)  # [M, N, D]
+        with pyro.plate("data", N):
+            z = pyro.sample("z", dist.Categorical(pi))
+            mean = fz[z, torch.arange(N)]
+            pyro.sample("a", dist.Normal(mean, var.sqrt()).to_event(1), obs=A)
+
+    @_local
+    def guide(self) -> None:
+        """The variational family (4.22)–(4.25), (B.2)–(B.14): ``q(v) q(g) q(f) q(Z)`` at the current
+        factors, with ``q(f)`` the optimum for the current ``r`` and ``q(g)`` (so a Monte-Carlo
+        ``Trace_ELBO`` of ``model``/``guide`` estimates :meth:`elbo`)."""
+        self._check_fitted()
+        hg = self.hyper_guide()
+        if hg is not None:
+            hg()
+        post = self._posterior_tensors(full_cov=True)
+        M = self.num_components
+        if M > 1:
+            pyro.sample("v", dist.Beta(self.beta_a, self.beta_b).to_event(1))
+        eye = 1e-9 * torch.eye(self._S.shape[0], dtype=_DT)
+        if self.heteroscedastic:
+            pyro.sample("g", dist.MultivariateNormal(post["g_mean"].T, post["g_cov"] + eye).to_event(1))
+        f_mean = post["f_mean"].transpose(-1, -2)  # [M, D, N]
+        pyro.sample("f", dist.MultivariateNormal(f_mean, post["f_cov"] + eye).to_event(2))
+        with pyro.plate("data", self._S.shape[0]):
+            pyro.sample("z", dist.Categorical(self.r))
