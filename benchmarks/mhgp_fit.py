@@ -95,6 +95,17 @@ def task_demos(task: str, n_target: int, seed: int = 0) -> tuple[np.ndarray, np.
     return S[keep], A[keep]
 
 
+def parse_overrides(items: list[str]) -> dict:
+    """``["key=value", ...]`` (``--set``) as MHGP keywords, each value read as a Python literal."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set expects KEY=VALUE; got {item!r}")
+        out[key] = ast.literal_eval(value)
+    return out
+
+
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
              task: str | None = None, overrides: dict | None = None) -> dict:
     import torch
@@ -176,9 +187,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
-        overrides = {k: ast.literal_eval(v) for k, _, v in (item.partition("=") for item in args.set)}
         print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps, task=args.task,
-                                  overrides=overrides)))
+                                  overrides=parse_overrides(args.set))))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
     grid = [(n, m) for n in ns for m in (args.m or (2, 5, 10))]

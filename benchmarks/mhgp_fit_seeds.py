@@ -21,7 +21,6 @@ MHGP keyword (values are read as Python literals); ``--kernel rbf|scale`` choose
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import time
 from pathlib import Path
@@ -30,6 +29,8 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
+    from mhgp_fit import parse_overrides
+
     from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
@@ -82,9 +83,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         kw["restarts"] = args.restarts
     if args.max_points >= 0:
         kw["max_points"] = args.max_points or None
-    for item in args.set:
-        key, _, value = item.partition("=")
-        kw[key] = ast.literal_eval(value)
+    kw.update(parse_overrides(args.set))
     rows = []
     for s in range(args.fit_seeds):
         t0 = time.perf_counter()

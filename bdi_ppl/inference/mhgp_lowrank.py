@@ -144,7 +144,8 @@ def select_pivots(kernel, S: torch.Tensor, tol: float, max_rank: int,
             d[j] = 0.0
             piv.append(j)
         if not piv:
-            piv = [int(torch.argmax(w * diag if weights is not None and float(w.max()) > 0 else diag))]
+            score = w * diag  # the heaviest point; any point if no weight is positive
+            piv = [int(torch.argmax(score if float(score.max()) > 0 else diag))]
         return torch.tensor(piv, dtype=torch.long)
 
 
