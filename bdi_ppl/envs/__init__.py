@@ -1,7 +1,8 @@
 """Gymnasium tasks, risk-sensitive algorithmic experts, wrappers and drawing.
 
 The 2-D clearance-limited tasks are registered as ``bdi_ppl/aperture-v0``,
-``bdi_ppl/wall_wide-v0`` and ``bdi_ppl/wall_complex-v0`` (importing this package registers them), and
+``bdi_ppl/wall_wide-v0``, ``bdi_ppl/wall_complex-v0`` and ``bdi_ppl/aperture-v1`` (task name
+``"aperture_v1"``: the aperture task with inertia; importing this package registers them), and
 metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
 (:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert).
 
@@ -13,6 +14,7 @@ metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import gymnasium as gym
@@ -34,7 +36,13 @@ __all__ = [
     "task_id",
 ]
 
-TASK_IDS: dict[str, str] = {name: f"bdi_ppl/{name}-v0" for name in TASK_NAMES}
+def _gym_id(name: str) -> str:
+    """``"aperture"`` → ``"bdi_ppl/aperture-v0"``; a versioned variant ``"aperture_v1"`` → ``"bdi_ppl/aperture-v1"``."""
+    m = re.fullmatch(r"(.+)_v(\d+)", name)
+    return f"bdi_ppl/{m.group(1)}-v{m.group(2)}" if m else f"bdi_ppl/{name}-v0"
+
+
+TASK_IDS: dict[str, str] = {name: _gym_id(name) for name in TASK_NAMES}
 
 
 def task_id(name: str) -> str:

@@ -27,6 +27,17 @@ tracks the aperture's centre line with a proportional lateral correction
 (``u = clip_norm(goal_gain·(g − s), speed(s))``). So from a disturbed state it steers back through
 the aperture it chose, which is what the disturbance-injection learners need for recovery labels.
 
+**Seeing the motion (``velocity_gain`` g, default 0).** On a task with inertia
+(``v ← v + α(u − v)``, the velocity hidden from the observation) a position-only command lags: the
+agent keeps moving the way it was going. A human demonstrator sees the motion; with ``g > 0`` the
+expert estimates the velocity from its last two observations (``v̂ = s_t − s_{t−1}``, exact for these
+dynamics) and commands ``u = v̂ + (g/α)(u(s) − v̂)`` (:meth:`WaypointExpert.command`), so each step
+closes a fraction g of the velocity error: the derivative action of section 4.4.1's PID supervisor.
+Its action then depends on more than the learner's state (the position), which is the covariate
+shift that inertia causes (section 4.4, "environmental variations (... inertial of the agent) that
+may induce the covariate shift"). With ``α = 1`` and ``g = 1`` the command is ``u(s)`` as before.
+The motor noise acts on the command actually sent.
+
 **HG-DAgger oracle** (``would_intervene``, section 3.5): the expert takes over iff (a) the state is
 more than ``max_deviation`` cm from its nominal path (the polyline ``s_0 → A_1 → B_1 → … → goal``),
 or (b) the footprint is closer than ``min_clearance`` cm to a wall, or (c) *given its heading* it
@@ -75,6 +86,7 @@ class ExpertConfig:
     noise_scale: float  # κ: motor-noise std per unit commanded speed (signal-dependent noise)
     max_deviation: float  # would_intervene: distance from the nominal path (cm)
     min_clearance: float  # would_intervene: footprint–wall gap (cm)
+    velocity_gain: float = 0.0  # g: fraction of the seen velocity error corrected per step (0: position-only)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -85,6 +97,8 @@ class ExpertConfig:
             raise ValueError(f"fast_radius ({self.fast_radius}) must exceed slow_radius ({self.slow_radius})")
         if self.align_tol <= 0:
             raise ValueError("align_tol must be > 0")
+        if self.velocity_gain > 1:
+            raise ValueError(f"velocity_gain must lie in [0, 1]; got {self.velocity_gain}")
 
 
 EXPERT_CONFIGS: dict[str, ExpertConfig] = {
@@ -101,6 +115,8 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
                                  align_tol=0.2, goal_gain=0.3, noise_scale=0.1, max_deviation=0.5,
                                  min_clearance=0.1),
 }
+# the inertial aperture task: the same demonstrator, seeing the motion (dead-beat velocity tracking)
+EXPERT_CONFIGS["aperture_v1"] = replace(EXPERT_CONFIGS["aperture"], velocity_gain=1.0)
 
 ROUTE_CHOICES = ("alternate", "random")
 
@@ -149,6 +165,8 @@ class WaypointExpert:
         self._episodes = 0
         self._last_query: np.ndarray | None = None
         self._intervening = False
+        self._last_act: np.ndarray | None = None
+        self._velocity = np.zeros(2)
         self.route_index = 0 if route is None else route
         self._build(np.array(self.layout.start, dtype=np.float64))
 
@@ -165,11 +183,21 @@ class WaypointExpert:
             self.route_index = self._episodes % n
         self._episodes += 1
         self._last_query, self._intervening = None, False
+        self._last_act, self._velocity = s.copy(), np.zeros(2)  # every episode starts at rest
         self._build(s)
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        """The demonstrated action ``a* = u(s) + ε`` (cm/step) with signal-dependent noise."""
-        u = self.nominal_action(state)
+        """The demonstrated action ``a* = u + ε`` (cm/step) with signal-dependent noise, where ``u`` is
+        the nominal command ``u(s)`` or, with ``velocity_gain > 0``, :meth:`command` of it given the
+        velocity seen since the previous call (query once per step, in order)."""
+        s = self._check(state)
+        if self._last_act is not None:
+            step = s - self._last_act
+            # a displacement longer than one step can be is a jump between unrelated queries
+            plausible = float(np.hypot(*step)) <= np.sqrt(2.0) * self.layout.max_action
+            self._velocity = step if plausible else np.zeros(2)
+        self._last_act = s.copy()
+        u = self.command(self.nominal_action(s), self._velocity)
         sd = self.config.noise_scale * float(np.hypot(*u))
         a = u + sd * self.rng.standard_normal(2) if sd > 0 else u
         m = self.layout.max_action
@@ -250,6 +278,22 @@ class WaypointExpert:
         u[l_ax] = np.clip(c.lateral_gain * err, -c.lateral_max, c.lateral_max)
         u[a_ax] = ap.direction * speed * max(0.0, 1.0 - abs(err) / c.align_tol)
         return u
+
+    def command(self, desired: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """The command that moves the agent's velocity a fraction ``g = velocity_gain`` of the way
+        from ``velocity`` to ``desired`` in one step, given the inertia ``v ← v + α(u − v)``:
+
+        .. math::  u = v + \\frac{g}{α}\\,(u^{des} − v) \\quad\\Rightarrow\\quad v' = v + g\\,(u^{des} − v),
+
+        clipped to the action bound. ``g = 0`` returns ``desired`` unchanged (a position-only
+        controller); ``g = 1`` is dead-beat velocity tracking, which with ``α = 1`` is again ``desired``."""
+        g = self.config.velocity_gain
+        if g == 0.0:
+            return np.asarray(desired, dtype=np.float64)
+        v = np.asarray(velocity, dtype=np.float64)
+        u = v + (g / self.layout.inertia_alpha) * (np.asarray(desired, dtype=np.float64) - v)
+        m = self.layout.max_action
+        return np.clip(u, -m, m)
 
     # ------------------------------------------------------------------ helpers
     def _build(self, s0: np.ndarray) -> None:

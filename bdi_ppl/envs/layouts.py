@@ -280,7 +280,15 @@ WALL_COMPLEX = Layout(
     notes="Figure 4.6: 2.0 cm apertures in two layers (2 + 4), 0.5 cm clearance, 4 routes",
 )
 
-LAYOUTS: dict[str, Layout] = {lay.name: lay for lay in (APERTURE, WALL_WIDE, WALL_COMPLEX)}
+# Aperture-passing with inertia (issue 12, docs/envs.md "Calibrating the aperture task on BC"): the
+# geometry of section 3.5.1, an agent with first-order inertia α = 0.2 whose velocity is hidden
+# from the observation, demonstrated by an expert that sees the motion (EXPERT_CONFIGS). α was chosen
+# by BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.
+APERTURE_V1 = replace(
+    APERTURE, name="aperture_v1", inertia_alpha=0.2,
+    notes="section 3.5.1 geometry with inertia α = 0.2 (hidden velocity), calibrated on BC (issue 12)")
+
+LAYOUTS: dict[str, Layout] = {lay.name: lay for lay in (APERTURE, WALL_WIDE, WALL_COMPLEX, APERTURE_V1)}
 TASK_NAMES: tuple[str, ...] = tuple(LAYOUTS)
 
 

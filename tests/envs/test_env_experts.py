@@ -94,6 +94,48 @@ def test_motor_noise_grows_with_speed() -> None:
     assert np.array_equal(quiet.act(fast), quiet.nominal_action(fast))
 
 
+def test_velocity_feedback_tracks_the_desired_velocity_through_inertia() -> None:
+    """g = 1: each executed velocity is the desired one (when the command stays within bounds)."""
+    env = make_task("aperture", inertia_alpha=0.25)
+    ex = make_expert(env, np.random.default_rng(0), velocity_gain=1.0, noise_scale=0.0)
+    obs, _ = env.reset(seed=0, options={"noise": "none"})
+    ex.reset(obs)
+    tracked = 0
+    for _ in range(60):
+        desired, u = ex.nominal_action(obs), ex.act(obs)
+        obs, *_ = env.step(u)
+        if np.all(np.abs(env.velocity - desired) < 1e-12):
+            tracked += 1
+        elif np.all(np.abs(u) < env.layout.max_action):
+            raise AssertionError(f"unclipped command {u} did not reach the desired velocity {desired}")
+    assert tracked >= 40  # the first steps are clipped while the agent speeds up from rest
+
+
+def test_velocity_feedback_is_neutral_without_inertia_and_off_by_default() -> None:
+    env = make_task("aperture")
+    a = run_episode(env, make_expert(env, np.random.default_rng(3)), seed=9)[0]
+    b = run_episode(env, make_expert(env, np.random.default_rng(3), velocity_gain=1.0), seed=9)[0]
+    np.testing.assert_allclose(a.actions, b.actions, atol=1e-12)
+    assert make_expert("aperture", np.random.default_rng(0)).config.velocity_gain == 0.0
+
+
+def test_velocity_feedback_lets_the_expert_handle_strong_inertia() -> None:
+    """A position-only command overshoots with α = 0.15; seeing the motion, the expert succeeds."""
+    env = make_task("aperture", inertia_alpha=0.15)
+    rng = np.random.default_rng(0)
+    blind = collect(env, make_expert(env, np.random.default_rng(1)), 20, rng, noise="test")
+    seeing = collect(env, make_expert(env, np.random.default_rng(1), velocity_gain=1.0), 20, rng, noise="test")
+    assert seeing.success.mean() == 1.0 and blind.success.mean() < 0.5
+
+
+def test_velocity_estimate_ignores_jumps_between_unrelated_queries() -> None:
+    env = make_task("aperture", inertia_alpha=0.5)
+    ex = make_expert(env, np.random.default_rng(0), velocity_gain=1.0, noise_scale=0.0)
+    ex.reset(np.array([5.0, 19.5]))
+    far = np.array([16.0, 16.0])  # 11 cm away: not one step's motion, so taken as at rest
+    np.testing.assert_allclose(ex.act(far), np.clip(2.0 * ex.nominal_action(far), -1, 1))
+
+
 @pytest.mark.parametrize("name, state, route", [
     ("wall_wide", (11.0, 13.5), 0),       # pushed 3.5 cm sideways towards the middle wall
     ("wall_wide", (27.0, 12.5), 1),       # off to the far right, just above the wall
@@ -149,6 +191,8 @@ def test_bad_inputs() -> None:
         make_expert(3.0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="route"):
         make_expert("wall_wide", np.random.default_rng(0), route=7)
+    with pytest.raises(ValueError, match="velocity_gain"):
+        make_expert("aperture", np.random.default_rng(0), velocity_gain=1.5)
 
 
 def test_would_intervene_uses_heading_and_hysteresis() -> None:

@@ -3,6 +3,7 @@ from the thesis (sections 3.5.1 and 4.4.1)."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -40,6 +41,23 @@ class TestAperture(_ThesisNumbers):
         assert lay.inertia_alpha == 1.0
 
 
+class TestApertureV1(_ThesisNumbers):
+    """The aperture geometry with inertia (issue 12's calibrated variant)."""
+
+    task_name = "aperture_v1"
+    max_steps, widths, agent_shape, agent_size, test_noise, n_routes = 200, [3.0, 1.5], "disc", (0.5, 0.5), 2.0, 1
+
+    def test_is_the_aperture_geometry_with_inertia(self) -> None:
+        v0, v1 = get_layout("aperture"), get_layout("aperture_v1")
+        assert (v1.walls, v1.apertures, v1.start, v1.goal, v1.routes) == (v0.walls, v0.apertures, v0.start,
+                                                                           v0.goal, v0.routes)
+        assert v0.inertia_alpha == 1.0 and v1.inertia_alpha < 1.0
+        env = gym.make("bdi_ppl/aperture-v1")
+        env.reset(seed=0, options={"noise": "none"})
+        obs, *_ = env.step(np.array([1.0, 0.0]))
+        assert obs[0] - v0.start[0] == pytest.approx(v1.inertia_alpha)  # the hidden velocity lags the command
+
+
 class TestWallWide(_ThesisNumbers):
     task_name = "wall_wide"
     max_steps, widths, agent_shape, agent_size, test_noise, n_routes = 400, [5.0, 5.0], "rect", (1.5, 1.4), 0.05, 2
@@ -66,8 +84,9 @@ class TestWallComplex(_ThesisNumbers):
 
 
 def test_ids_and_names() -> None:
-    assert TASK_NAMES == ("aperture", "wall_wide", "wall_complex")
+    assert TASK_NAMES == ("aperture", "wall_wide", "wall_complex", "aperture_v1")
     assert TASK_IDS["wall_wide"] == "bdi_ppl/wall_wide-v0"
+    assert TASK_IDS["aperture_v1"] == "bdi_ppl/aperture-v1"
 
 
 def test_bad_names_and_overrides_raise() -> None:

@@ -65,3 +65,23 @@ def test_compare_table(quick_study, tmp_path, study):
         assert "| DP-OnIL_UCB |" in text and "| 96 |" in text  # the thesis's number beside ours
     else:
         assert "| MHGP-BDI |" in text and "Thesis:" in text
+
+
+def test_calibration_table(quick_study, tmp_path):
+    """The calibration report on a tiny sweep: one row per variant, the expert measured on each."""
+    from paper_figures import calibration
+
+    out = tmp_path / "calibration.png"
+    rows = calibration.main(argparse.Namespace(run_folder=str(quick_study("ch3_aperture_calibration")),
+                                               out=str(out), expert_episodes=5))
+    assert [r["variant"] for r in rows] == ["inertia_alpha=1.0, velocity_gain=1.0",
+                                            "inertia_alpha=0.2, velocity_gain=1.0"]
+    for r in rows:
+        assert 0.0 <= r["autonomous_mean"] <= 1.0 and r["seeds"] == 1
+        assert r["expert_success"] == 1.0  # the seeing expert handles both (5 episodes each)
+        assert sum(r["terminations"].values()) == 3  # the final test's 3 episodes
+    table = out.with_suffix(".md").read_text()
+    assert "inertia_alpha=0.2, velocity_gain=1.0" in table and out.exists()
+    with pytest.raises(ValueError, match="expert-episodes"):
+        calibration.main(argparse.Namespace(run_folder=str(quick_study("ch3_aperture_calibration")),
+                                            out=str(out), expert_episodes=0))
