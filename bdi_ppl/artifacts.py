@@ -5,8 +5,10 @@
 * disturbance loop: ``iter{k}_demos.npz`` (the demonstrations collected in iteration k) and
   ``iter{k}_injected_variance.npy`` (σ²_k at each of their states, Fig 4.6 d); ``start_prediction.npz``
   (per-component predictive mean/variance/weights of the action at the nominal start state, Fig 4.5 b);
-* on-policy loop: ``maps.npz`` (normalised policy uncertainty and precision over a state grid from the
-  initial policy, Fig 3.3), ``iter{k}_episodes.npz`` (on-policy episodes with expert/auto modes);
+* on-policy loop: ``iter0_demos.npz`` (the initial expert demonstrations), ``maps.npz`` (policy
+  uncertainty and precision over a state grid from the initial policy, min–max normalised and
+  ``*_raw``, with the demonstrated states and the precision there, Fig 3.3), ``iter{k}_episodes.npz``
+  (on-policy episodes with expert/auto modes);
 * both: ``test_trajectories.npz`` and ``policy_variance.npz`` (predictive variance along them, Fig 4.6 b),
   ``vector_field.npz`` (the final policy's mean action on the grid, Fig 3.4).
 """
@@ -23,11 +25,14 @@ __all__ = ["ArtifactSaver", "state_grid"]
 
 
 def state_grid(env: gym.Env, n: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """An ``n × n`` grid over the observation box: ``(xs [n], ys [n], points [n*n, 2])``."""
+    """An ``n × n`` grid over the observation box's position: ``(xs [n], ys [n], states [n*n, D])``;
+    where the state has more than the position (``observe_velocity``) the rest is 0 (at rest)."""
     low, high = env.observation_space.low[:2], env.observation_space.high[:2]
     xs, ys = np.linspace(low[0], high[0], n), np.linspace(low[1], high[1], n)
     X, Y = np.meshgrid(xs, ys)
-    return xs, ys, np.column_stack([X.ravel(), Y.ravel()])
+    pts = np.zeros((n * n, env.observation_space.shape[0]))
+    pts[:, 0], pts[:, 1] = X.ravel(), Y.ravel()
+    return xs, ys, pts
 
 
 def _normalise(x: np.ndarray) -> np.ndarray:
@@ -67,13 +72,18 @@ class ArtifactSaver:
                          iteration=k)
         else:
             if k == 0:
+                payload["demos"].save(self.folder / "iter0_demos.npz")
                 xs, ys, pts = state_grid(self.env)
                 _, var = policy.predict(pts)
-                arrays = {"xs": xs, "ys": ys, "uncertainty": _normalise(var.mean(axis=1))}
+                demo_states = payload["demos"].states
+                arrays = {"xs": xs, "ys": ys, "uncertainty": _normalise(var.mean(axis=1)),
+                          "uncertainty_raw": var.mean(axis=1), "demo_states": demo_states}
                 precision = getattr(payload.get("method"), "precision", None)
                 if precision is not None:
                     kind = getattr(payload["method"], "precision_kind", "ucb")
-                    arrays["precision"] = _normalise(precision.precision(pts, kind=kind))
+                    raw = precision.precision(pts, kind=kind)
+                    arrays.update(precision=_normalise(raw), precision_raw=raw,
+                                  demo_precision=precision.precision(demo_states, kind=kind))
                 np.savez(self.folder / "maps.npz", **arrays)
             if "episodes" in payload:
                 payload["episodes"].save(self.folder / f"iter{k}_episodes.npz")

@@ -2,7 +2,9 @@
 (``experiments/ch3_aperture_calibration.toml`` with ``--set sweep.task_options.NAME=[...]`` or
 ``sweep.expert.NAME=[...]``), the baseline's final robot-autonomous success over seeds, how its final
 test episodes ended, and the unperturbed expert's own success on that variant (measured here, from
-the test-noise starts). Writes ``calibration.md`` (the table) and ``calibration.png`` beside the
+the test-noise starts); also the baseline's success after every iteration (its learning curve over
+the expert-action budget) and how far its final test states strayed from the demonstrated ones
+(:func:`test_distance`). Writes ``calibration.md`` (the table) and ``calibration.png`` beside the
 figures of the run folder and returns the rows.
 
 >>> # python -m paper_figures.calibration runs/cal_inertia --expert-episodes 200
@@ -41,6 +43,26 @@ def expert_success(cfg: dict[str, Any], run: dict[str, Any], episodes: int, seed
     return {"success": float(demos.success.mean()), "mean_length": demos.num_transitions / episodes}
 
 
+def test_distance(run: RunFolder, label: str, seed: int) -> float | None:
+    """Median over the kept final test episodes of the largest distance (cm) from a test position to the
+    nearest demonstrated position (the initial demonstrations and every expert-mode step), or None when
+    the artifacts are missing."""
+    from scipy.spatial import cKDTree
+
+    from bdi_ppl.data import Demonstrations
+    from paper_figures._common import npz_list
+
+    init, tests = run.artifact(label, seed, "iter0_demos.npz"), run.artifact(label, seed, "test_trajectories.npz")
+    if not (init.exists() and tests.exists()):
+        return None
+    states = [Demonstrations.load(init).states[:, :2]]
+    for p in init.parent.glob("iter*_episodes.npz"):
+        d = Demonstrations.load(p)
+        states.append(d.states[d.expert_mode, :2])
+    tree = cKDTree(np.vstack(states))
+    return float(np.median([tree.query(t[:, :2])[0].max() for t in npz_list(tests)]))
+
+
 def main(args) -> list[dict[str, Any]]:
     if args.expert_episodes < 1:
         raise ValueError(f"--expert-episodes must be >= 1; got {args.expert_episodes}")
@@ -56,21 +78,29 @@ def main(args) -> list[dict[str, Any]]:
             for k, n in r["iterations"][-1].get("test", {}).get("terminations", {}).items():
                 ends[k] = ends.get(k, 0) + n
         ex = expert_success(run.cfg, spec, args.expert_episodes)
+        dist = [d for r in results if (d := test_distance(run, spec["label"], r["seed"])) is not None]
+        curve = np.array([[it["test"]["success_rate"] for it in r["iterations"] if it.get("test")]
+                          for r in results], float)
         rows.append({"label": spec["label"], "method": spec["method"], "variant": _variant(spec),
                      "seeds": len(results), "autonomous_mean": float(auto.mean()),
                      "autonomous_std": float(auto.std(ddof=1)) if len(auto) > 1 else 0.0,
                      "terminations": ends, "expert_success": ex["success"],
                      "expert_length": ex["mean_length"], "expert_actions": float(np.mean(
-                         [r["expert_actions"] for r in results]))})
+                         [r["expert_actions"] for r in results])),
+                     "test_distance": float(np.median(dist)) if dist else float("nan"),
+                     "curve": curve.mean(axis=0).tolist()})
     if not rows:
         raise ValueError(f"{run.path} has no finished results")
-    lines = [f"| variant | {rows[0]['method']} robot-autonomous % | its final test episodes ended | "
+    lines = [f"| variant | {rows[0]['method']} robot-autonomous % | … after each iteration (mean over seeds) | "
+             "its final test episodes ended | test-state distance from the data (cm) | "
              f"expert success % ({args.expert_episodes} episodes) | expert length (steps) |",
-             "|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         ends = ", ".join(f"{k} {v}" for k, v in sorted(r["terminations"].items(), key=lambda kv: -kv[1]))
+        curve = " ".join(f"{100 * c:.0f}" for c in r["curve"])
         lines.append(f"| {r['variant']} | {100 * r['autonomous_mean']:.1f} ± {100 * r['autonomous_std']:.1f} "
-                     f"({r['seeds']} seeds) | {ends} | {100 * r['expert_success']:.1f} | {r['expert_length']:.1f} |")
+                     f"({r['seeds']} seeds) | {curve} | {ends} | {r['test_distance']:.2f} | "
+                     f"{100 * r['expert_success']:.1f} | {r['expert_length']:.1f} |")
     table = "\n".join(lines) + "\n"
     md = Path(args.out).with_suffix(".md") if args.out else run.path / "figures" / "calibration.md"
     md.parent.mkdir(parents=True, exist_ok=True)

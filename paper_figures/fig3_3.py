@@ -1,6 +1,12 @@
 """Figure 3.3: normalised policy uncertainty and precision maps from the initial policy, and on-policy
 trajectories of DAgger, EnsembleDAgger and DP-OnIL with expert (red) / auto (blue) mode.
 
+The maps are drawn where the estimators were trained: each is normalised over the grid cells within
+``NEAR`` cm of a demonstrated state (min–max there, clipped outside) and the cells farther away are
+greyed out, because both networks extrapolate freely off the data (a min–max over the whole grid lets
+an extrapolated corner set the colour scale). The returned ``precision_aperture_ratio`` is the mean
+precision at demonstrated states within 1 cm of an aperture over that at the other demonstrated states.
+
 >>> # python -m paper_figures.fig3_3 runs/ch3_aperture --out fig3_3.png
 """
 
@@ -9,9 +15,23 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from bdi_ppl.data import Demonstrations
 from paper_figures._common import RunFolder, draw_layout, parser, plt, save
+
+NEAR = 1.0  # cm: grid cells farther than this from every demonstrated state are greyed out
+
+
+def near_normalised(values: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """``values`` min–max normalised over the cells ``near`` the data (clipped to [0, 1] elsewhere);
+    cells not ``near`` are NaN (drawn grey)."""
+    values = np.asarray(values, float)
+    if not near.any():
+        return np.full_like(values, np.nan)
+    lo, hi = values[near].min(), values[near].max()
+    out = np.clip((values - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(values)
+    return np.where(near, out, np.nan)
 
 
 def main(args) -> dict:
@@ -23,15 +43,30 @@ def main(args) -> dict:
     seed = run.first_seed_with(dp, "maps.npz") if dp else None
     if seed is not None:
         with np.load(run.artifact(dp, seed, "maps.npz")) as z:
-            xs, ys = z["xs"], z["ys"]
-            for a, key in zip(ax[:2], ("uncertainty", "precision"), strict=True):
-                if key in z:
-                    grid = z[key].reshape(len(ys), len(xs))
-                    data[key] = grid
-                    im = a.pcolormesh(xs, ys, grid, shading="auto", cmap="viridis")
-                    fig.colorbar(im, ax=a, fraction=0.046)
-                a.set_title(f"normalised {key}")
-                draw_layout(a, run.cfg["task"])
+            maps = {k: z[k] for k in z.files}
+        xs, ys = maps["xs"], maps["ys"]
+        near = None
+        if "demo_states" in maps:
+            X, Y = np.meshgrid(xs, ys)
+            dist = cKDTree(maps["demo_states"][:, :2]).query(np.column_stack([X.ravel(), Y.ravel()]))[0]
+            near = dist <= NEAR
+        for a, key in zip(ax[:2], ("uncertainty", "precision"), strict=True):
+            if key in maps:
+                raw = maps.get(f"{key}_raw")
+                grid = maps[key] if raw is None or near is None else near_normalised(raw, near)
+                data[key] = grid.reshape(len(ys), len(xs))
+                im = a.pcolormesh(xs, ys, np.ma.masked_invalid(data[key]), shading="auto", cmap="viridis")
+                a.set_facecolor("0.85")
+                fig.colorbar(im, ax=a, fraction=0.046)
+            a.set_title(f"normalised {key}" + (f" (≤ {NEAR:g} cm of the demos)" if near is not None else ""))
+            draw_layout(a, run.cfg["task"])
+        if "demo_precision" in maps:
+            from bdi_ppl.envs import get_layout
+
+            at = get_layout(run.cfg["task"]).near_aperture(maps["demo_states"][:, :2], margin=1.0)
+            pre = maps["demo_precision"]
+            if at.any() and (~at).any():
+                data["precision_aperture_ratio"] = float(pre[at].mean() / pre[~at].mean())
     for a, label in zip(ax[2:], methods, strict=True):
         draw_layout(a, run.cfg["task"])
         s = run.first_seed_with(label, "iter1_episodes.npz")
@@ -40,8 +75,8 @@ def main(args) -> dict:
             for e in np.unique(d.episode)[:3]:
                 sel = d.episode == e
                 a.plot(d.states[sel, 0], d.states[sel, 1], color="k", lw=0.5)
-                a.scatter(*d.states[sel & d.expert_mode].T, s=6, c="tab:red")
-                a.scatter(*d.states[sel & ~d.expert_mode].T, s=6, c="tab:blue")
+                a.scatter(*d.states[sel & d.expert_mode, :2].T, s=6, c="tab:red")
+                a.scatter(*d.states[sel & ~d.expert_mode, :2].T, s=6, c="tab:blue")
             data[label] = float(d.expert_mode.mean())
         a.set_title(f"{label} (on-policy, iter 1)")
     fig.suptitle("Figure 3.3")

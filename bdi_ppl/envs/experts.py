@@ -28,15 +28,14 @@ tracks the aperture's centre line with a proportional lateral correction
 the aperture it chose, which is what the disturbance-injection learners need for recovery labels.
 
 **Seeing the motion (``velocity_gain`` g, default 0).** On a task with inertia
-(``v ← v + α(u − v)``, the velocity hidden from the observation) a position-only command lags: the
-agent keeps moving the way it was going. A human demonstrator sees the motion; with ``g > 0`` the
-expert estimates the velocity from its last two observations (``v̂ = s_t − s_{t−1}``, exact for these
-dynamics) and commands ``u = v̂ + (g/α)(u(s) − v̂)`` (:meth:`WaypointExpert.command`), so each step
-closes a fraction g of the velocity error: the derivative action of section 4.4.1's PID supervisor.
-Its action then depends on more than the learner's state (the position), which is the covariate
-shift that inertia causes (section 4.4, "environmental variations (... inertial of the agent) that
-may induce the covariate shift"). With ``α = 1`` and ``g = 1`` the command is ``u(s)`` as before.
-The motor noise acts on the command actually sent.
+(``v ← v + α(u − v)``) a position-only command lags: the agent keeps moving the way it was going. A
+human demonstrator sees the motion; with ``g > 0`` the expert takes the velocity from the state when
+the task observes it (``observe_velocity``: ``s = (x, y, v_x, v_y)``), or else estimates it from its
+last two observations (``v̂ = s_t − s_{t−1}``, exact for these dynamics), and commands
+``u = v̂ + (g/α)(u(s) − v̂)`` (:meth:`WaypointExpert.command`), so each step closes a fraction g of
+the velocity error: the derivative action of section 4.4.1's PID supervisor. With ``α = 1`` and
+``g = 1`` the command is ``u(s)`` as before. The motor noise acts on the command actually sent. Query
+``act`` once per step, in order (as the rollouts and wrappers do).
 
 **HG-DAgger oracle** (``would_intervene``, section 3.5): the expert takes over iff (a) the state is
 more than ``max_deviation`` cm from its nominal path (the polyline ``s_0 → A_1 → B_1 → … → goal``),
@@ -191,7 +190,9 @@ class WaypointExpert:
         the nominal command ``u(s)`` or, with ``velocity_gain > 0``, :meth:`command` of it given the
         velocity seen since the previous call (query once per step, in order)."""
         s = self._check(state)
-        if self._last_act is not None:
+        if np.shape(state) == (4,):  # the velocity is observed
+            self._velocity = np.asarray(state, dtype=np.float64)[2:]
+        elif self._last_act is not None:
             step = s - self._last_act
             # a displacement longer than one step can be is a jump between unrelated queries
             plausible = float(np.hypot(*step)) <= np.sqrt(2.0) * self.layout.max_action
@@ -319,10 +320,11 @@ class WaypointExpert:
 
     @staticmethod
     def _check(state: np.ndarray) -> np.ndarray:
+        """The position ``(x, y)`` of a state ``(x, y)`` or ``(x, y, v_x, v_y)`` (``observe_velocity``)."""
         s = np.asarray(state, dtype=np.float64)
-        if s.shape != (2,) or not (np.isfinite(s[0]) and np.isfinite(s[1])):
-            raise ValueError(f"state must be a finite (x, y) position of shape (2,); got {s.shape}")
-        return s
+        if s.shape not in ((2,), (4,)) or not np.all(np.isfinite(s)):
+            raise ValueError(f"state must be a finite (x, y) or (x, y, v_x, v_y) of shape (2,) or (4,); got {s.shape}")
+        return s[:2]
 
 
 def _clip_norm(v: np.ndarray, max_norm: float) -> np.ndarray:

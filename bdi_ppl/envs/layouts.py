@@ -91,6 +91,8 @@ class Layout:
     # the robot's execution error: the executed command is u + ε, ε ~ N(0, (σ0 + κ‖u‖)² I) (cm/step)
     execution_noise_std: float = 0.0  # σ0, speed-independent part
     execution_noise_scale: float = 0.0  # κ, signal-dependent part (per unit commanded speed)
+    # observation: the position (x, y), or with observe_velocity the position and the velocity (x, y, v_x, v_y)
+    observe_velocity: bool = False
 
     def __post_init__(self) -> None:
         if self.agent_shape not in ("disc", "rect"):
@@ -281,12 +283,12 @@ WALL_COMPLEX = Layout(
 )
 
 # Aperture-passing with inertia (issue 12, docs/envs.md "Calibrating the aperture task on BC"): the
-# geometry of section 3.5.1, an agent with first-order inertia α = 0.2 whose velocity is hidden
-# from the observation, demonstrated by an expert that sees the motion (EXPERT_CONFIGS). α was chosen
-# by BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.
+# geometry of section 3.5.1, an agent with first-order inertia α whose state (observed) is its position
+# and velocity, demonstrated by an expert that corrects the velocity (EXPERT_CONFIGS). α was chosen by
+# BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.
 APERTURE_V1 = replace(
-    APERTURE, name="aperture_v1", inertia_alpha=0.2,
-    notes="section 3.5.1 geometry with inertia α = 0.2 (hidden velocity), calibrated on BC (issue 12)")
+    APERTURE, name="aperture_v1", inertia_alpha=0.2, observe_velocity=True,
+    notes="section 3.5.1 geometry with inertia α = 0.2, state (x, y, v_x, v_y), calibrated on BC (issue 12)")
 
 LAYOUTS: dict[str, Layout] = {lay.name: lay for lay in (APERTURE, WALL_WIDE, WALL_COMPLEX, APERTURE_V1)}
 TASK_NAMES: tuple[str, ...] = tuple(LAYOUTS)

@@ -1,14 +1,16 @@
 """The 2-D clearance-limited task as a Gymnasium environment (sections 3.5.1 and 4.4.1).
 
-State (observation) ``s = (x, y)``: the agent centre in cm (float64). Action ``u = (u_x, u_y)``: the
+State (observation) ``s = (x, y)``: the agent centre in cm (float64); with ``layout.observe_velocity``
+``s = (x, y, v_x, v_y)``, the position and the velocity (cm/step). Action ``u = (u_x, u_y)``: the
 velocity command in cm/step, clipped to ``[−max_action, max_action]``. Dynamics, with first-order
 inertia ``α`` (``layout.inertia_alpha``; α = 1 means the command is executed exactly):
 
 .. math::
     v_{t+1} = v_t + α (u_t − v_t), \\qquad p_{t+1} = p_t + v_{t+1}.
 
-The velocity ``v`` is hidden simulator state (not observed), as in the thesis where the state is the
-position. A layout may add the robot's execution error: ``u`` is executed as ``u + ε``,
+Unless ``observe_velocity`` is set the velocity ``v`` is hidden simulator state, as in the thesis where
+the state is the position (with α = 1, ``v`` is the last command and the position is the whole state).
+A layout may add the robot's execution error: ``u`` is executed as ``u + ε``,
 ``ε ~ N(0, (σ0 + κ‖u‖)² I)`` (``execution_noise_std`` σ0, ``execution_noise_scale`` κ; default 0), drawn
 from the env's generator, so an episode is reproducible from its reset seed. Each step is swept exactly
 against the walls (``Layout.sweep``); the episode ends on
@@ -66,9 +68,11 @@ class ClearanceTaskEnv(gym.Env):
                              f"got {render_mode!r}")
         self.render_mode = render_mode
         b = self.layout.bounds
-        self.observation_space = spaces.Box(
-            low=np.array([b.xmin, b.ymin]), high=np.array([b.xmax, b.ymax]), dtype=np.float64)
         m = self.layout.max_action
+        low, high = [b.xmin, b.ymin], [b.xmax, b.ymax]
+        if self.layout.observe_velocity:  # |v_i| ≤ max_action: v is a convex mix of clipped commands
+            low, high = low + [-m, -m], high + [m, m]
+        self.observation_space = spaces.Box(low=np.array(low), high=np.array(high), dtype=np.float64)
         self.action_space = spaces.Box(low=-m, high=m, shape=(2,), dtype=np.float64)
         self._pos = np.array(self.layout.start, dtype=np.float64)
         self._vel = np.zeros(2)
@@ -99,7 +103,7 @@ class ClearanceTaskEnv(gym.Env):
             raise ValueError(f"start position {pos.tolist()} is in contact with a wall or out of bounds")
         self._pos, self._vel, self._steps, self._termination = pos, np.zeros(2), 0, None
         self._trace = [pos.copy()]
-        return self._pos.copy(), self._info()
+        return self._obs(), self._info()
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._termination is not None:
@@ -139,7 +143,7 @@ class ClearanceTaskEnv(gym.Env):
         info = self._info()
         info["applied_action"] = u
         info["executed_action"] = executed
-        return self._pos.copy(), reward, terminated, truncated, info
+        return self._obs(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: the layout and this episode's path so far as an ``[H, W, 3]`` uint8 image."""
@@ -174,9 +178,12 @@ class ClearanceTaskEnv(gym.Env):
             raise ValueError(f"state['termination'] must be None or one of {TERMINATIONS}; got {term!r}")
         self._pos, self._vel, self._steps, self._termination = pos, vel, int(state["step"]), term
         self._trace = [pos.copy()]
-        return self._pos.copy()
+        return self._obs()
 
     # ------------------------------------------------------------------ helpers
+    def _obs(self) -> np.ndarray:
+        return np.r_[self._pos, self._vel] if self.layout.observe_velocity else self._pos.copy()
+
     @property
     def position(self) -> np.ndarray:
         return self._pos.copy()

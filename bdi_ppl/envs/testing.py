@@ -61,7 +61,7 @@ class TaskEnvContract:
     def test_spaces_and_dtypes(self) -> None:
         env = self.make_env()
         obs, info = env.reset(seed=1)
-        assert obs.dtype == np.float64 and obs.shape == (2,)
+        assert obs.dtype == np.float64 and obs.shape == ((4,) if env.layout.observe_velocity else (2,))
         assert env.observation_space.dtype == np.float64 and env.action_space.shape == (2,)
         assert env.observation_space.contains(obs)
         assert info["termination"] is None and info["is_success"] is False
@@ -70,9 +70,9 @@ class TaskEnvContract:
         env = self.make_env()
         lay = env.layout
         obs, _ = env.reset(seed=3, options={"noise": "none"})
-        assert np.array_equal(obs, np.asarray(lay.start))
+        assert np.array_equal(obs[:2], np.asarray(lay.start)) and np.all(obs[2:] == 0)  # at rest
         for mode, half in (("train", lay.train_noise), ("test", lay.test_noise)):
-            starts = np.array([env.reset(seed=s, options={"noise": mode})[0] for s in range(30)])
+            starts = np.array([env.reset(seed=s, options={"noise": mode})[0][:2] for s in range(30)])
             assert np.all(np.abs(starts - np.asarray(lay.start)) <= half + 1e-12)
             if half > 0:
                 assert np.ptp(starts[:, 0]) > 0.5 * half
@@ -107,7 +107,7 @@ class TaskEnvContract:
         after = env.get_state()
         env.reset(seed=99)  # scramble
         obs = env.reset_to(snap)
-        assert np.array_equal(obs, snap["position"])
+        assert np.array_equal(obs[:2], snap["position"])
         second, _ = self._roll(env, acts[10:])
         assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second, strict=True))
         end = env.get_state()
@@ -144,8 +144,8 @@ class TaskEnvContract:
             if term or trunc:
                 break
         assert term and info["termination"] == "collision" and reward < 0
-        assert lay.clearance(obs)[0] < 1e-9  # stopped at the contact point
-        assert not lay.in_contact(obs - 1e-6 * direction / np.linalg.norm(direction))
+        assert lay.clearance(obs[:2])[0] < 1e-9  # stopped at the contact point
+        assert not lay.in_contact(obs[:2] - 1e-6 * direction / np.linalg.norm(direction))
 
     def test_leaving_the_task_space(self) -> None:
         env = self.make_env()

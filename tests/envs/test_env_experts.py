@@ -224,7 +224,7 @@ def test_oracle_gate_rescues_a_naive_robot(name: str) -> None:
         def reset(self, rng=None) -> None: ...
 
         def act(self, s: np.ndarray) -> np.ndarray:
-            d = np.asarray(env.layout.goal) - s
+            d = np.asarray(env.layout.goal) - s[:2]
             return ex.config.fast_speed * d / np.linalg.norm(d)
 
         def predict(self, states):

@@ -31,8 +31,10 @@ def test_figure_script(quick_study, tmp_path, module, study):
             assert z["mean"].shape == (5, 2) and z["weights"].shape == (5,)  # every component, not one
             assert abs(z["weights"].sum() - 1.0) < 1e-6
     if module == "fig3_3":
-        assert data["uncertainty"].min() == 0.0 and data["uncertainty"].max() == 1.0
-        assert "precision" in data
+        u = data["uncertainty"]
+        assert np.nanmin(u) == 0.0 and np.nanmax(u) == 1.0  # normalised near the demonstrations
+        assert np.isnan(u).mean() > 0.5  # most of the grid is far from three demonstrations: greyed out
+        assert "precision" in data and data["precision_aperture_ratio"] > 0
     if module == "fig3_5" and study == "ch3_chi_sensitivity":
         assert set(data["sweep"]) == {"EnsembleDAgger", "DP-OnIL_UCB"}
 
@@ -74,14 +76,32 @@ def test_calibration_table(quick_study, tmp_path):
     out = tmp_path / "calibration.png"
     rows = calibration.main(argparse.Namespace(run_folder=str(quick_study("ch3_aperture_calibration")),
                                                out=str(out), expert_episodes=5))
-    assert [r["variant"] for r in rows] == ["inertia_alpha=1.0, velocity_gain=1.0",
-                                            "inertia_alpha=0.2, velocity_gain=1.0"]
+    assert [r["variant"] for r in rows] == ["inertia_alpha=1.0, observe_velocity=True, velocity_gain=1.0",
+                                            "inertia_alpha=0.2, observe_velocity=True, velocity_gain=1.0"]
     for r in rows:
         assert 0.0 <= r["autonomous_mean"] <= 1.0 and r["seeds"] == 1
         assert r["expert_success"] == 1.0  # the seeing expert handles both (5 episodes each)
         assert sum(r["terminations"].values()) == 3  # the final test's 3 episodes
+        assert len(r["curve"]) == 2 and r["test_distance"] >= 0  # iterations 0 and 1; iter0_demos saved
     table = out.with_suffix(".md").read_text()
-    assert "inertia_alpha=0.2, velocity_gain=1.0" in table and out.exists()
+    assert "inertia_alpha=0.2, observe_velocity=True, velocity_gain=1.0" in table and out.exists()
     with pytest.raises(ValueError, match="expert-episodes"):
         calibration.main(argparse.Namespace(run_folder=str(quick_study("ch3_aperture_calibration")),
                                             out=str(out), expert_episodes=0))
+
+
+def test_handovers_table(quick_study, tmp_path):
+    from paper_figures import handovers
+
+    out = tmp_path / "handovers.md"
+    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ch3_aperture")), out=str(out),
+                                             margin=1.0, far=1.0))
+    assert {r["label"] for r in rows} == {"DAgger", "EnsembleDAgger", "DP-OnIL_UCB"}
+    for r in rows:
+        assert 0.0 <= r["expert_share_near"] <= 1.0 and 0.0 <= r["expert_share_elsewhere"] <= 1.0
+        assert 0 <= r["failed_in_auto"] <= r["failed"] <= r["episodes"]
+        assert r["auto_steps"] > 0 and 0.0 <= r["auto_far_share"] <= 1.0  # measured against iter0_demos
+    assert "| DP-OnIL_UCB |" in out.read_text()
+    with pytest.raises(ValueError, match="on-policy"):
+        handovers.main(argparse.Namespace(run_folder=str(quick_study("ch4_wall_wide")), out=str(out),
+                                          margin=1.0, far=1.0))
