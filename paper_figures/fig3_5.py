@@ -1,6 +1,7 @@
 """Figure 3.5: (a) box plot of on-policy demonstration success and robot-autonomous success vs number of
 expert actions (Welch t-test markers against DP-OnIL_UCB); (b) for a χ sweep, both performances vs χ with
-the squared correlation r² between log10 χ and each performance.
+the squared correlation r² between log10 χ and each performance, and (``quantile_table``) the share of
+training states above each χ for each method: the quantile of that method's own risk the value means.
 
 >>> # python -m paper_figures.fig3_5 runs/ch3_aperture --out fig3_5.png
 """
@@ -33,14 +34,29 @@ def _chi_sweep(run: RunFolder) -> dict:
             continue
         method = run.by_label[label][0]["method"]
         for r in run.by_label[label]:
-            rec = out.setdefault(method, {"chi": [], "demo": [], "auto": []})
+            rec = out.setdefault(method, {"chi": [], "demo": [], "auto": [], "share": []})
             rec["chi"].append(float(m.group(1)))
             rec["demo"].append(r["onpolicy_success"])
             rec["auto"].append(r["autonomous_success"])
+            shares = [it["gate"]["share_above"] for it in r["iterations"] if it.get("gate")]
+            rec["share"].append(float(np.mean(shares)) if shares else float("nan"))
     for rec in out.values():
         lc = np.log10(rec["chi"])
         rec["r2_demo"], rec["r2_auto"] = r_squared(lc, rec["demo"]), r_squared(lc, rec["auto"])
     return out
+
+
+def quantile_table(sweep: dict) -> str:
+    """Markdown: per method and fixed χ, the mean share of the training states whose risk exceeds χ
+    (over seeds and iterations), i.e. which quantile of each method's own risk a χ value means."""
+    chis = sorted({c for rec in sweep.values() for c in rec["chi"]})
+    lines = ["| method | " + " | ".join(f"χ = {c:g}" for c in chis) + " |", "|---|" + "---|" * len(chis)]
+    for method, rec in sweep.items():
+        chi, share = np.asarray(rec["chi"]), np.asarray(rec["share"], float)
+        cells = [f"{100 * np.nanmean(share[chi == c]):.1f} %" if np.any(chi == c) and np.isfinite(
+            share[chi == c]).any() else "—" for c in chis]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def main(args) -> dict:
@@ -60,6 +76,8 @@ def main(args) -> dict:
             a.legend(fontsize=7)
         fig.suptitle("Figure 3.5 (b)")
         data["sweep"] = sweep
+        data["quantiles"] = quantile_table(sweep)
+        print(data["quantiles"])
         data["path"] = save(fig, run, "fig3_5b", args.out)
         return data
     ref = run.find("DP-OnIL_UCB")

@@ -69,12 +69,18 @@ class ThresholdGate:
         self.fixed = chi is not None
         self.chi: float | None = None if chi is None else float(chi)
         self.last_risk: float = float("nan")
+        self.calibration: dict[str, float] = {}
 
     def calibrate(self, states: np.ndarray) -> ThresholdGate:
-        """Set ``χ`` to the ``quantile`` of ``Risk`` over ``states [N, Q]`` (no-op if ``χ`` is fixed)."""
+        """Set ``χ`` to the ``quantile`` of ``Risk`` over ``states [N, Q]`` (a fixed ``χ`` stays) and
+        record where ``χ`` lies in that distribution (:attr:`calibration`: ``chi``, the share of the
+        states above it, and the risk's 50 / 80 / 95 % quantiles, all in the risk model's units)."""
+        r = np.asarray(self.risk_model.risk(_states("states", states)), dtype=np.float64)
         if not self.fixed:
-            r = np.asarray(self.risk_model.risk(_states("states", states)), dtype=np.float64)
             self.chi = float(np.quantile(r, self.quantile))
+        q50, q80, q95 = np.quantile(r, [0.5, 0.8, 0.95])
+        self.calibration = {"chi": float(self.chi), "share_above": float(np.mean(r > self.chi)),
+                            "risk_q50": float(q50), "risk_q80": float(q80), "risk_q95": float(q95)}
         return self
 
     def reset(self) -> None:

@@ -77,10 +77,11 @@ class OnPolicyIteration:
     cumulative_expert_actions: int = 0
     fit_seconds: float = float("nan")
     test: EvalResult | None = None
+    gate: dict[str, float] | None = None  # a threshold gate's χ and its place among the training risks
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "iteration": self.iteration, "episodes": self.episodes, "successes": self.successes,
+            "iteration": self.iteration, "episodes": self.episodes, "successes": self.successes, "gate": self.gate,
             "demo_success": self.successes / self.episodes if self.episodes else float("nan"),
             "interventions": self.interventions, "expert_pairs": self.expert_pairs,
             "cumulative_expert_actions": self.cumulative_expert_actions, "fit_seconds": self.fit_seconds,
@@ -159,7 +160,7 @@ def run_onpolicy_loop(
     for k in range(1, config.num_iterations + 1):
         gate = method.gate(k, policy, demos, expert, rng_gate)
         meta = Intervention(env, policy, expert, gate, rng_ep)
-        rec = OnPolicyIteration(k)
+        rec = OnPolicyIteration(k, gate=dict(getattr(gate, "calibration", {})) or None)
         new: list[Demonstrations] = []
         episodes: list[Demonstrations] = []
         while rec.expert_pairs < config.pairs_per_iteration and rec.episodes < config.max_episodes_per_iteration:

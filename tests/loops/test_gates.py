@@ -87,6 +87,14 @@ class TestThresholdGate(GateContract):
         assert gate.chi == 0.35
         assert sum(self.decisions(gate)) == 7
 
+    def test_calibration_records_where_chi_lies_among_the_training_risks(self):
+        """A fixed χ maps to a share of the training states (in the risk's own units)."""
+        fixed = ThresholdGate(FirstCoordRisk(), chi=0.35).calibrate(STATES).calibration
+        assert fixed["chi"] == 0.35 and fixed["share_above"] == pytest.approx(7 / 11)
+        assert fixed["risk_q50"] == pytest.approx(0.5) and fixed["risk_q95"] == pytest.approx(0.95)
+        auto = self.make().calibration
+        assert auto["chi"] == pytest.approx(auto["risk_q80"]) and auto["share_above"] == pytest.approx(2 / 11)
+
     def test_quantile_argument_and_uncalibrated_use(self):
         gate = ThresholdGate(FirstCoordRisk(), quantile=0.5).calibrate(np.array([[1.0], [2.0], [10.0], [3.0]]))
         assert gate.chi == pytest.approx(2.5)

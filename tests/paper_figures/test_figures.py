@@ -37,6 +37,11 @@ def test_figure_script(quick_study, tmp_path, module, study):
         assert "precision" in data and data["precision_aperture_ratio"] > 0
     if module == "fig3_5" and study == "ch3_chi_sensitivity":
         assert set(data["sweep"]) == {"EnsembleDAgger", "DP-OnIL_UCB"}
+        for rec in data["sweep"].values():  # a larger fixed χ leaves fewer training states above it
+            lo, hi = (np.mean([s for c, s in zip(rec["chi"], rec["share"], strict=True) if c == v])
+                      for v in (1e-5, 1e-3))
+            assert 0.0 <= hi <= lo <= 1.0
+        assert "χ = 1e-05" in data["quantiles"] and "| DP-OnIL_UCB |" in data["quantiles"]
 
 
 def test_mixture_density_integrates_to_one():
