@@ -114,8 +114,8 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
                                  align_tol=0.2, goal_gain=0.3, noise_scale=0.1, max_deviation=0.5,
                                  min_clearance=0.1),
 }
-# the inertial aperture task: the same demonstrator, seeing the motion (dead-beat velocity tracking)
-EXPERT_CONFIGS["aperture_v1"] = replace(EXPERT_CONFIGS["aperture"], velocity_gain=1.0)
+# the aperture task with inertia and an observed velocity: the same demonstrator
+EXPERT_CONFIGS["aperture_v1"] = EXPERT_CONFIGS["aperture"]
 
 ROUTE_CHOICES = ("alternate", "random")
 

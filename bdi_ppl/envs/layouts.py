@@ -283,12 +283,12 @@ WALL_COMPLEX = Layout(
 )
 
 # Aperture-passing with inertia (issue 12, docs/envs.md "Calibrating the aperture task on BC"): the
-# geometry of section 3.5.1, an agent with first-order inertia α whose state (observed) is its position
-# and velocity, demonstrated by an expert that corrects the velocity (EXPERT_CONFIGS). α was chosen by
-# BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.
+# geometry of section 3.5.1 with the wall tasks' inertia α = 0.5, and the state the learners observe is
+# the agent's whole state, position and velocity. Chosen by BC's robot-autonomous success alone
+# (thesis 21 %), with the expert (the aperture task's, unchanged) still ≥ 99 % successful.
 APERTURE_V1 = replace(
-    APERTURE, name="aperture_v1", inertia_alpha=0.2, observe_velocity=True,
-    notes="section 3.5.1 geometry with inertia α = 0.2, state (x, y, v_x, v_y), calibrated on BC (issue 12)")
+    APERTURE, name="aperture_v1", inertia_alpha=0.5, observe_velocity=True,
+    notes="section 3.5.1 geometry, inertia α = 0.5, state (x, y, v_x, v_y); calibrated on BC (issue 12)")
 
 LAYOUTS: dict[str, Layout] = {lay.name: lay for lay in (APERTURE, WALL_WIDE, WALL_COMPLEX, APERTURE_V1)}
 TASK_NAMES: tuple[str, ...] = tuple(LAYOUTS)
