@@ -58,7 +58,9 @@ def main(args) -> dict:
                 im = a.pcolormesh(xs, ys, np.ma.masked_invalid(data[key]), shading="auto", cmap="viridis")
                 a.set_facecolor("0.85")
                 fig.colorbar(im, ax=a, fraction=0.046)
-            a.set_title(f"normalised {key}" + (f" (≤ {NEAR:g} cm of the demos)" if near is not None else ""))
+            rest = "demo_states" in maps and maps["demo_states"].shape[1] > 2  # the grid's velocity is 0
+            a.set_title(f"normalised {key}" + (f" (≤ {NEAR:g} cm of the demos)" if near is not None else "")
+                        + (", at rest" if rest else ""), fontsize=9)
             draw_layout(a, run.cfg["task"])
         if "demo_precision" in maps:
             from bdi_ppl.envs import get_layout
