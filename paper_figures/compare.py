@@ -57,7 +57,8 @@ def main(args) -> dict:
         table += f"\n\nThesis: {thesis['summary']}."
     print(table)
     if args.out:
-        Path(args.out).write_text(table + "\n")
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(table + "\n")
     data["table"] = table
     return data
 

@@ -2,9 +2,10 @@
 trajectories of DAgger, EnsembleDAgger and DP-OnIL with expert (red) / auto (blue) mode.
 
 The maps are drawn where the estimators were trained: each is normalised over the grid cells within
-``NEAR`` cm of a demonstrated state (min–max there, clipped outside) and the cells farther away are
-greyed out, because both networks extrapolate freely off the data (a min–max over the whole grid lets
-an extrapolated corner set the colour scale). The returned ``precision_aperture_ratio`` is the mean
+``NEAR`` cm of a demonstrated state (between its 2 % and 98 % quantiles there, clipped beyond) and
+the cells farther away are greyed out, because both networks extrapolate freely off the data (a
+min–max over the whole grid lets an extrapolated corner set the colour scale). The returned
+``precision_aperture_ratio`` is the mean
 precision at demonstrated states within 1 cm of an aperture over that at the other demonstrated states.
 
 >>> # python -m paper_figures.fig3_3 runs/ch3_aperture --out fig3_3.png
@@ -24,12 +25,13 @@ NEAR = 1.0  # cm: grid cells farther than this from every demonstrated state are
 
 
 def near_normalised(values: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """``values`` min–max normalised over the cells ``near`` the data (clipped to [0, 1] elsewhere);
-    cells not ``near`` are NaN (drawn grey)."""
+    """``values`` normalised to [0, 1] between the 2 % and 98 % quantiles over the cells ``near`` the
+    data (so a few extreme cells do not set the scale; clipped beyond); cells not ``near`` are NaN
+    (drawn grey)."""
     values = np.asarray(values, float)
     if not near.any():
         return np.full_like(values, np.nan)
-    lo, hi = values[near].min(), values[near].max()
+    lo, hi = np.quantile(values[near], [0.02, 0.98])
     out = np.clip((values - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(values)
     return np.where(near, out, np.nan)
 
@@ -59,8 +61,8 @@ def main(args) -> dict:
                 a.set_facecolor("0.85")
                 fig.colorbar(im, ax=a, fraction=0.046)
             rest = "demo_states" in maps and maps["demo_states"].shape[1] > 2  # the grid's velocity is 0
-            a.set_title(f"normalised {key}" + (f" (≤ {NEAR:g} cm of the demos)" if near is not None else "")
-                        + (", at rest" if rest else ""), fontsize=9)
+            where = [f"≤ {NEAR:g} cm of the demos"] * (near is not None) + ["at rest"] * rest
+            a.set_title(f"normalised {key}" + (f"\n({', '.join(where)})" if where else ""), fontsize=9)
             draw_layout(a, run.cfg["task"])
         if "demo_precision" in maps:
             from bdi_ppl.envs import get_layout
