@@ -114,8 +114,9 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
                                  align_tol=0.2, goal_gain=0.3, noise_scale=0.1, max_deviation=0.5,
                                  min_clearance=0.1),
 }
-# the aperture task with inertia and an observed velocity: the same demonstrator
-EXPERT_CONFIGS["aperture_v1"] = EXPERT_CONFIGS["aperture"]
+# the aperture task with inertia and an observed velocity: the same demonstrator with its motor noise κ
+# chosen by BC's success alone (issue 12; docs/envs.md): less noise, more copycat failure of BC
+EXPERT_CONFIGS["aperture_v1"] = replace(EXPERT_CONFIGS["aperture"], noise_scale=0.07)
 
 ROUTE_CHOICES = ("alternate", "random")
 

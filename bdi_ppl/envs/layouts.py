@@ -284,8 +284,8 @@ WALL_COMPLEX = Layout(
 
 # Aperture-passing with inertia (issue 12, docs/envs.md "Calibrating the aperture task on BC"): the
 # geometry of section 3.5.1 with the wall tasks' inertia α = 0.5, and the state the learners observe is
-# the agent's whole state, position and velocity. Chosen by BC's robot-autonomous success alone
-# (thesis 21 %), with the expert (the aperture task's, unchanged) still ≥ 99 % successful.
+# the agent's whole state, position and velocity; its expert has motor noise κ = 0.07 (EXPERT_CONFIGS).
+# Chosen by BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.
 APERTURE_V1 = replace(
     APERTURE, name="aperture_v1", inertia_alpha=0.5, observe_velocity=True,
     notes="section 3.5.1 geometry, inertia α = 0.5, state (x, y, v_x, v_y); calibrated on BC (issue 12)")
