@@ -182,24 +182,39 @@ def _objective(model) -> float:
 def m_step(model, engine: LBFGSEngine | AdamEngine, steps: int | None = None) -> float:
     """One M-step on Ω' (the factors stay fixed): ``engine.run(steps)`` (L-BFGS iterations or Adam
     steps of :class:`ThesisELBO`). Safeguarded: if the objective ends lower (or not finite), the
-    hyperparameters are restored, so the bound never decreases across an M-step (likewise if a trial
-    point makes a factorisation fail).
+    hyperparameters are restored, so the bound never decreases across an M-step. If a trial point makes
+    a factorisation fail, the M-step starts again from its initial point with a 10× (then 100×) shorter
+    L-BFGS step, and is undone only if those fail too.
 
     :returns: the objective after the M-step.
     """
     steps = model.m_steps if steps is None else steps
     params = m_step_parameters(model)
     saved = [p.detach().clone() for p in params]
-    before = _objective(model)
-    try:
-        engine.run(steps)
-    except torch.linalg.LinAlgError:  # a trial point broke a factorisation: undo the M-step below
-        pass
-    after = _objective(model)
-    if not (after >= before):  # also catches NaN
+
+    def restore() -> None:
         with torch.no_grad():
             for p, v in zip(params, saved, strict=True):
                 p.copy_(v)
+
+    before = _objective(model)
+    base_lr = getattr(engine, "lr", None)
+    # a trial point that breaks a factorisation (e.g. a Nyström pivot block that is not positive definite
+    # at an extreme lengthscale) aborts the engine: start again from the saved point with a 10× and then a
+    # 100× shorter first step, instead of undoing the whole M-step (which stalls EM where it stands)
+    for scale in (1.0, 0.1, 0.01) if base_lr is not None else (1.0,):
+        if base_lr is not None:
+            engine.lr = base_lr * scale
+        try:
+            engine.run(steps)
+            break
+        except torch.linalg.LinAlgError:
+            restore()
+    if base_lr is not None:
+        engine.lr = base_lr
+    after = _objective(model)
+    if not (after >= before):  # also catches NaN
+        restore()
         after = before
     return after
 

@@ -214,7 +214,8 @@ def test_pivots_on_demand_equal_dense_pivots(monkeypatch):
 
 
 def test_m_step_survives_a_failing_factorisation(monkeypatch):
-    """A trial point that breaks a Cholesky factorisation undoes the M-step instead of ending the fit."""
+    """A trial point that breaks a Cholesky factorisation at every step length undoes the M-step instead
+    of ending the fit."""
     import bdi_ppl.inference.mhgp_em as em
 
     S, A = branches(40)
@@ -233,6 +234,34 @@ def test_m_step_survives_a_failing_factorisation(monkeypatch):
     monkeypatch.setattr(engine, "run", broken)
     assert m_step(m, engine) == objective
     assert all(torch.equal(a, p) for a, p in zip(before, em.m_step_parameters(m), strict=True))
+
+
+def test_m_step_retries_with_a_shorter_step_after_a_failing_trial_point(monkeypatch):
+    """If the first L-BFGS step breaks a factorisation, the M-step restarts from its initial point with a
+    10× shorter step (and then 100×) rather than being undone, so EM does not stall where it stands (the
+    failure that stopped UHGP-BDI's wall_complex fits after 4 loops at 14,464 nats; README)."""
+    import bdi_ppl.inference.mhgp_em as em
+
+    S, A = branches(40)
+    m = MHGP(2, seed=0).setup(S, A)
+    engine = make_engine(m)
+    e_step(m)
+    objective = _objective(m)
+    real, tried = engine.run, []
+
+    def fragile(steps):  # a long first step lands on a point where a factorisation fails
+        tried.append(engine.lr)
+        if engine.lr >= 1.0:
+            with torch.no_grad():
+                for p in em.m_step_parameters(m):
+                    p.sub_(20.0)
+            raise torch.linalg.LinAlgError("not positive-definite")
+        real(steps)
+
+    monkeypatch.setattr(engine, "run", fragile)
+    after = m_step(m, engine)
+    assert tried == [1.0, pytest.approx(0.1)] and engine.lr == 1.0
+    assert after > objective and after == pytest.approx(_objective(m), rel=1e-12)
 
 
 def test_weighted_pivots_follow_the_precisions():
