@@ -150,7 +150,10 @@ def test_sigkill_loses_only_running_pairs_and_a_rerun_completes_bit_for_bit(conf
 def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config_long, clean_long, tmp_path, sig):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "bdi_ppl.cli", "run", str(config_long), "--out", str(out), "--workers", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # a shell starts background jobs with SIGINT ignored and children inherit that (so would `bdi-ppl run`,
+    # which then rightly ignores Ctrl-C): give the child the default disposition, as a terminal would
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 240
     while not list(out.glob("results/*/seed*[0-9].json")) and time.time() < deadline:
         time.sleep(0.02)
