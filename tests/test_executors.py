@@ -37,10 +37,6 @@ max_epochs = 20
 max_epochs = 20
 """
 PAIRS = [(label, seed) for label in ("DAgger", "HG-DAgger") for seed in (0, 1, 2)]
-# more pairs for the interrupt test, so that a signal sent when the first pair is done still lands mid-study
-# on a busy machine (with 6 tiny pairs the study could finish before a starved test process sent it)
-CONFIG_LONG = CONFIG.replace("seeds = [0, 1, 2]", "seeds = [0, 1, 2, 3, 4, 5, 6, 7]")
-PAIRS_LONG = [(label, seed) for label in ("DAgger", "HG-DAgger") for seed in range(8)]
 TIMING = {"wall_seconds", "worker", "fit_seconds"}
 
 
@@ -67,21 +63,8 @@ def _numbers(d):
     return d
 
 
-@pytest.fixture(scope="module")
-def config_long(tmp_path_factory):
-    path = tmp_path_factory.mktemp("cfg_long") / "tiny.toml"
-    path.write_text(CONFIG_LONG)
-    return path
-
-
-@pytest.fixture(scope="module")
-def clean_long(config_long, tmp_path_factory):
-    return run_study(config_long, out=tmp_path_factory.mktemp("clean_long") / "run", workers=1, progress=False,
-                     print_table=False)
-
-
-def _assert_same_folder(a: Path, b: Path, pairs: list[tuple[str, int]] = PAIRS) -> None:
-    for label, seed in pairs:
+def _assert_same_folder(a: Path, b: Path) -> None:
+    for label, seed in PAIRS:
         ra, rb = result_path(a, label, seed), result_path(b, label, seed)
         assert _numbers(json.loads(ra.read_text())) == _numbers(json.loads(rb.read_text())), (label, seed)
         files_a = sorted(p.name for p in ra.with_suffix("").iterdir())
@@ -147,9 +130,9 @@ def test_sigkill_loses_only_running_pairs_and_a_rerun_completes_bit_for_bit(conf
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config_long, clean_long, tmp_path, sig):
+def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config, clean, tmp_path, sig):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "bdi_ppl.cli", "run", str(config_long), "--out", str(out), "--workers", "2"]
+    cmd = [sys.executable, "-m", "bdi_ppl.cli", "run", str(config), "--out", str(out), "--workers", "2"]
     # a shell starts background jobs with SIGINT ignored and children inherit that (so would `bdi-ppl run`,
     # which then rightly ignores Ctrl-C): give the child the default disposition, as a terminal would
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -161,9 +144,9 @@ def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config_long, cle
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "rerun to resume" in err
     assert not list(out.glob("results/*/*.running.json"))
-    assert 1 <= len(study_status(out).done) < len(PAIRS_LONG)
+    assert 1 <= len(study_status(out).done) < len(PAIRS)
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
-    _assert_same_folder(clean_long, out, PAIRS_LONG)
+    _assert_same_folder(clean, out)
 
 
 def test_a_failing_pair_is_recorded_and_does_not_stop_the_others(config, tmp_path, monkeypatch):
