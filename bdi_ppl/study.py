@@ -113,6 +113,12 @@ class StudyPlan:
     todo: list[tuple[dict[str, Any], int]]
 
 
+def _selects(name: str, label: str) -> bool:
+    """Whether ``--methods name`` picks the run ``label``: its exact label, or every sweep point of a method
+    (``"DART"`` picks ``"DART noise_scale=0.1"``, ``"DART noise_scale=0.2"``, ...)."""
+    return label == name or label.startswith(name + " ")
+
+
 def plan_study(
     config: str | Path,
     *,
@@ -133,7 +139,7 @@ def plan_study(
     folder = Path(out) if out is not None else Path("runs") / (cfg["name"] + ("-quick" if quick else ""))
     labels = [r["label"] for r in cfg["runs"]]
     for name in methods or []:
-        if name not in labels:
+        if not any(_selects(name, label) for label in labels):
             raise ValueError(f"methods: {name!r} is not in the config; known: {labels}")
     for s in seeds or []:
         if s not in cfg["seeds"]:
@@ -147,7 +153,7 @@ def plan_study(
     if stored is None:
         write_json(cfg_path, cfg)
         write_json(folder / "meta.json", _meta(cfg))
-    todo = [(run, seed) for run in cfg["runs"] if not methods or run["label"] in methods
+    todo = [(run, seed) for run in cfg["runs"] if not methods or any(_selects(m, run["label"]) for m in methods)
             for seed in cfg["seeds"] if not seeds or seed in seeds
             if not result_path(folder, run["label"], seed).exists()]
     return StudyPlan(cfg, folder, todo)

@@ -81,3 +81,14 @@ def test_bad_arguments_are_named(config, tmp_path):
     run_study(other, out=tmp_path / "r2", progress=False)
     with pytest.raises(ValueError, match="holds a different config"):
         run_study(config, out=tmp_path / "r2", progress=False)
+
+
+def test_methods_picks_every_sweep_point_of_a_method(config, tmp_path):
+    swept = tmp_path / "swept.toml"
+    swept.write_text(CONFIG + '[sweep]\nexpert = { speed_ratio = [2.0, 4.0] }\n')
+    plan = study.plan_study(swept, out=tmp_path / "r", methods=["DAgger"])
+    assert sorted({run["label"] for run, _ in plan.todo}) == ["DAgger speed_ratio=2.0", "DAgger speed_ratio=4.0"]
+    plan = study.plan_study(swept, out=tmp_path / "r", methods=["DAgger speed_ratio=4.0"])
+    assert [(run["label"], s) for run, s in plan.todo] == [("DAgger speed_ratio=4.0", 0), ("DAgger speed_ratio=4.0", 1)]
+    with pytest.raises(ValueError, match="methods: 'DAgg' is not in the config"):
+        study.plan_study(swept, out=tmp_path / "r2", methods=["DAgg"])
