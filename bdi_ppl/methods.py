@@ -145,7 +145,8 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
 # thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with these settings.
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
-           max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated")
+           max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
+           lengthscale_init=1.0, mu0_init=0.01)
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

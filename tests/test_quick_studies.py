@@ -11,7 +11,8 @@ from bdi_ppl.study import load_results
 from tests.conftest import EXPERIMENTS
 
 QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivity", "ch4_demonstrator_calibration",
-         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim"]
+         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim",
+         "tableC2_sensitivity"]
 
 
 @pytest.mark.parametrize("name", QUICK)

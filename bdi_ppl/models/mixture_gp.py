@@ -146,6 +146,10 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
     :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
         ``ScaleKernel``) at ``|max S − min S|`` (C.2.1); the default kernels always are.
+    :param lengthscale_init: the initial lengthscales are ``lengthscale_init · |max S − min S|`` (C.2.1: 1;
+        Table C.2 varies it ×0.1 / ×1 / ×10), for the kernels that are initialised (see ``init_lengthscales``).
+    :param mu0_init: the initial mean log-disturbance is ``μ0 = log(mu0_init · var(a*))`` (C.2.1: 0.01;
+        Table C.2 varies it 0.001 / 0.01 / 0.1; g is a log-variance, so the factor scales the variance).
     :param warm_start: where EM starts from: ``False`` (default) the thesis's initialisation (C.2.1;
         "cold"), ``True`` a *warm* start from a uni-modal fit (:meth:`warm_init`), ``"best"`` both, keeping
         the higher bound (``start_names`` / ``restart_bounds`` record each). When each helps, measured:
@@ -183,6 +187,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         select_min_resp: float = 0.1,
         min_component_mass: float = 1.0,
         init_lengthscales: bool = False,
+        lengthscale_init: float = 1.0,
+        mu0_init: float = 0.01,
         warm_start: bool | str = False,
         progress: bool = False,
     ) -> None:
@@ -221,6 +227,10 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
         self.select, self.select_k, self.min_component_mass = select, int(select_k), float(min_component_mass)
         self.init_lengthscales = bool(init_lengthscales)
+        for name, value in (("lengthscale_init", lengthscale_init), ("mu0_init", mu0_init)):
+            if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+        self.lengthscale_init, self.mu0_init = float(lengthscale_init), float(mu0_init)
         if warm_start not in (False, True, "best"):
             raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
         self.warm_start = warm_start
@@ -316,7 +326,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
-        ls0 = float(max(abs(S.max() - S.min()), 1e-6))
+        ls0 = self.lengthscale_init * float(max(abs(S.max() - S.min()), 1e-6))
         free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
         init_f = self._default_f or self.init_lengthscales
         init_g = self._default_g or self.init_lengthscales
@@ -330,7 +340,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
                     base.lengthscale = ls0
                 if scaled and free(k, "raw_outputscale"):
                     k.outputscale = os0
-        self._set_param("mu0", torch.log(0.01 * var_a))
+        self._set_param("mu0", torch.log(self.mu0_init * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
         self._set_param("noise", 0.01 * var_a, constraints.positive)
         self._init_factors(self.seed)

@@ -139,6 +139,24 @@ def test_bad_num_components(M):
         MHGP(M)
 
 
+def test_initialisation_factors_of_table_c2():
+    """C.2.1: lengthscales at |max S − min S|, μ0 = log(0.01 var(a*)); Table C.2 scales both."""
+    S, A = two_branches(20)
+    span, var_a = float(S.max() - S.min()), float(A.var())
+    for ls_factor, mu0_factor in [(1.0, 0.01), (0.1, 0.001), (10.0, 0.1)]:
+        m = MHGP(2, lengthscale_init=ls_factor, mu0_init=mu0_factor).setup(S, A)
+        for k in [*m.kernel_f, m.kernel_g]:
+            assert float(k.base_kernel.lengthscale) == pytest.approx(ls_factor * span)
+        assert float(m.mu0) == pytest.approx(np.log(mu0_factor * var_a))
+
+
+@pytest.mark.parametrize("name", ["lengthscale_init", "mu0_init"])
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), "1"])
+def test_bad_initialisation_factors(name, value):
+    with pytest.raises(ValueError, match=name):
+        MHGP(2, **{name: value})
+
+
 def test_unfitted_model_errors():
     with pytest.raises(RuntimeError, match="fit"):
         MHGP(2).elbo()
