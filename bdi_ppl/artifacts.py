@@ -76,9 +76,15 @@ class ArtifactSaver:
         return np.asarray(obs, float)
 
     def __call__(self, event: str, payload: dict[str, Any]) -> None:
-        if self.folder is None or event != "fit":
+        if self.folder is None or event not in ("fit", "failed"):
             return
-        k, policy = payload["iteration"], payload["policy"]
+        k = payload["iteration"]
+        if event == "failed":  # a learning failure: the iteration's successful demonstrations, no policy
+            if self.loop == "disturbance":
+                payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
+                np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])
+            return
+        policy = payload["policy"]
         if self.loop == "disturbance":
             payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
             np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])

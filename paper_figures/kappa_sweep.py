@@ -65,27 +65,35 @@ def main(args) -> list[dict[str, Any]]:
         final = np.array([r["final_demo_success"] for r in results], float)
         every = np.array([np.mean([it["demo_success"] for it in r["iterations"]]) for r in results], float)
         perf = np.array([r["test_performance"] for r in results], float)
+        done = ~np.isnan(perf)  # a learning failure has neither a final demonstration success nor a test
         near, away = injected_levels(run, spec["label"], args.margin)
         rows.append({"label": spec["label"], "method": spec["method"], "key": swept[0], "value": float(swept[1]),
-                     "seeds": len(results), "demo_final": float(final.mean()), "demo_all": float(every.mean()),
+                     "seeds": len(results), "learned": int(done.sum()),
+                     "demo_final": float(final[done].mean()) if done.any() else float("nan"),
+                     "demo_all": float(every.mean()),
                      "demo_all_std": float(every.std(ddof=1)) if len(every) > 1 else 0.0,
                      "learning_failures": int(sum(bool(r["learning_failure"]) for r in results)),
-                     "performance": float(perf.mean()), "performance_std": float(perf.std(ddof=1)) if len(perf) > 1
-                     else 0.0, "near_level": near, "away_level": away,
+                     "performance": float(perf[done].mean()) if done.any() else float("nan"),
+                     "performance_std": float(perf[done].std(ddof=1)) if done.sum() > 1 else 0.0,
+                     "near_level": near, "away_level": away,
                      "near_over_away": near / away if away > 0 else float("nan"),
                      "expert_success": experts[swept]["success"]})
     if not rows:
         raise ValueError(f"{run.path} has no finished results of a swept expert value")
     rows.sort(key=lambda r: (r["method"], r["value"]))
     key = rows[0]["key"]
-    lines = [f"| method | {key} | seeds | demo success % (final) | demo success % (all iterations) | "
-             f"learning failures | task performance % | injected ‖σ²‖ ≤ {args.margin:g} cm of an aperture | "
+    lines = [f"| method | {key} | seeds | demo success % (final; seeds that learned) | "
+             f"demo success % (all iterations) | learning failures | task performance % (seeds that learned) | "
+             f"injected ‖σ²‖ ≤ {args.margin:g} cm of an aperture | "
              f"elsewhere | near / elsewhere | expert success % ({args.expert_episodes} episodes) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['method']} | {r['value']:g} | {r['seeds']} | {100 * r['demo_final']:.1f} | "
+        learned = r["learned"] > 0
+        final = f"{100 * r['demo_final']:.1f}" if learned else "—"
+        perf = f"{100 * r['performance']:.1f} ± {100 * r['performance_std']:.1f}" if learned else "— (none learned)"
+        lines.append(f"| {r['method']} | {r['value']:g} | {r['seeds']} | {final} | "
                      f"{100 * r['demo_all']:.1f} ± {100 * r['demo_all_std']:.1f} | {r['learning_failures']} | "
-                     f"{100 * r['performance']:.1f} ± {100 * r['performance_std']:.1f} | {r['near_level']:.2e} | "
+                     f"{perf} | {r['near_level']:.2e} | "
                      f"{r['away_level']:.2e} | {r['near_over_away']:.2f} | {100 * r['expert_success']:.1f} |")
     table = "\n".join(lines) + "\n"
     md = Path(args.out).with_suffix(".md") if args.out else run.path / "figures" / "kappa_sweep.md"

@@ -176,7 +176,9 @@ def run_disturbance_loop(
 
     :param env: the (unwrapped) task env; it is wrapped for disturbance injection here.
     :param expert: the algorithmic demonstrator.
-    :param callback: called as ``callback("fit", {...})`` after every refit (the study saves artifacts).
+    :param callback: called as ``callback("fit", {...})`` after every refit (the study saves artifacts), and
+        as ``callback("failed", {"iteration", "new_demos", "injected_variance"})`` with the successful
+        demonstrations of an iteration that ends in a learning failure (if it has any).
     """
     rng_demo, rng_fit, rng_test, rng_final = spawn(seed, 4)
     result = DisturbanceResult()
@@ -195,6 +197,9 @@ def run_disturbance_loop(
         result.iterations.append(record)
         if failures > config.max_failures:
             result.learning_failure = True
+            if callback is not None and kept:  # what the failing iteration did demonstrate, under what level
+                callback("failed", {"iteration": k, "new_demos": Demonstrations.concatenate(kept),
+                                    "injected_variance": injected})
             break
         new = Demonstrations.concatenate(kept)
         demos = new if demos is None else demos.concat(new)

@@ -57,6 +57,29 @@ def test_more_than_five_failures_is_a_learning_failure(aperture):
     assert res.to_dict()["learning_failure"] is True
 
 
+def test_a_failing_iterations_demonstrations_reach_the_callback(aperture, tmp_path):
+    """The successful demonstrations of the iteration that ends in a learning failure, with their injected
+    level, are reported (event "failed") and saved by the study's ArtifactSaver; no policy is fitted on them."""
+    from bdi_ppl.artifacts import ArtifactSaver
+
+    env, expert = aperture
+    events = []
+    saver = ArtifactSaver(tmp_path, env, "disturbance")
+
+    def callback(event, payload):
+        events.append((event, payload["iteration"], payload["new_demos"].num_episodes))
+        saver(event, payload)
+
+    method, res = _run(env, expert, 0.04, k=3, per=8, tests=0, callback=callback)
+    k = len(res.iterations)
+    assert res.learning_failure and len(method.fits) == k - 1
+    it = res.iterations[-1]
+    assert it.failures == 6 and it.successes > 0, "this seed's failing iteration must have demonstrated something"
+    assert events == [*[("fit", j, 8) for j in range(1, k)], ("failed", k, it.successes)]
+    var = np.load(tmp_path / f"iter{k}_injected_variance.npy")
+    assert var.shape[0] == np.load(tmp_path / f"iter{k}_demos.npz")["states"].shape[0] and np.allclose(var, 0.04)
+
+
 def test_config_validation():
     with pytest.raises(ValueError, match="num_iterations"):
         DisturbanceLoopConfig(num_iterations=0)
