@@ -1,0 +1,268 @@
+"""The person as an :class:`~bdi_ppl.protocols.Expert`, and the hand-over of Figure 3.8.
+
+:class:`HumanExpert` has the scripted experts' interface (``reset(state)``, ``act(state)``,
+``would_intervene(state)``), so :func:`~bdi_ppl.loops.onpolicy.run_onpolicy_loop` and
+:func:`~bdi_ppl.loops.disturbance.run_disturbance_loop` run with a person unchanged. ``act`` shows the state
+in the window and waits for the person:
+
+* **A** synchronises: the hand's current position is registered to the agent's current position (the 2-D
+  version of snapping the end effector to the hand-held ring; the agent does not jump).
+* While **B** is held the agent follows the hand. Mouse (leader-following, chapter 3): the action is the
+  hand's displacement since the sync minus the agent's, ``a = clip(p_sync + (h − h_sync) − p, ±max_action)``,
+  so the hand's speed is the agent's speed. Keyboard / gamepad (velocity joystick, chapter 4):
+  ``a = stick · max_action``. Releasing B stops the agent (``act`` does not return, so no step is taken)
+  and the sync is lost: press A again.
+* In auto mode the robot's policy acts, one step per ``act`` while **Y** is held (``require_y``, the
+  thesis's safety button for verification runs). The agent is out of the person's hands, so the sync is
+  dropped; the next hand-over starts with A again.
+
+The mode comes from :class:`HandoverGate`, the on-policy loop's gate wrapped by :class:`HumanMethod`: the
+gate is asked once per step, in ``act`` (before the person acts, so the window shows the mode of the step
+being taken), and the loop's own query for that state gets the same answer. A switch auto → expert is the
+hand-over request: the window flashes red and :class:`~bdi_ppl.teleop.cue.ToneCue` sounds. Without a gate
+(expert demonstrations, disturbance injection) the person is always in control ("demonstrate").
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bdi_ppl.data import Demonstrations
+from bdi_ppl.envs.layouts import Layout
+from bdi_ppl.protocols import Expert, Gate, Policy
+from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted
+from bdi_ppl.teleop.window import Frame, TeleopWindow
+
+__all__ = ["HumanExpert", "HandoverGate", "HumanMethod", "StepInput"]
+
+FLASH_FRAMES = 20
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """What the person did at one step: the action ``label`` (cm/step), whether the person was in control
+    (``expert``), the time (s since the session started)."""
+
+    label: np.ndarray
+    expert: bool
+    time: float
+    step: int
+
+
+class HumanExpert:
+    """A person at the window, as an ``Expert`` (see the module docstring).
+
+    :param layout: the task geometry (for ``max_action``).
+    :param window: an opened :class:`~bdi_ppl.teleop.window.TeleopWindow`.
+    :param inputs: an opened :class:`~bdi_ppl.teleop.inputs.PygameInput`.
+    :param cue: the audible cue (``play()``); None for none.
+    :param fps: steps per second while the person drives (None: as fast as the input comes, for scripts).
+    :param require_y: in auto mode the robot moves only while Y is held.
+    :param idle_timeout_s: give up (:class:`~bdi_ppl.teleop.inputs.TeleopAborted`) after this long waiting
+        for the person within one step (None: wait; the person can close the window or press Escape).
+    :param demonstrator: the person's id, written into the recording.
+    """
+
+    def __init__(self, layout: Layout, window: TeleopWindow, inputs: PygameInput, *, cue: Any = None,
+                 fps: float | None = 20.0, require_y: bool = True, idle_timeout_s: float | None = None,
+                 demonstrator: str = "anonymous", clock: Callable[[], float] = time.monotonic) -> None:
+        if not isinstance(layout, Layout):
+            raise TypeError(f"layout must be a Layout; got {type(layout).__name__}")
+        if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+            raise ValueError(f"fps must be a number > 0 or None; got {fps!r}")
+        if idle_timeout_s is not None and not idle_timeout_s > 0:
+            raise ValueError(f"idle_timeout_s must be > 0 or None; got {idle_timeout_s!r}")
+        if not isinstance(demonstrator, str) or not demonstrator.strip():
+            raise ValueError(f"demonstrator must be a non-empty string; got {demonstrator!r}")
+        self.layout, self.window, self.inputs, self.cue = layout, window, inputs, cue
+        self.fps, self.require_y, self.idle_timeout_s = fps, require_y, idle_timeout_s
+        self.demonstrator, self.clock = demonstrator, clock
+        self.t0 = clock()
+        self.recorder: Any = None  # set by Recorder
+        self.mode = "demonstrate"
+        self.synced = False
+        self.steps = 0
+        self.episodes = 0
+        self.current_state: np.ndarray | None = None
+        self.last: StepInput | None = None
+        self._gate: HandoverGate | None = None
+        self._next_gate: HandoverGate | None = None
+        self._anchor: tuple[np.ndarray, np.ndarray] | None = None
+        self._b_held = False
+        self._flash = 0
+        self._trace: list[tuple[np.ndarray, bool]] = []
+        self._noise: np.ndarray | None = None
+        self._last_step_time = -np.inf
+        self._input: InputState | None = None
+
+    # ------------------------------------------------------------------ Expert protocol
+    def reset(self, state: np.ndarray) -> None:
+        """Start an episode at ``state``; a :class:`HandoverGate` reset just before makes it a hand-over
+        episode."""
+        s = self._check(state)
+        self._gate, self._next_gate = self._next_gate, None
+        self.mode = "demonstrate" if self._gate is None else "auto"
+        self.synced, self._anchor, self._flash, self.steps = False, None, 0, 0
+        self._trace, self._noise = [(s[:2].copy(), True)], None
+        self.episodes += 1
+        if self.recorder is not None:
+            self.recorder.begin_episode(handover=self._gate is not None)
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        """Show ``state``, wait until the person drives (or lets the robot run), return the action (cm/step)."""
+        s = self._check(state)
+        self.current_state = s
+        mode = self._mode_at(s)
+        if mode == "expert" and self.mode != "expert":  # the hand-over request
+            self._flash = FLASH_FRAMES
+            if self.cue is not None:
+                self.cue.play()
+        if mode == "auto" and self.mode != "auto":
+            self.synced, self._anchor = False, None
+        self.mode = mode
+        waited = self.clock()
+        while True:
+            inp = self.inputs.poll()
+            self._input = inp
+            just_synced = self._buttons(inp, s)
+            following = self.synced and "B" in inp.held
+            if mode == "auto":
+                ready = following or not self.require_y or "Y" in inp.held
+            else:
+                ready = following and not just_synced
+            self._draw(s, following)
+            if ready:
+                break
+            if self.idle_timeout_s is not None and self.clock() - waited > self.idle_timeout_s:
+                raise TeleopAborted(f"no input from the person for {self.idle_timeout_s:g} s")
+            self._pace()
+        a = self._action(s, inp) if following else np.zeros(2)
+        self._pace()
+        self._last_step_time = self.clock()
+        self.last = StepInput(a.copy(), mode != "auto", self._last_step_time - self.t0, self.steps)
+        self.steps += 1
+        return a
+
+    def would_intervene(self, state: np.ndarray) -> bool:
+        """HG-DAgger's human gating: the person takes over by synchronising and holding B."""
+        self._check(state)
+        return bool(self.synced and self._input is not None and "B" in self._input.held)
+
+    # ------------------------------------------------------------------ called by the Recorder
+    def observe(self, next_state: np.ndarray, executed: np.ndarray, step: StepInput) -> None:
+        """The step's outcome: extend the trace; the injected disturbance is executed − label."""
+        self._trace.append((np.asarray(next_state, dtype=np.float64)[:2].copy(), step.expert))
+        self._noise = (np.asarray(executed, dtype=np.float64) - step.label) if step.expert else None
+
+    def episode_end(self, final_state: np.ndarray, termination: str | None) -> None:
+        self._draw(np.asarray(final_state, dtype=np.float64), False, status=f"episode ended: {termination}")
+
+    # ------------------------------------------------------------------ internals
+    def _mode_at(self, s: np.ndarray) -> str:
+        if self._gate is None:
+            return "demonstrate"
+        return "expert" if self._gate.decide(s) else "auto"
+
+    def _buttons(self, inp: InputState, s: np.ndarray) -> bool:
+        """A syncs; releasing B drops the sync. Returns True if this poll synced."""
+        if self._b_held and "B" not in inp.held:
+            self.synced, self._anchor = False, None
+        self._b_held = "B" in inp.held
+        if "A" in inp.pressed:
+            if self.inputs.leader_following and inp.pointer is None:
+                return False  # the hand has not been seen yet
+            self.synced = True
+            self._anchor = (s[:2].copy(), None if inp.pointer is None else inp.pointer.copy())
+            return True
+        return False
+
+    def _action(self, s: np.ndarray, inp: InputState) -> np.ndarray:
+        m = self.layout.max_action
+        if self.inputs.leader_following:
+            p_sync, h_sync = self._anchor
+            target = p_sync + (inp.pointer - h_sync)
+            return np.clip(target - s[:2], -m, m)
+        return np.clip(inp.stick * m, -m, m)
+
+    def _draw(self, s: np.ndarray, following: bool, status: str | None = None) -> None:
+        hand = None
+        if following and self.inputs.leader_following and self._anchor is not None:
+            hand = self._anchor[0] + (self._input.pointer - self._anchor[1])
+        if status is None:
+            what = "following" if following else ("synced: hold B" if self.synced else "press A to sync")
+            if self.mode == "auto":
+                what = "robot running" if following or not self.require_y or "Y" in self._input.held else "hold Y"
+            noise = "" if self._noise is None else f"   injected noise |e| = {np.hypot(*self._noise):.2f} cm/step"
+            status = f"{self.demonstrator}   episode {self.episodes}  step {self.steps}   {what}{noise}"
+        self.window.draw(Frame(s[:2], self.mode, status, self._trace, hand, self._noise, self._flash > 0))
+        self._flash = max(self._flash - 1, 0)
+
+    def _pace(self) -> None:
+        if self.fps is None:
+            return
+        wait = self._last_step_time + 1.0 / self.fps - self.clock()
+        time.sleep(max(wait, 0.0) if wait > 0 else 0.002)
+
+    @staticmethod
+    def _check(state: np.ndarray) -> np.ndarray:
+        s = np.asarray(state, dtype=np.float64)
+        if s.ndim != 1 or s.shape[0] < 2 or not np.all(np.isfinite(s)):
+            raise ValueError(f"state must be a finite 1-D array starting with (x, y); got shape {s.shape}")
+        return s
+
+
+class HandoverGate:
+    """A gate whose decision the person's window knows before the person acts (see the module docstring).
+
+    ``decide(s)`` asks the wrapped gate (once) and remembers the answer; the loop's ``gate(s)`` for the same
+    state returns it. Any other attribute (a threshold gate's ``calibration``) is the wrapped gate's.
+    """
+
+    def __init__(self, gate: Gate, human: HumanExpert) -> None:
+        if not callable(gate):
+            raise TypeError(f"gate must be callable (state -> bool); got {type(gate).__name__}")
+        self.gate, self.human = gate, human
+        self._cached: tuple[np.ndarray, bool] | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("gate", "human", "_cached"):
+            raise AttributeError(name)
+        return getattr(self.gate, name)
+
+    def reset(self) -> None:
+        if callable(getattr(self.gate, "reset", None)):
+            self.gate.reset()
+        self._cached = None
+        self.human._next_gate = self
+
+    def decide(self, state: np.ndarray) -> bool:
+        s = np.asarray(state, dtype=np.float64)
+        mode = bool(self.gate(s))
+        self._cached = (s.copy(), mode)
+        return mode
+
+    def __call__(self, state: np.ndarray, *args: Any) -> bool:
+        c, self._cached = self._cached, None
+        if c is not None and np.array_equal(c[0], np.asarray(state, dtype=np.float64)):
+            return c[1]
+        return bool(self.gate(state, *args))
+
+
+class HumanMethod:
+    """An on-policy method whose gates are :class:`HandoverGate`\\ s bound to ``human``; fitting is the
+    wrapped method's."""
+
+    def __init__(self, method: Any, human: HumanExpert) -> None:
+        self.method, self.human = method, human
+
+    def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None, rng: np.random.Generator) -> Policy:
+        return self.method.fit(demos, robot_rollouts, rng)
+
+    def gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
+             rng: np.random.Generator) -> Gate:
+        return HandoverGate(self.method.gate(iteration, policy, demos, expert, rng), self.human)

@@ -1,0 +1,166 @@
+"""The pygame window of a 2-D task: walls, apertures, goal, the agent, its trace and the current mode.
+
+The view maps task centimetres to pixels (``px_per_cm``, y up in the task, down on screen) below a banner
+that names the mode and what the buttons do (Figure 3.8). A hand-over request (auto → expert) flashes a
+thick red border for ``flash_frames`` frames; under disturbance injection the injected noise ``ε`` of the
+last step is drawn as an orange arrow at the agent (scaled ×``noise_arrow_gain``), so the person sees the
+push act on the agent.
+
+Headless (CI, tests): ``SDL_VIDEODRIVER=dummy`` gives an off-screen surface; :meth:`TeleopWindow.screenshot`
+writes it as a PNG. With no video device at all :meth:`TeleopWindow.open` raises :class:`DisplayUnavailable`
+with what to do.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bdi_ppl.envs.layouts import Layout
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+__all__ = ["TeleopWindow", "DisplayUnavailable", "Frame", "MODE_COLORS"]
+
+BANNER_PX = 56
+MODE_COLORS = {"expert": (214, 39, 40), "auto": (31, 119, 180), "demonstrate": (44, 160, 44)}
+_HELP = {
+    "expert": "EXPERT MODE  -  A: sync   hold B: follow",
+    "auto": "AUTO MODE  -  hold Y: run the robot",
+    "demonstrate": "DEMONSTRATE  -  A: sync   hold B: follow",
+}
+
+
+class DisplayUnavailable(RuntimeError):
+    """No video device: the window cannot open."""
+
+
+@dataclass
+class Frame:
+    """What one frame shows. Positions in cm; ``mode`` is ``"expert"``, ``"auto"`` or ``"demonstrate"``."""
+
+    position: np.ndarray
+    mode: str = "demonstrate"
+    status: str = ""
+    trace: Sequence[tuple[np.ndarray, bool]] = field(default_factory=list)  # (position, expert_mode) per step
+    hand: np.ndarray | None = None  # the leader-following target (cm), when following
+    noise: np.ndarray | None = None  # the injected disturbance ε of the last step (cm/step)
+    flash: bool = False
+
+
+class TeleopWindow:
+    """A window for ``layout``. :param px_per_cm: the scale. :param flash_frames: frames a hand-over cue lasts."""
+
+    def __init__(self, layout: Layout, *, px_per_cm: float = 25.0, title: str | None = None,
+                 noise_arrow_gain: float = 5.0) -> None:
+        if not isinstance(layout, Layout):
+            raise TypeError(f"layout must be a Layout; got {type(layout).__name__}")
+        if not (isinstance(px_per_cm, (int, float)) and np.isfinite(px_per_cm) and px_per_cm > 0):
+            raise ValueError(f"px_per_cm must be a finite number > 0; got {px_per_cm!r}")
+        self.layout, self.px_per_cm, self.noise_arrow_gain = layout, float(px_per_cm), float(noise_arrow_gain)
+        self.title = title or f"bdi_ppl teleop: {layout.name}"
+        b = layout.bounds
+        self.size = (int(round(b.size[0] * px_per_cm)), int(round(b.size[1] * px_per_cm)) + BANNER_PX)
+        self.surface = None
+        self._font = None
+
+    # ------------------------------------------------------------------ life cycle
+    def open(self) -> TeleopWindow:
+        import pygame
+
+        try:
+            pygame.display.init()
+            pygame.font.init()
+            self.surface = pygame.display.set_mode(self.size)
+        except pygame.error as e:
+            raise DisplayUnavailable(
+                f"no display to open the teleoperation window on ({e}); run on a machine with a screen, or set "
+                "SDL_VIDEODRIVER=dummy to run headless with scripted input (--input scripted)") from e
+        pygame.display.set_caption(self.title)
+        self._font = pygame.font.Font(None, 22)
+        return self
+
+    def close(self) -> None:
+        import pygame
+
+        if self.surface is not None:
+            pygame.display.quit()
+        self.surface = None
+
+    # ------------------------------------------------------------------ coordinates
+    def to_px(self, p: Sequence[float]) -> tuple[int, int]:
+        """Task cm → window pixel."""
+        b = self.layout.bounds
+        return (int(round((p[0] - b.xmin) * self.px_per_cm)),
+                int(round(BANNER_PX + (b.ymax - p[1]) * self.px_per_cm)))
+
+    def to_cm(self, px: Sequence[float]) -> np.ndarray:
+        """Window pixel → task cm."""
+        b = self.layout.bounds
+        return np.array([b.xmin + px[0] / self.px_per_cm, b.ymax - (px[1] - BANNER_PX) / self.px_per_cm])
+
+    def _rect(self, box) -> tuple[int, int, int, int]:
+        x0, y0 = self.to_px((box.xmin, box.ymax))
+        x1, y1 = self.to_px((box.xmax, box.ymin))
+        return (x0, y0, max(x1 - x0, 1), max(y1 - y0, 1))
+
+    # ------------------------------------------------------------------ drawing
+    def draw(self, frame: Frame) -> None:
+        """Draw ``frame`` and flip the display."""
+        import pygame
+
+        if self.surface is None:
+            raise RuntimeError("call open() before draw()")
+        s, lay, k = self.surface, self.layout, self.px_per_cm
+        s.fill((255, 255, 255))
+        for a in lay.apertures:
+            pygame.draw.rect(s, (250, 236, 170), self._rect(a.box))
+        for w in lay.walls:
+            pygame.draw.rect(s, (140, 140, 140), self._rect(w))
+        pygame.draw.rect(s, (0, 0, 0), self._rect(lay.bounds), 2)
+        pygame.draw.circle(s, (240, 170, 170), self.to_px(lay.goal), max(int(lay.goal_radius * k), 2))
+        sx, sy = self.to_px(lay.start)
+        pygame.draw.line(s, (0, 0, 0), (sx - 6, sy - 6), (sx + 6, sy + 6), 2)
+        pygame.draw.line(s, (0, 0, 0), (sx - 6, sy + 6), (sx + 6, sy - 6), 2)
+        for i in range(1, len(frame.trace)):
+            (p0, _), (p1, m) = frame.trace[i - 1], frame.trace[i]
+            col = MODE_COLORS["expert"] if m else MODE_COLORS["auto"]
+            pygame.draw.line(s, col, self.to_px(p0), self.to_px(p1), 2)
+        pos = np.asarray(frame.position, dtype=np.float64)[:2]
+        if lay.agent_shape == "disc":
+            pygame.draw.circle(s, (0, 0, 0), self.to_px(pos), max(int(round(lay.radius * k)), 2), 2)
+        else:
+            hx, hy = lay.half_extents
+            x0, y0 = self.to_px((pos[0] - hx, pos[1] + hy))
+            pygame.draw.rect(s, (0, 0, 0), (x0, y0, int(round(2 * hx * k)), int(round(2 * hy * k))), 2)
+        if frame.hand is not None:
+            hx_, hy_ = self.to_px(frame.hand)
+            pygame.draw.circle(s, (44, 160, 44), (hx_, hy_), 5, 1)
+            pygame.draw.line(s, (44, 160, 44), self.to_px(pos), (hx_, hy_), 1)
+        if frame.noise is not None and np.any(frame.noise != 0):
+            tip = pos + self.noise_arrow_gain * np.asarray(frame.noise, dtype=np.float64)[:2]
+            pygame.draw.line(s, (255, 127, 14), self.to_px(pos), self.to_px(tip), 3)
+            pygame.draw.circle(s, (255, 127, 14), self.to_px(tip), 3)
+        colour = MODE_COLORS.get(frame.mode, (0, 0, 0))
+        pygame.draw.rect(s, colour, (0, 0, self.size[0], BANNER_PX))
+        text = _HELP.get(frame.mode, frame.mode)
+        s.blit(self._font.render(text, True, (255, 255, 255)), (8, 6))
+        s.blit(self._font.render(frame.status, True, (255, 255, 255)), (8, 30))
+        if frame.flash:
+            pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), 10)
+        pygame.display.flip()
+
+    def screenshot(self, path: str | Path) -> Path:
+        """Write the current frame as a PNG."""
+        import pygame
+
+        if self.surface is None:
+            raise RuntimeError("call open() before screenshot()")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pygame.image.save(self.surface, str(path))
+        return path
