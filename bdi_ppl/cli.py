@@ -1,4 +1,4 @@
-"""``bdi-ppl``: the command line (demo, run, status, figures, bench, diagnose).
+"""``bdi-ppl``: the command line (demo, run, status, figures, bench, diagnose, teleop, replay).
 
 A user error (a missing config or run folder, malformed TOML, an unknown method, key or seed) prints one
 line, ``bdi-ppl: error: ...``, and exits with status 2, as argparse does; ``--debug`` shows the traceback.
@@ -144,6 +144,52 @@ def _diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _teleop(args: argparse.Namespace) -> int:
+    from bdi_ppl.config import parse_overrides
+
+    if importlib.util.find_spec("pygame") is None or importlib.util.find_spec("minari") is None:
+        raise UserError("teleop needs pygame and minari: pip install 'bdi_ppl[teleop]'")
+    from bdi_ppl.teleop.inputs import DeviceUnavailable
+    from bdi_ppl.teleop.session import SessionStopped, run_teleop
+    from bdi_ppl.teleop.window import DisplayUnavailable
+
+    sets = _user_errors(parse_overrides, args.set)
+    bad = sorted(set(sets) - {"loop_config", "hyperparameters"})
+    if bad:
+        raise UserError(f"--set: unknown section(s) {bad}; use loop_config.KEY=VALUE or hyperparameters.KEY=VALUE")
+    try:
+        outcome = run_teleop(args.task, args.loop, args.method, args.out, demonstrator=args.demonstrator,
+                             input_kind=args.input, practice=args.practice, seed=args.seed, fps=args.fps,
+                             require_y=not args.no_y, idle_timeout_s=args.idle_timeout,
+                             loop_options=sets.get("loop_config"), hyperparameters=sets.get("hyperparameters"),
+                             export_minari=not args.no_minari)
+    except (DisplayUnavailable, DeviceUnavailable, ValueError, TypeError) as e:
+        raise UserError(str(e)) from e
+    except SessionStopped as e:
+        print(f"bdi-ppl: {e}", file=sys.stderr)
+        return 1
+    print(outcome.recording)
+    if outcome.minari is not None:
+        print(outcome.minari)
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from bdi_ppl.teleop.replay import draw_recording, episode_table, load_recording
+
+    demos = _user_errors(load_recording, args.file)
+    print(episode_table(demos))
+    print(_user_errors(draw_recording, demos, args.out or _replay_default(args.file)))
+    return 0
+
+
+def _replay_default(file: str) -> str:
+    from pathlib import Path
+
+    p = Path(file)
+    return str(p.with_suffix(".png")) if p.suffix == ".npz" else str(p.resolve().parent / f"{p.name}.png")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bdi_ppl.executors import BACKENDS  # light: no torch at import
 
@@ -204,6 +250,35 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--no-progress", action="store_true", help="hide NUTS's progress bars")
     dg.add_argument("--out", default="runs/diagnose", help="report folder (default: runs/diagnose)")
     dg.set_defaults(func=_diagnose)
+
+    t = sub.add_parser("teleop", help="a human study on a 2-D task: the person demonstrates in a window, the loop "
+                                      "hands over to them; every episode is recorded (needs the teleop extra)")
+    t.add_argument("--task", default="aperture", help="a 2-D task: aperture, aperture_v1, wall_wide, wall_complex")
+    t.add_argument("--loop", default="onpolicy", choices=("onpolicy", "disturbance"),
+                   help="which loop (default onpolicy)")
+    t.add_argument("--method", default="DP-OnIL_UCB", help="a method of that loop (default DP-OnIL_UCB)")
+    t.add_argument("--out", default="runs/teleop", help="run folder (default runs/teleop)")
+    t.add_argument("--demonstrator", default="anonymous", help="the person's id, written into the recording")
+    t.add_argument("--input", default="mouse", choices=("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad"),
+                   help="mouse: leader-following; keyboard / gamepad: velocity joystick; scripted: a simulated "
+                        "person (the waypoint expert) posts the events, for trying it headless")
+    t.add_argument("--practice", action="store_true",
+                   help="first practise, low to high risk, 5 successes in a row each")
+    t.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    t.add_argument("--fps", type=float, default=20.0, help="steps per second while the person drives (default 20)")
+    t.add_argument("--no-y", action="store_true", help="in auto mode let the robot run without holding Y")
+    t.add_argument("--idle-timeout", type=float, default=None, help="stop after this many seconds without input")
+    t.add_argument("--no-minari", action="store_true", help="do not export the recording as a Minari dataset")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="loop_config.KEY=VALUE (e.g. loop_config.num_iterations=2) or hyperparameters.KEY=VALUE")
+    t.set_defaults(func=_teleop)
+
+    rp = sub.add_parser("replay", help="draw a teleop recording (.npz or Minari dataset) as a PNG, "
+                                       "with an episode table")
+    rp.add_argument("file", help="a recording.npz, a Minari dataset folder, or a dataset id under "
+                                 "$MINARI_DATASETS_PATH")
+    rp.add_argument("--out", default=None, help="PNG path (default: FILE with .png)")
+    rp.set_defaults(func=_replay)
     return p
 
 

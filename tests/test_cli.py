@@ -10,7 +10,7 @@ import pytest
 from bdi_ppl.cli import build_parser
 
 
-@pytest.mark.parametrize("sub", ["demo", "run", "status", "figures", "bench"])
+@pytest.mark.parametrize("sub", ["demo", "run", "status", "figures", "bench", "teleop", "replay"])
 def test_every_subcommand_has_help(sub, capsys):
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args([sub, "--help"])

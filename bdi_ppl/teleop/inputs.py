@@ -14,8 +14,9 @@ Y  robot   ``y`` (held)                right button (held)   button 3 (held)
 =========  ==========================  ====================  ==================
 
 The joystick is the arrow keys (Shift held: ×0.25, for slow careful motion) or the gamepad's left stick
-(axes 0, 1; dead zone 0.1). Closing the window or Escape raises :class:`TeleopAborted`; a gamepad unplugged
-mid-run (``JOYDEVICEREMOVED``) raises :class:`DeviceLost` — the session saves the episode so far either way.
+(axes 0, 1; dead zone 0.1, rescaled so that ``|stick| = (|axis| − 0.1) / 0.9`` beyond it). Closing the
+window or Escape raises :class:`TeleopAborted`; a gamepad unplugged mid-run (``JOYDEVICEREMOVED``) raises
+:class:`DeviceLost` — the session saves the episode so far either way.
 """
 
 from __future__ import annotations
@@ -132,8 +133,8 @@ class PygameInput:
             n = padmap[e.button]
             self._press(n, e.type == pygame.JOYBUTTONDOWN, pressed, hold=n != "A")
         elif e.type == pygame.JOYAXISMOTION and e.axis in (0, 1):
-            v = float(np.clip(e.value, -1.0, 1.0))
-            self._axes[e.axis] = 0.0 if abs(v) < DEAD_ZONE else v
+            v = float(np.clip(e.value, -1.0, 1.0))  # the dead zone rescaled away: small speeds stay reachable
+            self._axes[e.axis] = 0.0 if abs(v) < DEAD_ZONE else np.sign(v) * (abs(v) - DEAD_ZONE) / (1 - DEAD_ZONE)
 
     def _press(self, name: str, down: bool, pressed: set[str], *, hold: bool) -> None:
         if down:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from bdi_ppl.envs.experts import WaypointExpert
+from bdi_ppl.teleop.inputs import DEAD_ZONE
 
 __all__ = ["ScriptedPerson"]
 
@@ -70,6 +71,7 @@ class ScriptedPerson:
             self._post(pygame.MOUSEMOTION, pos=self._hand_px, rel=(0, 0), buttons=(1, 0, 0))
         else:
             v = np.clip(self._a / m, -1.0, 1.0)
+            v = np.where(v == 0, 0.0, np.sign(v) * (DEAD_ZONE + np.abs(v) * (1 - DEAD_ZONE)))  # past the dead zone
             self._post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=0, value=float(v[0]))
             self._post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=1, value=float(-v[1]))
 

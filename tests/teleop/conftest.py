@@ -16,10 +16,10 @@ pytest.importorskip("minari")
 
 @pytest.fixture
 def window():
+    import pygame
+
     from bdi_ppl.envs.layouts import get_layout
     from bdi_ppl.teleop.window import TeleopWindow
-
-    import pygame
 
     w = TeleopWindow(get_layout("aperture")).open()
     pygame.event.clear()

@@ -73,13 +73,13 @@ def test_mouse_press_is_sync_and_follow(window):
 
 def test_gamepad_axes_buttons_and_unplug(window):
     inp = PygameInput(window.to_cm, "gamepad", joystick=object()).open()
-    post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=0, value=0.5)
+    post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=0, value=0.55)
     post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=1, value=-0.05)  # inside the dead zone
     post(pygame.JOYBUTTONDOWN, joy=0, instance_id=0, button=3)
     s = inp.poll()
-    assert s.stick.tolist() == [0.5, 0.0] and s.held == {"Y"}
+    assert np.allclose(s.stick, [0.5, 0.0]) and s.held == {"Y"}  # beyond the dead zone, rescaled
     post(pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=1, value=-1.0)
-    assert inp.poll().stick.tolist() == [0.5, 1.0]  # stick up (SDL negative) is +y
+    assert np.allclose(inp.poll().stick, [0.5, 1.0])  # stick up (SDL negative) is +y
     post(pygame.JOYDEVICEREMOVED, instance_id=0)
     with pytest.raises(DeviceLost, match="unplugged"):
         inp.poll()
