@@ -118,6 +118,7 @@ class StudyStatus:
     mean_pair_seconds: float | None = None
     workers: int | None = None
     eta_seconds: float | None = None
+    eta_unknown: list[str] = field(default_factory=list)  # methods with pairs to come but none finished yet
     queued: int | None = None  # pending pairs the current runner was asked for (``None``: unknown, all)
 
     @property
@@ -146,13 +147,18 @@ class StudyStatus:
         if self.mean_pair_seconds is not None:
             lines.append(f"  mean pair time {self.mean_pair_seconds:.0f} s")
         if self.eta_seconds is not None:
-            lines.append(f"  ETA {self.eta_seconds / 60:.1f} min with {self.workers} worker(s)")
+            lines.append(f"  ETA {'at least ' if self.eta_unknown else ''}{self.eta_seconds / 60:.1f} min with "
+                         f"{self.workers} worker(s)" + (f" (no finished pair of {', '.join(self.eta_unknown)} yet; "
+                                                        "counted at the shortest method's mean)"
+                                                        if self.eta_unknown else ""))
         return "\n".join(lines)
 
 
 def study_status(folder: str | Path) -> StudyStatus:
-    """Read a run folder's state (see the module docstring). ETA: the mean finished pair time × the
-    work left (pending pairs, plus what is left of running ones), over the runner's worker count."""
+    """Read a run folder's state (see the module docstring). ETA: the work left (pending pairs, plus what
+    is left of running ones), each at the mean finished pair time of its method (methods differ by orders
+    of magnitude; a method with none finished counts at the smallest method mean, and the ETA says it is a
+    lower bound), over the runner's worker count."""
     folder = Path(folder)
     cfg_path = folder / "config.json"
     if not cfg_path.exists():
@@ -162,6 +168,8 @@ def study_status(folder: str | Path) -> StudyStatus:
     runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
     st = StudyStatus(folder=folder, workers=runner.get("workers"))
     seconds = []
+    by_method: dict[str, list[float]] = {}
+    method_of = {run["label"]: run.get("method", run["label"]) for run in cfg["runs"]}
     for run in cfg["runs"]:
         for seed in cfg["seeds"]:
             label = run["label"]
@@ -169,7 +177,10 @@ def study_status(folder: str | Path) -> StudyStatus:
                                marker_path(folder, label, seed))
             if res.exists():
                 st.done.append((label, seed))
-                seconds.append(json.loads(res.read_text()).get("wall_seconds"))
+                sec = json.loads(res.read_text()).get("wall_seconds")
+                seconds.append(sec)
+                if isinstance(sec, (int, float)):
+                    by_method.setdefault(method_of[label], []).append(float(sec))
             elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
                 st.running.append(json.loads(mark.read_text()))
             elif fail.exists():
@@ -186,9 +197,18 @@ def study_status(folder: str | Path) -> StudyStatus:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
         if st.running and st.workers:
             now = time.time()
-            waiting = len(st.pending) if st.queued is None else st.queued
-            left = waiting * st.mean_pair_seconds + sum(max(0.0, st.mean_pair_seconds - (now - r["since"]))
-                                                                for r in st.running)
+            means = {m: sum(v) / len(v) for m, v in by_method.items()}
+            floor = min(means.values())
+
+            def mean_of(label: str) -> float:
+                method = method_of.get(label, label)
+                if method not in means and method not in st.eta_unknown:
+                    st.eta_unknown.append(method)
+                return means.get(method, floor)
+
+            waiting = [pair for pair in st.pending if st.queued is None or pair in asked]
+            left = sum(mean_of(label) for label, _ in waiting) + sum(
+                max(0.0, mean_of(r["label"]) - (now - r["since"])) for r in st.running)
             st.eta_seconds = left / st.workers
     return st
 

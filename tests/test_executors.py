@@ -192,8 +192,10 @@ def test_status_reports_running_pairs_by_whom_and_an_eta(config, clean, tmp_path
     st = study_status(out)
     assert len(st.done) == 4 and [r["seed"] for r in st.running] == [1]
     assert st.pending == [("HG-DAgger", 2)] and st.interrupted == [("HG-DAgger", 2)]
-    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done])
+    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done
+                    if lab == "HG-DAgger"])  # per method: a pair counts at its own method's mean
     assert st.eta_seconds == pytest.approx((mean + max(0.0, mean - 1.0)) / 2, rel=0.05, abs=0.5)
+    assert st.eta_unknown == []
     text = st.format()
     assert "nodeA 4242" in text and "4/6 done, 1 running" in text and "interrupted" in text and "ETA" in text
 
@@ -219,6 +221,25 @@ def test_status_eta_counts_only_the_pairs_the_current_run_was_asked_for(config, 
          "driver_pid": os.getpid()}))
     st = study_status(out)
     assert st.pending == [("HG-DAgger", 2)] and st.queued == 0
-    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done])
+    mean = np.mean([json.loads(result_path(out, lab, s).read_text())["wall_seconds"] for lab, s in st.done
+                    if lab == "HG-DAgger"])
     assert st.eta_seconds == pytest.approx(mean, rel=0.05, abs=0.5)  # the running pair only
     assert "0 of them queued" in st.format()
+
+
+def test_status_eta_of_a_method_with_no_finished_pair_is_a_lower_bound(config, clean, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(clean, out)
+    for seed in (0, 1, 2):
+        result_path(out, "HG-DAgger", seed).unlink()
+    (out / "runner.json").write_text(json.dumps({"workers": 1}))
+    marker_path(out, "HG-DAgger", 0).write_text(json.dumps(
+        {"label": "HG-DAgger", "seed": 0, "since": time.time(), "driver_host": os.uname().nodename,
+         "driver_pid": os.getpid()}))
+    st = study_status(out)
+    dagger = np.mean([json.loads(result_path(out, "DAgger", s).read_text())["wall_seconds"] for s in (0, 1, 2)])
+    assert st.eta_unknown == ["HG-DAgger"]
+    assert st.eta_seconds == pytest.approx(3 * dagger, rel=0.05, abs=0.5)  # 2 pending + 1 running, at DAgger's mean
+    assert "ETA at least" in st.format() and "no finished pair of HG-DAgger" in st.format()
