@@ -9,8 +9,10 @@ in the window and waits for the person:
   version of snapping the end effector to the hand-held ring; the agent does not jump).
 * While **B** is held the agent follows the hand. Mouse (leader-following, chapter 3): the action is the
   hand's displacement since the sync minus the agent's, ``a = clip(p_sync + (h − h_sync) − p, ±max_action)``,
-  so the hand's speed is the agent's speed. Keyboard / gamepad (velocity joystick, chapter 4):
-  ``a = stick · max_action``. Releasing B stops the agent (``act`` does not return, so no step is taken)
+  so the hand's speed is the agent's speed (2-D tasks only). Keyboard / gamepad (velocity joystick, chapter 4):
+  ``a = stick · scale`` with one stick channel per action coordinate — the task's
+  :class:`~bdi_ppl.teleop.velocity.VelocityMapping` (x, y for a 2-D task; x, y, z, rotations and a gripper
+  for a UR5e task). Releasing B stops the agent (``act`` does not return, so no step is taken)
   and the sync is lost: press A again.
 * In auto mode the robot's policy acts, one step per ``act`` while **Y** is held (``require_y``, the
   thesis's safety button for verification runs). The agent is out of the person's hands, so the sync is
@@ -36,6 +38,7 @@ from bdi_ppl.data import Demonstrations
 from bdi_ppl.envs.layouts import Layout
 from bdi_ppl.protocols import Expert, Gate, Policy
 from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted
+from bdi_ppl.teleop.velocity import VelocityMapping
 from bdi_ppl.teleop.window import Frame, TeleopWindow
 
 __all__ = ["HumanExpert", "HandoverGate", "HumanMethod", "StepInput"]
@@ -45,7 +48,7 @@ FLASH_FRAMES = 20
 
 @dataclass(frozen=True)
 class StepInput:
-    """What the person did at one step: the action ``label`` (cm/step), whether the person was in control
+    """What the person did at one step: the action ``label`` (the task's units), whether the person was in control
     (``expert``), the time (s since the session started)."""
 
     label: np.ndarray
@@ -57,8 +60,10 @@ class StepInput:
 class HumanExpert:
     """A person at the window, as an ``Expert`` (see the module docstring).
 
-    :param layout: the task geometry (for ``max_action``).
-    :param window: an opened :class:`~bdi_ppl.teleop.window.TeleopWindow`.
+    :param task: a 2-D task's :class:`~bdi_ppl.envs.layouts.Layout` (its ``max_action``) or any task's
+        :class:`~bdi_ppl.teleop.velocity.VelocityMapping` (:func:`~bdi_ppl.teleop.velocity.velocity_mapping`).
+    :param window: an opened :class:`~bdi_ppl.teleop.window.TeleopWindow` (2-D) or
+        :class:`~bdi_ppl.teleop.arm_window.ArmWindow` (UR5e); ``window.position(state)`` is what the trace draws.
     :param inputs: an opened :class:`~bdi_ppl.teleop.inputs.PygameInput`.
     :param cue: the audible cue (``play()``); None for none.
     :param fps: steps per second while the person drives (None: as fast as the input comes, for scripts).
@@ -68,18 +73,27 @@ class HumanExpert:
     :param demonstrator: the person's id, written into the recording.
     """
 
-    def __init__(self, layout: Layout, window: TeleopWindow, inputs: PygameInput, *, cue: Any = None,
+    def __init__(self, task: Layout | VelocityMapping, window: TeleopWindow, inputs: PygameInput, *, cue: Any = None,
                  fps: float | None = 20.0, require_y: bool = True, idle_timeout_s: float | None = None,
                  demonstrator: str = "anonymous", clock: Callable[[], float] = time.monotonic) -> None:
-        if not isinstance(layout, Layout):
-            raise TypeError(f"layout must be a Layout; got {type(layout).__name__}")
+        if isinstance(task, Layout):
+            layout, mapping = task, VelocityMapping.planar_task(task.max_action, task.name)
+        elif isinstance(task, VelocityMapping):
+            layout, mapping = None, task
+        else:
+            raise TypeError(f"task must be a Layout or a VelocityMapping; got {type(task).__name__}")
+        if inputs.leader_following and not mapping.planar:
+            raise ValueError(f"inputs: mouse leader-following is for the 2-D tasks only; task {mapping.task!r} has "
+                             f"action channels {mapping.channels}: use keyboard or gamepad input")
+        if tuple(getattr(inputs, "channels", mapping.channels)) != mapping.channels:
+            raise ValueError(f"inputs.channels {inputs.channels} must be the task's {mapping.channels}")
         if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
             raise ValueError(f"fps must be a number > 0 or None; got {fps!r}")
         if idle_timeout_s is not None and not idle_timeout_s > 0:
             raise ValueError(f"idle_timeout_s must be > 0 or None; got {idle_timeout_s!r}")
         if not isinstance(demonstrator, str) or not demonstrator.strip():
             raise ValueError(f"demonstrator must be a non-empty string; got {demonstrator!r}")
-        self.layout, self.window, self.inputs, self.cue = layout, window, inputs, cue
+        self.layout, self.mapping, self.window, self.inputs, self.cue = layout, mapping, window, inputs, cue
         self.fps, self.require_y, self.idle_timeout_s = fps, require_y, idle_timeout_s
         self.demonstrator, self.clock = demonstrator, clock
         self.t0 = clock()
@@ -108,13 +122,13 @@ class HumanExpert:
         self._gate, self._next_gate = self._next_gate, None
         self.mode = "demonstrate" if self._gate is None else "auto"
         self.synced, self._anchor, self._flash, self.steps = False, None, 0, 0
-        self._trace, self._noise = [(s[:2].copy(), True)], None
+        self._trace, self._noise = [(self._position(s), True)], None
         self.episodes += 1
         if self.recorder is not None:
             self.recorder.begin_episode(handover=self._gate is not None)
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        """Show ``state``, wait until the person drives (or lets the robot run), return the action (cm/step)."""
+        """Show ``state``, wait until the person drives (or lets the robot run), return the action."""
         s = self._check(state)
         self.current_state = s
         mode = self._mode_at(s)
@@ -138,10 +152,12 @@ class HumanExpert:
             self._draw(s, following)
             if ready:
                 break
+            if inp.pressed:  # a button press is input: the idle time counts from after its frame is drawn
+                waited = self.clock()
             if self.idle_timeout_s is not None and self.clock() - waited > self.idle_timeout_s:
                 raise TeleopAborted(f"no input from the person for {self.idle_timeout_s:g} s")
             self._pace()
-        a = self._action(s, inp) if following else np.zeros(2)
+        a = self._action(s, inp) if following else np.zeros(self.mapping.dim)
         self._pace()
         self._last_step_time = self.clock()
         self.last = StepInput(a.copy(), mode != "auto", self._last_step_time - self.t0, self.steps)
@@ -156,7 +172,7 @@ class HumanExpert:
     # ------------------------------------------------------------------ called by the Recorder
     def observe(self, next_state: np.ndarray, executed: np.ndarray, step: StepInput) -> None:
         """The step's outcome: extend the trace; the injected disturbance is executed − label."""
-        self._trace.append((np.asarray(next_state, dtype=np.float64)[:2].copy(), step.expert))
+        self._trace.append((self._position(np.asarray(next_state, dtype=np.float64)), step.expert))
         self._noise = (np.asarray(executed, dtype=np.float64) - step.label) if step.expert else None
 
     def episode_end(self, final_state: np.ndarray, termination: str | None) -> None:
@@ -181,13 +197,17 @@ class HumanExpert:
             return True
         return False
 
+    def _position(self, s: np.ndarray) -> np.ndarray:
+        where = getattr(self.window, "position", None)
+        return np.array(where(s) if where is not None else s[:2], dtype=np.float64)
+
     def _action(self, s: np.ndarray, inp: InputState) -> np.ndarray:
-        m = self.layout.max_action
         if self.inputs.leader_following:
+            m = np.asarray(self.mapping.scale)
             p_sync, h_sync = self._anchor
             target = p_sync + (inp.pointer - h_sync)
             return np.clip(target - s[:2], -m, m)
-        return np.clip(inp.stick * m, -m, m)
+        return self.mapping.action(inp.stick)
 
     def _draw(self, s: np.ndarray, following: bool, status: str | None = None) -> None:
         hand = None
@@ -197,9 +217,11 @@ class HumanExpert:
             what = "following" if following else ("synced: hold B" if self.synced else "press A to sync")
             if self.mode == "auto":
                 what = "robot running" if following or not self.require_y or "Y" in self._input.held else "hold Y"
-            noise = "" if self._noise is None else f"   injected noise |e| = {np.hypot(*self._noise):.2f} cm/step"
+            noise = "" if self._noise is None else \
+                f"   injected noise |e| = {np.linalg.norm(self._noise[list(self.mapping.translation)]):.3g} " \
+                f"{self.mapping.units}"
             status = f"{self.demonstrator}   episode {self.episodes}  step {self.steps}   {what}{noise}"
-        self.window.draw(Frame(s[:2], self.mode, status, self._trace, hand, self._noise, self._flash > 0))
+        self.window.draw(Frame(self._position(s), self.mode, status, self._trace, hand, self._noise, self._flash > 0))
         self._flash = max(self._flash - 1, 0)
 
     def _pace(self) -> None:
@@ -212,7 +234,8 @@ class HumanExpert:
     def _check(state: np.ndarray) -> np.ndarray:
         s = np.asarray(state, dtype=np.float64)
         if s.ndim != 1 or s.shape[0] < 2 or not np.all(np.isfinite(s)):
-            raise ValueError(f"state must be a finite 1-D array starting with (x, y); got shape {s.shape}")
+            raise ValueError(f"state must be a finite 1-D array of the task's state (>= 2 entries); got shape "
+                             f"{s.shape}")
         return s
 
 

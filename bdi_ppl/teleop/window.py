@@ -24,7 +24,7 @@ from bdi_ppl.envs.layouts import Layout
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
-__all__ = ["TeleopWindow", "DisplayUnavailable", "Frame", "MODE_COLORS"]
+__all__ = ["TeleopWindow", "PygameWindow", "DisplayUnavailable", "Frame", "MODE_COLORS"]
 
 BANNER_PX = 56
 MODE_COLORS = {"expert": (214, 39, 40), "auto": (31, 119, 180), "demonstrate": (44, 160, 44)}
@@ -52,24 +52,20 @@ class Frame:
     flash: bool = False
 
 
-class TeleopWindow:
-    """A window for ``layout``. :param px_per_cm: the scale. :param flash_frames: frames a hand-over cue lasts."""
+class PygameWindow:
+    """What every teleop window shares: the pygame display (:meth:`open` / :meth:`close`), the banner naming
+    the mode and the buttons, the red hand-over flash and :meth:`screenshot`. Subclasses set ``size`` and
+    ``title`` and draw the task below the banner."""
 
-    def __init__(self, layout: Layout, *, px_per_cm: float = 25.0, title: str | None = None,
-                 noise_arrow_gain: float = 5.0) -> None:
-        if not isinstance(layout, Layout):
-            raise TypeError(f"layout must be a Layout; got {type(layout).__name__}")
-        if not (isinstance(px_per_cm, (int, float)) and np.isfinite(px_per_cm) and px_per_cm > 0):
-            raise ValueError(f"px_per_cm must be a finite number > 0; got {px_per_cm!r}")
-        self.layout, self.px_per_cm, self.noise_arrow_gain = layout, float(px_per_cm), float(noise_arrow_gain)
-        self.title = title or f"bdi_ppl teleop: {layout.name}"
-        b = layout.bounds
-        self.size = (int(round(b.size[0] * px_per_cm)), int(round(b.size[1] * px_per_cm)) + BANNER_PX)
-        self.surface = None
-        self._font = None
+    size: tuple[int, int] = (640, 480)
+    title: str = "bdi_ppl teleop"
+    help: dict[str, str] = _HELP
+
+    surface = None
+    _font = None
 
     # ------------------------------------------------------------------ life cycle
-    def open(self) -> TeleopWindow:
+    def open(self) -> PygameWindow:
         import pygame
 
         try:
@@ -91,7 +87,56 @@ class TeleopWindow:
             pygame.display.quit()
         self.surface = None
 
+    def screenshot(self, path: str | Path) -> Path:
+        """Write the current frame as a PNG."""
+        import pygame
+
+        if self.surface is None:
+            raise RuntimeError("call open() before screenshot()")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pygame.image.save(self.surface, str(path))
+        return path
+
+    def _check_open(self) -> None:
+        if self.surface is None:
+            raise RuntimeError("call open() before draw()")
+
+    def _banner_and_flip(self, frame: Frame) -> None:
+        """The banner (mode colour, the buttons' help, ``frame.status``), the flash, and the display flip."""
+        import pygame
+
+        s = self.surface
+        colour = MODE_COLORS.get(frame.mode, (0, 0, 0))
+        pygame.draw.rect(s, colour, (0, 0, self.size[0], BANNER_PX))
+        text = self.help.get(frame.mode, frame.mode)
+        s.blit(self._font.render(text, True, (255, 255, 255)), (8, 6))
+        s.blit(self._font.render(frame.status, True, (255, 255, 255)), (8, 30))
+        if frame.flash:
+            pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), 10)
+        pygame.display.flip()
+
+
+class TeleopWindow(PygameWindow):
+    """A window for ``layout``. :param px_per_cm: the scale. :param flash_frames: frames a hand-over cue lasts."""
+
+    def __init__(self, layout: Layout, *, px_per_cm: float = 25.0, title: str | None = None,
+                 noise_arrow_gain: float = 5.0) -> None:
+        if not isinstance(layout, Layout):
+            raise TypeError(f"layout must be a Layout; got {type(layout).__name__}")
+        if not (isinstance(px_per_cm, (int, float)) and np.isfinite(px_per_cm) and px_per_cm > 0):
+            raise ValueError(f"px_per_cm must be a finite number > 0; got {px_per_cm!r}")
+        self.layout, self.px_per_cm, self.noise_arrow_gain = layout, float(px_per_cm), float(noise_arrow_gain)
+        self.title = title or f"bdi_ppl teleop: {layout.name}"
+        b = layout.bounds
+        self.size = (int(round(b.size[0] * px_per_cm)), int(round(b.size[1] * px_per_cm)) + BANNER_PX)
+
     # ------------------------------------------------------------------ coordinates
+    @staticmethod
+    def position(state: np.ndarray) -> np.ndarray:
+        """The agent's position (cm) in a 2-D task's state: its first two coordinates."""
+        return np.asarray(state, dtype=np.float64)[:2].copy()
+
     def to_px(self, p: Sequence[float]) -> tuple[int, int]:
         """Task cm → window pixel."""
         b = self.layout.bounds
@@ -113,8 +158,7 @@ class TeleopWindow:
         """Draw ``frame`` and flip the display."""
         import pygame
 
-        if self.surface is None:
-            raise RuntimeError("call open() before draw()")
+        self._check_open()
         s, lay, k = self.surface, self.layout, self.px_per_cm
         s.fill((255, 255, 255))
         for a in lay.apertures:
@@ -145,22 +189,4 @@ class TeleopWindow:
             tip = pos + self.noise_arrow_gain * np.asarray(frame.noise, dtype=np.float64)[:2]
             pygame.draw.line(s, (255, 127, 14), self.to_px(pos), self.to_px(tip), 3)
             pygame.draw.circle(s, (255, 127, 14), self.to_px(tip), 3)
-        colour = MODE_COLORS.get(frame.mode, (0, 0, 0))
-        pygame.draw.rect(s, colour, (0, 0, self.size[0], BANNER_PX))
-        text = _HELP.get(frame.mode, frame.mode)
-        s.blit(self._font.render(text, True, (255, 255, 255)), (8, 6))
-        s.blit(self._font.render(frame.status, True, (255, 255, 255)), (8, 30))
-        if frame.flash:
-            pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), 10)
-        pygame.display.flip()
-
-    def screenshot(self, path: str | Path) -> Path:
-        """Write the current frame as a PNG."""
-        import pygame
-
-        if self.surface is None:
-            raise RuntimeError("call open() before screenshot()")
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        pygame.image.save(self.surface, str(path))
-        return path
+        self._banner_and_flip(frame)
