@@ -162,7 +162,7 @@ def _teleop(args: argparse.Namespace) -> int:
                              input_kind=args.input, practice=args.practice, seed=args.seed, fps=args.fps,
                              require_y=not args.no_y, idle_timeout_s=args.idle_timeout,
                              loop_options=sets.get("loop_config"), hyperparameters=sets.get("hyperparameters"),
-                             export_minari=not args.no_minari)
+                             export_minari=not args.no_minari, viewer=args.viewer, render_every=args.render_every)
     except (DisplayUnavailable, DeviceUnavailable, ValueError, TypeError) as e:
         raise UserError(str(e)) from e
     except SessionStopped as e:
@@ -251,17 +251,24 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--out", default="runs/diagnose", help="report folder (default: runs/diagnose)")
     dg.set_defaults(func=_diagnose)
 
-    t = sub.add_parser("teleop", help="a human study on a 2-D task: the person demonstrates in a window, the loop "
-                                      "hands over to them; every episode is recorded (needs the teleop extra)")
-    t.add_argument("--task", default="aperture", help="a 2-D task: aperture, aperture_v1, wall_wide, wall_complex")
+    t = sub.add_parser("teleop", help="a human study on a 2-D or UR5e task: the person demonstrates in a window, the "
+                                      "loop hands over to them; every episode is recorded (needs the teleop extra)")
+    t.add_argument("--task", default="aperture", help="a 2-D task (aperture, aperture_v1, wall_wide, wall_complex) "
+                                                      "or a UR5e task (ur5e_shaft_reach, ur5e_ring_threading_sim, ...)")
     t.add_argument("--loop", default="onpolicy", choices=("onpolicy", "disturbance"),
                    help="which loop (default onpolicy)")
     t.add_argument("--method", default="DP-OnIL_UCB", help="a method of that loop (default DP-OnIL_UCB)")
     t.add_argument("--out", default="runs/teleop", help="run folder (default runs/teleop)")
     t.add_argument("--demonstrator", default="anonymous", help="the person's id, written into the recording")
-    t.add_argument("--input", default="mouse", choices=("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad"),
-                   help="mouse: leader-following; keyboard / gamepad: velocity joystick; scripted: a simulated "
-                        "person (the waypoint expert) posts the events, for trying it headless")
+    t.add_argument("--input", default=None, choices=("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad"),
+                   help="mouse: leader-following (2-D tasks; their default); keyboard (UR5e tasks' default) / "
+                        "gamepad: velocity joystick; scripted: a simulated person (the task's expert) posts the "
+                        "events, for trying it headless")
+    t.add_argument("--viewer", default="window", choices=("window", "passive"),
+                   help="UR5e tasks: window (MuJoCo rendered offscreen into the pygame window; runs headless) or "
+                        "passive (MuJoCo's passive viewer; needs a display)")
+    t.add_argument("--render-every", type=int, default=1,
+                   help="UR5e tasks: re-render the 3-D view every N frames (default 1; raise it on a slow CPU)")
     t.add_argument("--practice", action="store_true",
                    help="first practise, low to high risk, 5 successes in a row each")
     t.add_argument("--seed", type=int, default=0, help="root seed (default 0)")

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from bdi_ppl.data import Demonstrations, position_speed
-from bdi_ppl.envs.registry import position_dims
+from bdi_ppl.envs.registry import position_dims, task_name_of
 
 __all__ = ["Recorder", "step_timestamps"]
 
@@ -59,7 +59,7 @@ class Recorder(gym.Wrapper):
             self.path = self.path.with_suffix(".npz")
         human.recorder = self
         self.metadata = {"kind": "human teleoperation", "demonstrator": human.demonstrator,
-                         "task": getattr(env.unwrapped.layout, "name", None),
+                         "task": task_name_of(env),
                          "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **dict(metadata or {})}
         self.episodes: list[Demonstrations] = []
         self.entries: list[dict[str, Any]] = []

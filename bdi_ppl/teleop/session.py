@@ -1,5 +1,11 @@
-"""One human study session on a 2-D task: window, input, (practice), a loop with the person as the expert,
-the recording (``.npz``, saved after every episode) and its Minari export — what ``bdi-ppl teleop`` runs.
+"""One human study session: window, input, (practice), a loop with the person as the expert, the recording
+(``.npz``, saved after every episode) and its Minari export — what ``bdi-ppl teleop`` runs.
+
+The task is any registered 2-D or UR5e task. A 2-D task gets :class:`~bdi_ppl.teleop.window.TeleopWindow`
+(mouse leader-following, keyboard or gamepad); a UR5e task gets :class:`~bdi_ppl.teleop.arm_window.ArmWindow`
+(MuJoCo's 3-D view, offscreen in the pygame window or in MuJoCo's passive viewer; keyboard or gamepad only,
+one channel per action coordinate, :mod:`~bdi_ppl.teleop.velocity`). The practice curriculum is built from a
+2-D layout, so it is for the 2-D tasks only.
 
 Run folder ``out``:
 
@@ -25,7 +31,7 @@ import numpy as np
 
 from bdi_ppl.seeding import spawn
 
-__all__ = ["run_teleop", "SessionStopped", "SessionOutcome", "INPUTS", "render_screenshot"]
+__all__ = ["run_teleop", "SessionStopped", "SessionOutcome", "INPUTS", "render_screenshot", "open_task_window"]
 
 INPUTS = ("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad")
 
@@ -47,10 +53,59 @@ def _check_task(task: str):
     from bdi_ppl.envs.registry import get_task
 
     spec = get_task(task)
-    if not spec.layout:
-        raise ValueError(f"task must be a 2-D task for teleoperation; got {task!r} (the UR5e passive-viewer "
-                         "teleoperation is not implemented yet)")
+    if not spec.layout and not task.startswith("ur5e_"):
+        raise ValueError(f"task must be a 2-D task or a UR5e task for teleoperation; got {task!r}")
     return spec
+
+
+def _input_kind(spec: Any, input_kind: str | None) -> tuple[str, bool]:
+    """``(device kind, scripted)`` of ``input_kind`` for the task (default: mouse for a 2-D task, keyboard for
+    an arm task; a scripted person on an arm task uses the gamepad, whose sticks are proportional)."""
+    if input_kind is None:
+        input_kind = "mouse" if spec.layout else "keyboard"
+    if input_kind not in INPUTS:
+        raise ValueError(f"input_kind must be one of {INPUTS}; got {input_kind!r}")
+    if input_kind == "mouse" and not spec.layout:
+        raise ValueError(f"input_kind 'mouse' (leader-following) is for the 2-D tasks only; task {spec.name!r} is "
+                         "driven as a velocity joystick: use input_kind 'keyboard' or 'gamepad'")
+    scripted = input_kind.startswith("scripted")
+    if scripted:
+        return ("mouse" if input_kind == "scripted" and spec.layout else "gamepad"), True
+    return input_kind, False
+
+
+def open_task_window(env: Any, *, viewer: str = "window", render_every: int = 1) -> Any:
+    """The opened window for a task env: a 2-D task's :class:`~bdi_ppl.teleop.window.TeleopWindow`, a UR5e
+    task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow` (``viewer``, ``render_every``)."""
+    from bdi_ppl.teleop.arm_window import VIEWERS, ArmWindow
+    from bdi_ppl.teleop.window import TeleopWindow
+
+    if viewer not in VIEWERS:
+        raise ValueError(f"viewer must be one of {VIEWERS}; got {viewer!r}")
+    layout = getattr(env.unwrapped, "layout", None)
+    if layout is not None:
+        if viewer != "window":
+            raise ValueError(f"viewer {viewer!r} is for the UR5e tasks; a 2-D task is drawn in its own window")
+        return TeleopWindow(layout).open()
+    return ArmWindow(env, render_every=render_every, viewer=viewer).open()
+
+
+def _person(env: Any, window: Any, kind: str, scripted: bool, rng: np.random.Generator, **human_options: Any):
+    """The :class:`~bdi_ppl.teleop.human.HumanExpert` at ``window`` with its input (a scripted person's
+    events posted before every poll when ``scripted``)."""
+    from bdi_ppl.teleop.human import HumanExpert
+    from bdi_ppl.teleop.inputs import PygameInput
+    from bdi_ppl.teleop.scripted import ScriptedPerson
+    from bdi_ppl.teleop.velocity import velocity_mapping
+
+    layout = getattr(env.unwrapped, "layout", None)
+    mapping = velocity_mapping(env)
+    inputs = PygameInput(window.to_cm, kind, channels=mapping.channels,
+                         joystick=object() if scripted and kind == "gamepad" else None).open()
+    human = HumanExpert(layout if layout is not None else mapping, window, inputs, **human_options)
+    if scripted:
+        inputs.before_poll = ScriptedPerson(human, rng, kind=kind, env=env)
+    return human
 
 
 def _loop_config(loop: str, options: dict[str, Any]):
@@ -81,45 +136,46 @@ def _export(recorder: Any, task: str, env: Any, folder: Path) -> Path | None:
 
 
 def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrator: str = "anonymous",
-               input_kind: str = "mouse", practice: bool = False, seed: int = 0, fps: float | None = 20.0,
+               input_kind: str | None = None, practice: bool = False, seed: int = 0, fps: float | None = 20.0,
                require_y: bool = True, idle_timeout_s: float | None = None,
                loop_options: dict[str, Any] | None = None, hyperparameters: dict[str, Any] | None = None,
-               export_minari: bool = True) -> SessionOutcome:
-    """Run a session (see the module docstring). ``input_kind`` is one of :data:`INPUTS` (``scripted``: the
-    task's waypoint expert posts the mouse events, for trying the interface headless); ``loop_options`` go to
-    the loop's config (``num_initial_demos``, ``pairs_per_iteration``, ...), ``hyperparameters`` to the method."""
+               export_minari: bool = True, viewer: str = "window", render_every: int = 1) -> SessionOutcome:
+    """Run a session (see the module docstring). ``input_kind`` is one of :data:`INPUTS` (default: mouse on
+    a 2-D task, keyboard on a UR5e task; ``scripted``: the task's expert posts the events — mouse events on a
+    2-D task, gamepad events on a UR5e task — for trying the interface headless); ``loop_options`` go to the
+    loop's config (``num_initial_demos``, ``pairs_per_iteration``, ...), ``hyperparameters`` to the method;
+    ``viewer`` and ``render_every`` to a UR5e task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow`."""
     from bdi_ppl.envs import make_task
     from bdi_ppl.methods import LOOPS, build_method
     from bdi_ppl.teleop.cue import ToneCue
-    from bdi_ppl.teleop.human import HumanExpert, HumanMethod
-    from bdi_ppl.teleop.inputs import PygameInput, TeleopAborted
+    from bdi_ppl.teleop.human import HumanMethod
+    from bdi_ppl.teleop.inputs import TeleopAborted
     from bdi_ppl.teleop.practice import run_practice
     from bdi_ppl.teleop.recorder import Recorder
-    from bdi_ppl.teleop.scripted import ScriptedPerson
-    from bdi_ppl.teleop.window import TeleopWindow
 
-    _check_task(task)
+    spec = _check_task(task)
     if loop not in LOOPS:
         raise ValueError(f"loop must be one of {LOOPS}; got {loop!r}")
-    if input_kind not in INPUTS:
-        raise ValueError(f"input_kind must be one of {INPUTS}; got {input_kind!r}")
+    kind, scripted = _input_kind(spec, input_kind)
+    if practice and not spec.layout:
+        raise ValueError(f"practice: the section 5.3 curriculum is built from a 2-D task's layout; task {task!r} "
+                         "has none (run without practice)")
     cfg = _loop_config(loop, dict(loop_options or {}))
     meth = build_method(loop, method, hyperparameters)  # an unknown method name lists the known ones
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     env = make_task(task)
-    layout = env.unwrapped.layout
+    layout = getattr(env.unwrapped, "layout", None)
     rng_person, rng_practice = spawn(seed + 7919, 2)
-    window = TeleopWindow(layout).open()
-    scripted = input_kind.startswith("scripted")
-    kind = {"scripted": "mouse", "scripted-gamepad": "gamepad"}.get(input_kind, input_kind)
     try:
-        inputs = PygameInput(window.to_cm, kind, joystick=object() if scripted and kind == "gamepad" else None).open()
-        human = HumanExpert(layout, window, inputs, cue=ToneCue(), fps=None if scripted else fps,
-                            require_y=require_y, idle_timeout_s=idle_timeout_s, demonstrator=demonstrator)
-        if scripted:
-            inputs.before_poll = ScriptedPerson(human, rng_person, kind=kind)
-        settings = {"loop": loop, "method": method, "input": input_kind, "seed": seed}
+        window = open_task_window(env, viewer=viewer, render_every=render_every)
+    except BaseException:
+        env.close()
+        raise
+    try:
+        human = _person(env, window, kind, scripted, rng_person, cue=ToneCue(), fps=None if scripted else fps,
+                        require_y=require_y, idle_timeout_s=idle_timeout_s, demonstrator=demonstrator)
+        settings = {"loop": loop, "method": method, "input": input_kind or kind, "seed": seed}
         outcome = SessionOutcome(folder, None, None)
         recorder = None
         try:
@@ -159,30 +215,28 @@ def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrat
 
 
 def render_screenshot(task: str, path: str | Path, *, steps: int = 70, seed: int = 0) -> Path:
-    """One frame of the window mid-episode, drawn headless if need be (``SDL_VIDEODRIVER=dummy``): a scripted
-    person demonstrating under a constant injected disturbance (σ = 0.1 cm/step), so the trace, the hand and
-    the noise arrow show. Writes a PNG."""
+    """One frame of the window mid-episode, drawn headless if need be (``SDL_VIDEODRIVER=dummy``, and
+    ``MUJOCO_GL=egl`` for a UR5e task): a scripted person demonstrating under a constant injected disturbance
+    (σ = 10 % of the action bound per coordinate: 0.1 cm/step on a 2-D task, 0.02 m/s on a UR5e task's
+    translation), so the trace, the hand and the noise arrow show. Writes a PNG."""
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.rollout import run_episode
     from bdi_ppl.envs.wrappers import DisturbanceInjection
-    from bdi_ppl.teleop.human import HumanExpert
-    from bdi_ppl.teleop.inputs import PygameInput
     from bdi_ppl.teleop.recorder import Recorder
-    from bdi_ppl.teleop.scripted import ScriptedPerson
-    from bdi_ppl.teleop.window import TeleopWindow
+    from bdi_ppl.teleop.velocity import velocity_mapping
 
-    _check_task(task)
+    spec = _check_task(task)
     env = make_task(task)
-    window = TeleopWindow(env.unwrapped.layout).open()
+    variance = (0.1 * np.asarray(velocity_mapping(env).scale)) ** 2
+    window = open_task_window(env)
     try:
-        inputs = PygameInput(window.to_cm, "mouse").open()
-        human = HumanExpert(env.unwrapped.layout, window, inputs, fps=None, demonstrator="scripted")
-        inputs.before_poll = ScriptedPerson(human, np.random.default_rng(seed))
+        kind, _ = _input_kind(spec, "scripted")
+        human = _person(env, window, kind, True, np.random.default_rng(seed), fps=None, demonstrator="scripted")
         import tempfile
 
         with tempfile.TemporaryDirectory() as tmp:
             rec = Recorder(env, human, Path(tmp) / "shot.npz")
-            run_episode(DisturbanceInjection(rec, 0.01, np.random.default_rng(seed)), human, seed=seed,
+            run_episode(DisturbanceInjection(rec, variance, np.random.default_rng(seed)), human, seed=seed,
                         max_steps=steps)
         return window.screenshot(path)
     finally:

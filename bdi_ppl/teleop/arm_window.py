@@ -1,0 +1,229 @@
+"""The teleop window of a UR5e task: MuJoCo's 3-D view of the arm, the tool path by mode, the same banner and cues.
+
+Layout (pixels): the banner of :class:`~bdi_ppl.teleop.window.PygameWindow` on top (mode colour, the
+buttons, the status line; the red border flashes on a hand-over request), below it the 3-D view on the
+left and two panels on the right — a top view (x–y) and a side view (x–z) of the tool-centre-point path
+(m, world frame), red while the person was in control, blue while the robot ran, the injected disturbance
+of the last step as an orange arrow (``noise_arrow_gain`` s × ε m/s). The path is drawn into the 3-D view
+too (line segments in MuJoCo's scene), and the bottom of the panel lists the task's keys.
+
+Two 3-D views (``viewer``):
+
+* ``"window"`` (default): the task's ``scene`` camera rendered offscreen by ``mujoco.Renderer`` into the
+  pygame window. ``Renderer.render()`` returns the image top row first; pygame's surfaces are indexed
+  ``[x, y]``, so the frame is transposed (``swapaxes(0, 1)``) — without that the view comes out mirrored
+  and rotated. Headless: ``SDL_VIDEODRIVER=dummy`` and ``MUJOCO_GL=egl`` (set before mujoco is imported).
+  Offscreen rendering costs about 0.1–0.2 s a frame on a busy CPU without a GPU, so ``render_every``
+  re-renders the 3-D view only every that many frames (the banner, the cue and the panels are redrawn at
+  every frame).
+* ``"passive"``: ``mujoco.viewer.launch_passive`` opens MuJoCo's interactive viewer on the env's model and
+  data (rotate / zoom with the mouse) and is synchronised at every frame; the pygame window stays open for
+  the banner, the cue, the panels and the input — keep it focused for the keys, or use a gamepad
+  (the viewer's ``key_callback`` reports key presses only, never releases, so it cannot carry a held B).
+  The passive viewer needs a real display: without one :meth:`ArmWindow.open` raises
+  :class:`~bdi_ppl.teleop.window.DisplayUnavailable` saying so. It cannot run under test.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from bdi_ppl.teleop.window import BANNER_PX, MODE_COLORS, DisplayUnavailable, Frame, PygameWindow
+
+__all__ = ["ArmWindow", "VIEWERS", "key_help"]
+
+VIEWERS = ("window", "passive")
+PANEL_W = 260
+_MAX_TRACE_GEOMS = 400
+_ARM_HELP = {
+    "expert": "EXPERT MODE  -  A: sync   hold B: drive",
+    "auto": "AUTO MODE  -  hold Y: run the robot",
+    "demonstrate": "DEMONSTRATE  -  A: sync   hold B: drive",
+}
+_KEY_HELP = {"x": "x: Right/Left", "y": "y: Up/Down", "z": "z: W/S, PgUp/PgDn", "rx": "rot x: I/K",
+             "ry": "rot y: L/J", "rz": "rot z: E/Q", "grip": "gripper: C close, O open"}
+
+
+def key_help(channels: Sequence[str]) -> list[str]:
+    """The keyboard help lines for a task's channels (:mod:`~bdi_ppl.teleop.velocity`)."""
+    return [_KEY_HELP[c] for c in channels] + ["Shift: slow (x0.25)", "Esc: stop (the episode is kept)"]
+
+
+def _has_display() -> bool:
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+class ArmWindow(PygameWindow):
+    """The window of a UR5e task env (module docstring).
+
+    :param env: the (wrapped) :class:`~bdi_ppl.envs.arm.env.ArmEnv` the loop steps; the window shows its
+        current MuJoCo state.
+    :param view: ``(width, height)`` of the 3-D view (pixels).
+    :param render_every: re-render the 3-D view every this many frames (>= 1).
+    :param viewer: ``"window"`` or ``"passive"``.
+    :param noise_arrow_gain: seconds of the injected velocity the noise arrow shows.
+    :param camera: the model camera of the 3-D view.
+    """
+
+    def __init__(self, env: Any, *, view: tuple[int, int] = (480, 360), render_every: int = 1,
+                 viewer: str = "window", noise_arrow_gain: float = 2.0, camera: str = "scene",
+                 title: str | None = None) -> None:
+        from bdi_ppl.teleop.velocity import velocity_mapping
+
+        inner = getattr(env, "unwrapped", env)
+        if not hasattr(inner, "tcp_position") or not hasattr(inner, "model"):
+            raise TypeError(f"env must be a UR5e task env (an ArmEnv); got {type(inner).__name__}")
+        if viewer not in VIEWERS:
+            raise ValueError(f"viewer must be one of {VIEWERS}; got {viewer!r}")
+        if isinstance(render_every, bool) or not isinstance(render_every, int) or render_every < 1:
+            raise ValueError(f"render_every must be an int >= 1; got {render_every!r}")
+        w, h = (int(v) for v in view)
+        if not (32 <= w <= 4096 and 32 <= h <= 4096):
+            raise ValueError(f"view must be (width, height) in pixels, each in [32, 4096]; got {view!r}")
+        self.env, self.view, self.render_every, self.viewer = inner, (w, h), render_every, viewer
+        self.noise_arrow_gain, self.camera = float(noise_arrow_gain), camera
+        self.mapping = velocity_mapping(env)
+        self.title = title or f"bdi_ppl teleop: {self.mapping.task or type(inner).__name__}"
+        self.help = _ARM_HELP
+        self.size = (w + PANEL_W, max(h, 2 * 140 + 16 * len(key_help(self.mapping.channels)) + 14) + BANNER_PX)
+        self.frames = 0
+        self.renders = 0
+        self._renderer = None
+        self._passive = None
+        self._view_surface = None
+
+    # ------------------------------------------------------------------ life cycle
+    def open(self) -> ArmWindow:
+        if self.viewer == "passive" and not _has_display():
+            raise DisplayUnavailable(
+                "--viewer passive needs a display (DISPLAY / WAYLAND_DISPLAY is not set): MuJoCo's passive viewer "
+                "opens a real window; run headless with the default --viewer window (SDL_VIDEODRIVER=dummy, "
+                "MUJOCO_GL=egl)")
+        super().open()
+        import mujoco
+
+        try:
+            if self.viewer == "passive":
+                import mujoco.viewer
+
+                self._passive = mujoco.viewer.launch_passive(self.env.model, self.env.data, show_left_ui=False,
+                                                             show_right_ui=False)
+            else:
+                self._renderer = mujoco.Renderer(self.env.model, self.view[1], self.view[0])
+        except Exception as e:  # no GL context (MUJOCO_GL unset on a headless machine), no GLFW display
+            super().close()
+            what = "MuJoCo's passive viewer" if self.viewer == "passive" else "MuJoCo's offscreen renderer"
+            raise DisplayUnavailable(f"{what} could not start ({type(e).__name__}: {e}); headless, set MUJOCO_GL=egl "
+                                     "before starting Python") from e
+        return self
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._passive is not None:
+            self._passive.close()
+            self._passive = None
+        super().close()
+
+    # ------------------------------------------------------------------ coordinates
+    def position(self, state: np.ndarray) -> np.ndarray:
+        """The tool-centre point (m, world) of the env the window shows — the state just observed (the loop
+        passes the state it got from that env's last reset or step)."""
+        return self.env.tcp_position()
+
+    @staticmethod
+    def to_cm(px: Sequence[float]) -> np.ndarray:
+        """Pixels as they are: an arm task has no task plane under the mouse (mouse input is refused)."""
+        return np.asarray(px, dtype=np.float64)
+
+    # ------------------------------------------------------------------ drawing
+    def draw(self, frame: Frame) -> None:
+        """Draw ``frame`` (3-D view, panels, banner) and flip the display."""
+        import pygame
+
+        self._check_open()
+        s = self.surface
+        s.fill((255, 255, 255))
+        if self._passive is not None:
+            if not self._passive.is_running():
+                from bdi_ppl.teleop.inputs import TeleopAborted
+
+                raise TeleopAborted("the MuJoCo viewer was closed")
+            self._passive.sync()
+            s.blit(self._font.render("3-D view: the MuJoCo viewer window", True, (0, 0, 0)), (12, BANNER_PX + 12))
+        else:
+            if self._view_surface is None or self.frames % self.render_every == 0:
+                self._view_surface = pygame.surfarray.make_surface(self._render(frame).swapaxes(0, 1))
+                self.renders += 1
+            s.blit(self._view_surface, (0, BANNER_PX))
+        self.frames += 1
+        x0 = self.view[0]
+        lines = key_help(self.mapping.channels)
+        ph = (self.size[1] - BANNER_PX - 16 * len(lines) - 14) // 2
+        pts = np.array([p for p, _ in frame.trace] + [frame.position], dtype=np.float64).reshape(-1, 3)
+        for k, (i, j, name) in enumerate(((0, 1, "top view  x-y (m)"), (0, 2, "side view  x-z (m)"))):
+            self._panel(frame, pts, (x0 + 6, BANNER_PX + 6 + k * (ph + 4), PANEL_W - 12, ph), i, j, name)
+        y = BANNER_PX + 2 * (ph + 4) + 8
+        for line in lines:
+            s.blit(self._font.render(line, True, (60, 60, 60)), (x0 + 8, y))
+            y += 16
+        self._banner_and_flip(frame)
+
+    def _render(self, frame: Frame) -> np.ndarray:
+        """The 3-D view ``[H, W, 3]`` uint8, top row first, with the tool path drawn in."""
+        import mujoco
+
+        r = self._renderer
+        r.update_scene(self.env.data, camera=self.camera)
+        scn = r.scene
+        trace = list(frame.trace)[-_MAX_TRACE_GEOMS:]
+        for (p0, _), (p1, m) in zip(trace[:-1], trace[1:], strict=True):
+            if scn.ngeom >= scn.maxgeom:
+                break
+            g = scn.geoms[scn.ngeom]
+            rgba = np.r_[np.array(MODE_COLORS["expert" if m else "auto"]) / 255.0, 1.0].astype(np.float32)
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.zeros(9), rgba)
+            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 3.0, np.asarray(p0, np.float64),
+                                 np.asarray(p1, np.float64))
+            scn.ngeom += 1
+        return r.render()
+
+    def _panel(self, frame: Frame, pts: np.ndarray, rect: tuple[int, int, int, int], i: int, j: int,
+               name: str) -> None:
+        import pygame
+
+        s = self.surface
+        x, y, w, h = rect
+        pygame.draw.rect(s, (245, 245, 245), rect)
+        pygame.draw.rect(s, (0, 0, 0), rect, 1)
+        s.blit(self._font.render(name, True, (0, 0, 0)), (x + 4, y + 3))
+        lo, hi = pts[:, [i, j]].min(axis=0), pts[:, [i, j]].max(axis=0)
+        centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.15, 0.05)  # >= 10 cm across
+
+        def px(p: np.ndarray) -> tuple[int, int]:
+            u = (p[i] - centre[0]) / half
+            v = (p[j] - centre[1]) / half
+            side = min(w, h - 20) / 2 - 4
+            return int(x + w / 2 + u * side), int(y + 20 + (h - 20) / 2 - v * side)
+
+        for k in range(1, len(frame.trace)):
+            (p0, _), (p1, m) = frame.trace[k - 1], frame.trace[k]
+            pygame.draw.line(s, MODE_COLORS["expert" if m else "auto"], px(p0), px(p1), 2)
+        pos = np.asarray(frame.position, dtype=np.float64)
+        pygame.draw.circle(s, (0, 0, 0), px(pos), 4, 2)
+        if frame.noise is not None:
+            eps = np.zeros(3)
+            axes = [("x", "y", "z").index(self.mapping.channels[t]) for t in self.mapping.translation]
+            eps[axes] = np.asarray(frame.noise, dtype=np.float64)[list(self.mapping.translation)]
+            if np.any(eps != 0):
+                tip = pos + self.noise_arrow_gain * eps
+                pygame.draw.line(s, (255, 127, 14), px(pos), px(tip), 3)
+                pygame.draw.circle(s, (255, 127, 14), px(tip), 3)
