@@ -265,3 +265,23 @@ def test_disturbance_run_on_the_arm_through_the_cli_and_its_replay(tmp_path, cap
     capsys.readouterr()
     assert main(["replay", str(out / "recording.npz")]) == 0
     assert "success" in capsys.readouterr().out and (out / "recording.png").stat().st_size > 10_000
+
+
+def test_scripted_gamepad_person_threads_the_ring_with_the_six_d_action(tmp_path):
+    from bdi_ppl.envs.rollout import run_episode
+    from bdi_ppl.teleop.recorder import Recorder
+    from bdi_ppl.teleop.session import _person, open_task_window
+
+    env = make_task("ur5e_ring_threading_sim")
+    w = open_task_window(env, render_every=1000)
+    try:
+        human = _person(env, w, "gamepad", True, np.random.default_rng(0), fps=None, idle_timeout_s=10)
+        rec = Recorder(env, human, tmp_path / "ring.npz")
+        demo, _ = run_episode(rec, human, seed=0)
+    finally:
+        w.close()
+        env.close()
+    d = Demonstrations.load(tmp_path / "ring.npz")
+    assert d.success[0] and rec.entries[-1]["termination"] == "success" and d.action_dim == 6
+    grip = d.actions[:, 5]
+    assert set(np.unique(grip)) == {-1.0, 1.0} and grip[0] == -1.0 and grip[-1] == 1.0  # opened, then grasped
