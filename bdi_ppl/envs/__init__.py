@@ -7,7 +7,8 @@ metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
 (:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert). The UR5e arm in MuJoCo
 (model, Cartesian velocity control, a base env for the robot tasks) is :mod:`bdi_ppl.envs.arm`; its tasks are
 ``bdi_ppl/ur5e_shaft_reach-v0`` (chapter 4) and ``bdi_ppl/ur5e_shaft_reach_ch3-v0`` (chapter 3)
-(:mod:`bdi_ppl.envs.arm.shaft_reach`). Every task is a row of :mod:`bdi_ppl.envs.registry`
+(:mod:`bdi_ppl.envs.arm.shaft_reach`), ``bdi_ppl/ur5e_table_sweep-v0``, ``bdi_ppl/ur5e_ring_threading-v0``,
+``bdi_ppl/ur5e_ring_threading_sim-v0`` and ``bdi_ppl/ur5e_shaft_insertion-v0``. Every task is a row of :mod:`bdi_ppl.envs.registry`
 (:func:`make_task` builds any of them by name).
 
 >>> from bdi_ppl.envs import make_task
@@ -85,6 +86,13 @@ def _register() -> None:
                            pos_dims=(6, 7, 8), near="bdi_ppl.envs.arm.ring_threading:near_sim",
                            description="UR5e ring threading, simulation (3.5.2): grasp then thread, 6-D action, "
                                        "200 steps, time limit the only failure"))
+    # shaft insertion (4.5.3): the state is the tip relative to both mouths; its first three coordinates move as
+    # the tip (the holes are fixed)
+    register_task(TaskSpec(name="ur5e_shaft_insertion", env="bdi_ppl.envs.arm.shaft_insertion:ShaftInsertionEnv",
+                           expert="bdi_ppl.envs.arm.shaft_insertion_expert:make_shaft_insertion_expert",
+                           pos_dims=(0, 1, 2), near="bdi_ppl.envs.arm.shaft_insertion:near_hole",
+                           description="UR5e shaft insertion (4.5.3): Q = 6, held shaft, 1 mm clearance, contact "
+                                       "reaction 'reverse', 400 steps"))
 
 
 _register()

@@ -92,28 +92,29 @@ class ShaftReachExpert:
     def __init__(self, env: Any, rng: np.random.Generator, *, route_choice: str = "alternate",
                  route: int | None = None, config: ShaftReachExpertConfig | None = None, **overrides: Any) -> None:
         inner = getattr(env, "unwrapped", env)
-        if not hasattr(inner, "tcp_of") or not hasattr(inner, "variant"):
-            raise TypeError(f"env must be a ShaftReachEnv; got {type(inner).__name__}")
+        self._check_env(inner)
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
         if route_choice not in ROUTE_CHOICES:
             raise ValueError(f"route_choice must be one of {ROUTE_CHOICES}; got {route_choice!r}")
-        if route is None and inner.variant == "ch3":
+        self.variant = getattr(inner, "variant", None)
+        if route is None and self.variant == "ch3":
             route = inner.target
         if route is not None and route not in (0, 1):
             raise ValueError(f"route must be 0 or 1; got {route!r}")
-        if config is not None and not isinstance(config, ShaftReachExpertConfig):
-            raise TypeError(f"config must be a ShaftReachExpertConfig; got {type(config).__name__}")
-        if bad := sorted(set(overrides) - {f.name for f in fields(ShaftReachExpertConfig)}):
+        cls = self.config_class
+        if config is not None and not isinstance(config, cls):
+            raise TypeError(f"config must be a {cls.__name__}; got {type(config).__name__}")
+        if bad := sorted(set(overrides) - {f.name for f in fields(cls)}):
             raise ValueError(f"unknown expert option(s) {bad}")
-        cfg = config or ShaftReachExpertConfig()
+        cfg = config or cls()
         self.config = replace(cfg, **overrides) if overrides else cfg
-        self.variant, self.max_speed = inner.variant, float(inner.max_speed)
+        self.max_speed = float(inner.max_speed)
         self.dt = float(inner.controller.config.control_dt)
         self.rng, self.route_choice, self.fixed_route = rng, route_choice, route
         self._episodes = 0
         self.route = 0 if route is None else int(route)
-        self._path = np.array([inner.start_tcp, approach_point(self.route), GRASP_POINTS[self.route]])
+        self._path = np.array([self.start_point(inner), self.approach(self.route), self.goal(self.route)])
         self._last_query: np.ndarray | None = None
         self._intervening = False
 
@@ -128,7 +129,7 @@ class ShaftReachExpert:
         else:
             self.route = self._episodes % 2
         self._episodes += 1
-        self._path = np.array([tcp, approach_point(self.route), GRASP_POINTS[self.route]])
+        self._path = np.array([tcp, self.approach(self.route), self.goal(self.route)])
         self._last_query, self._intervening = None, False
 
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -140,17 +141,45 @@ class ShaftReachExpert:
         x = self.tcp(state)
         prev, self._last_query = self._last_query, x.copy()
         c = self.config
-        dev, clear = self.path_deviation(state), float(gripper_clearance(x))
+        dev = self.path_deviation(state)
         if self._intervening:
-            self._intervening = dev > 0.5 * c.max_deviation or clear < 2.0 * c.min_clearance
+            self._intervening = dev > 0.5 * c.max_deviation or self.too_close(x, 2.0)
             return self._intervening
-        risky = dev > c.max_deviation or clear < c.min_clearance
+        risky = dev > c.max_deviation or self.too_close(x)
         if not risky and prev is not None:
             step = x - prev
             if 0.0 < float(np.linalg.norm(step)) <= np.sqrt(3.0) * self.max_speed * self.dt:
-                risky = float(gripper_clearance(x + step)) < c.min_clearance
+                risky = self.too_close(x + step)
         self._intervening = bool(risky)
         return self._intervening
+
+    # ------------------------------------------------------------------ the task's geometry (subclass hooks)
+    config_class: type = ShaftReachExpertConfig
+    column_z: float = APPROACH_Z  # below this height the expert is in "column" mode
+
+    def _check_env(self, inner: Any) -> None:
+        if not hasattr(inner, "tcp_of") or not hasattr(inner, "variant"):
+            raise TypeError(f"env must be a ShaftReachEnv; got {type(inner).__name__}")
+
+    def start_point(self, inner: Any) -> np.ndarray:
+        """The nominal start (m) the path begins at before the first :meth:`reset`: the env's ``start_tcp``."""
+        return inner.start_tcp
+
+    def goal(self, j: int) -> np.ndarray:
+        """The end of route ``j`` (m): the grasp point ``G_j``."""
+        return GRASP_POINTS[j]
+
+    def approach(self, j: int) -> np.ndarray:
+        """The approach point of route ``j`` (m): ``A_j``."""
+        return approach_point(j)
+
+    def clearance(self, x: np.ndarray) -> float:
+        """What the speed depends on (m): the gripper's clearance to the blocks and the table."""
+        return float(gripper_clearance(x))
+
+    def too_close(self, x: np.ndarray, factor: float = 1.0) -> bool:
+        """The oracle's risk test at ``x`` (``factor`` scales its margin for the hysteresis)."""
+        return self.clearance(x) < factor * self.config.min_clearance
 
     # ------------------------------------------------------------------ the controller
     def tcp(self, state: np.ndarray) -> np.ndarray:
@@ -168,7 +197,7 @@ class ShaftReachExpert:
 
     def _speed(self, x: np.ndarray) -> float:
         c = self.config
-        clear = float(gripper_clearance(x))
+        clear = self.clearance(x)
         return c.slow_speed + (c.fast_speed - c.slow_speed) * smoothstep(
             (clear - c.slow_clearance) / (c.fast_clearance - c.slow_clearance))
 
@@ -186,10 +215,10 @@ class ShaftReachExpert:
         """The noiseless command ``u(s)`` (m/s)."""
         x = self.tcp(state)
         c, v = self.config, self._speed(x)
-        G = GRASP_POINTS[self.route]
+        G = self.goal(self.route)
         e = G[:2] - x[:2]
         err = float(np.linalg.norm(e))
-        if err < c.capture_radius or x[2] < APPROACH_Z:
+        if err < c.capture_radius or x[2] < self.column_z:
             u = np.zeros(3)
             u[:2] = np.clip(c.lateral_gain * e, -c.lateral_max, c.lateral_max)
             down = x[2] - G[2]
@@ -198,7 +227,7 @@ class ShaftReachExpert:
             else:
                 u[2] = min(c.goal_gain * -down, v)
             return u
-        return clip_norm(c.goal_gain * (approach_point(self.route) - x), v)
+        return clip_norm(c.goal_gain * (self.approach(self.route) - x), v)
 
 
 def make_shaft_reach_expert(env: Any, rng: np.random.Generator, **kw: Any) -> ShaftReachExpert:
