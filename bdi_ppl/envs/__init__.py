@@ -8,8 +8,8 @@ metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
 (model, Cartesian velocity control, a base env for the robot tasks) is :mod:`bdi_ppl.envs.arm`; its tasks are
 ``bdi_ppl/ur5e_shaft_reach-v0`` (chapter 4) and ``bdi_ppl/ur5e_shaft_reach_ch3-v0`` (chapter 3)
 (:mod:`bdi_ppl.envs.arm.shaft_reach`), ``bdi_ppl/ur5e_table_sweep-v0``, ``bdi_ppl/ur5e_ring_threading-v0``,
-``bdi_ppl/ur5e_ring_threading_sim-v0`` and ``bdi_ppl/ur5e_shaft_insertion-v0``. Every task is a row of :mod:`bdi_ppl.envs.registry`
-(:func:`make_task` builds any of them by name).
+``bdi_ppl/ur5e_ring_threading_sim-v0`` and ``bdi_ppl/ur5e_shaft_insertion-v0``. Every task is a row of
+:mod:`bdi_ppl.envs.registry` (:func:`make_task` builds any of them by name).
 
 >>> from bdi_ppl.envs import make_task
 >>> env = make_task("wall_wide")

@@ -41,7 +41,6 @@ import numpy as np
 
 from bdi_ppl.envs.arm.env import ArmEnv
 from bdi_ppl.envs.arm.grasp import add_graspable
-from bdi_ppl.envs.arm.model import ArmModelConfig, add_box_obstacle
 from bdi_ppl.envs.arm.insertion_scene import (
     BASE_HEIGHT,
     HOLE_HALF,
@@ -55,6 +54,7 @@ from bdi_ppl.envs.arm.insertion_scene import (
     base_boxes,
     mouth_clearance,
 )
+from bdi_ppl.envs.arm.model import ArmModelConfig, add_box_obstacle
 
 __all__ = ["NEAR_MARGIN", "ShaftInsertionEnv", "near_hole", "tip_from_state"]
 
