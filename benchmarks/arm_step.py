@@ -8,7 +8,10 @@ Timed: ``ArmEnv.step`` on the bare arm plus one box obstacle (the floor counts a
 check runs after every substep), once more with a free cube resting on the floor (so MuJoCo has contacts,
 and the check has work, at every substep), driven by random tool velocities (uniform in ±0.2 m/s, a new one every
 20 steps; an episode is reset when it ends, resets are not timed); single thread (MuJoCo's default; BLAS
-limited to one thread). Reported: mean and 95th percentile (ms) of the per-step wall time. The raw part
+limited to one thread). And one task: ``ur5e_shaft_insertion``'s ``step`` (the held shaft in the L base's
+scene, its "reverse" contact reaction) driven by its expert's actions (the expert not timed). Reported: mean
+and 95th percentile (ms) of the per-step wall time, and the mean per-step thread CPU time (``time.thread_time``:
+what the step costs when other processes share the cores, since waiting for a core is not counted). The raw part
 (controller + ``mj_step(nstep=25)`` + ``mj_forward``, no Gymnasium wrapper, no contact check) is timed too.
 
 Tracking (``--tracking``, default on): from the home pose, a constant velocity for ``steps`` control steps in
@@ -26,6 +29,12 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+
+
+def _summary(times: np.ndarray, cpu: np.ndarray) -> dict:
+    """Per-step wall time (mean, 95th percentile) and thread CPU time (mean), ms."""
+    return {"mean_ms": 1e3 * times.mean(), "p95_ms": 1e3 * np.percentile(times, 95), "cpu_ms": 1e3 * cpu.mean(),
+            "n": len(times)}
 
 
 def _bench_env(steps: int, seed: int, resting_object: bool) -> dict:
@@ -46,17 +55,39 @@ def _bench_env(steps: int, seed: int, resting_object: bool) -> dict:
     env = _Bench(max_steps=200, start_noise={"train": 0.05})
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
-    times = np.empty(steps)
+    times, cpu = np.empty(steps), np.empty(steps)
     a = rng.uniform(-0.2, 0.2, 3)
     for k in range(steps):
         if k % 20 == 0:
             a = rng.uniform(-0.2, 0.2, 3)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         _, _, term, trunc, _ = env.step(a)
-        times[k] = time.perf_counter() - t0
+        times[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
         if term or trunc:
             env.reset()
-    return {"mean_ms": 1e3 * times.mean(), "p95_ms": 1e3 * np.percentile(times, 95), "n": steps}
+    return _summary(times, cpu)
+
+
+def _bench_task(name: str, steps: int, seed: int) -> dict:
+    """``step`` of a registered UR5e task driven by its expert (the expert's own time is not timed); an episode is
+    reset when it ends (not timed)."""
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+
+    env = make_task(name)
+    expert = make_expert(env, np.random.default_rng(seed))
+    obs, _ = env.reset(seed=seed)
+    expert.reset(obs)
+    times, cpu = np.empty(steps), np.empty(steps)
+    for k in range(steps):
+        a = expert.act(obs)
+        t0, c0 = time.perf_counter(), time.thread_time()
+        obs, _, term, trunc, _ = env.step(a)
+        times[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
+        if term or trunc:
+            obs, _ = env.reset()
+            expert.reset(obs)
+    return _summary(times, cpu)
 
 
 def _bench_raw(steps: int, seed: int) -> dict:
@@ -69,19 +100,19 @@ def _bench_raw(steps: int, seed: int) -> dict:
     ctrl = CartesianVelocityController(model)
     n = int(round(ctrl.config.control_dt / model.opt.timestep))
     rng = np.random.default_rng(seed)
-    times = np.empty(steps)
+    times, cpu = np.empty(steps), np.empty(steps)
     for k in range(steps):
         if k % 100 == 0:
             set_arm_pose(model, data)
             ctrl.reset(data)
         if k % 20 == 0:
             v = rng.uniform(-0.1, 0.1, 3)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         ctrl.apply(data, ctrl.command(data, v))
         mujoco.mj_step(model, data, nstep=n)
         mujoco.mj_forward(model, data)
-        times[k] = time.perf_counter() - t0
-    return {"mean_ms": 1e3 * times.mean(), "p95_ms": 1e3 * np.percentile(times, 95), "n": steps}
+        times[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
+    return _summary(times, cpu)
 
 
 def tracking(speed: float, steps: int) -> dict:
@@ -135,12 +166,15 @@ def main(argv: list[str] | None = None) -> dict:
         out["env_step"] = _bench_env(args.steps, args.seed, resting_object=False)
         out["env_step_resting"] = _bench_env(args.steps, args.seed, resting_object=True)
         out["raw_step"] = _bench_raw(args.steps, args.seed)
+        out["shaft_insertion_step"] = _bench_task("ur5e_shaft_insertion", args.steps, args.seed)
         print(f"one control step (0.05 s = 25 x 2 ms substeps), {args.steps} steps, single thread:")
         for key, label in (("env_step", "ArmEnv.step (controller + substeps + contact checks)"),
                            ("env_step_resting", "ArmEnv.step, plus a cube resting on the floor"),
-                           ("raw_step", "controller + mj_step(nstep=25) + mj_forward")):
+                           ("raw_step", "controller + mj_step(nstep=25) + mj_forward"),
+                           ("shaft_insertion_step", "ur5e_shaft_insertion step, driven by its expert")):
             r = out[key]
-            print(f"  {label:<55s} mean {r['mean_ms']:.3f} ms   p95 {r['p95_ms']:.3f} ms")
+            print(f"  {label:<55s} mean {r['mean_ms']:.3f} ms   p95 {r['p95_ms']:.3f} ms   "
+                  f"CPU {r['cpu_ms']:.3f} ms")
         if args.tracking:
             print("tracking from home, worst of 10 directions:")
             for speed, steps in ((0.05, 30), (0.1, 30), (0.2, 15), (0.2, 30)):

@@ -11,7 +11,8 @@ from bdi_ppl.study import load_results
 from tests.conftest import EXPERIMENTS
 
 QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivity", "ch4_demonstrator_calibration",
-         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim"]
+         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim",
+         "ur5e_shaft_insertion"]
 
 
 @pytest.mark.parametrize("name", QUICK)
@@ -48,7 +49,7 @@ def test_quick_study_figures(quick_study, name):
     assert paths and all(p.exists() and p.stat().st_size > 10_000 for p in paths)
 
 
-@pytest.mark.parametrize("name", ["ur5e_shaft_reach", "ur5e_table_sweep"])
+@pytest.mark.parametrize("name", ["ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_shaft_insertion"])
 def test_quick_arm_study_skips_the_2d_grids(quick_study, name):
     """A task without a 2-D layout runs through the same study code; its grid artifacts are skipped, with a note."""
     folder = quick_study(name)
