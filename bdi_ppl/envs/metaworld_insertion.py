@@ -47,18 +47,15 @@ and match the *original* continuation to ~1e-14 m, not bit-for-bit (solver inter
 
 from __future__ import annotations
 
-import pickle
 import warnings
 from dataclasses import dataclass, fields
 from typing import Any
 
-import gymnasium as gym
-import mujoco
 import numpy as np
-from gymnasium import spaces
 from metaworld.envs import SawyerPegInsertionSideEnvV3
 from metaworld.policies import SawyerPegInsertionSideV3Policy
-from metaworld.types import Task
+
+from bdi_ppl.envs.metaworld_base import NOISE_MODES, TERMINATIONS, MetaworldTaskEnv
 
 __all__ = ["ENV_ID", "InsertionExpert", "InsertionExpertConfig", "MetaworldInsertionEnv", "NOISE_MODES",
            "NOMINAL_TASK", "PEG_HEAD_OFFSET", "POS_DIMS", "STATE_DIM", "STATE_LAYOUT", "TASK_NAME", "TERMINATIONS",
@@ -67,8 +64,6 @@ __all__ = ["ENV_ID", "InsertionExpert", "InsertionExpertConfig", "MetaworldInser
 ENV_ID = "bdi_ppl/peg_insert_side-v0"
 TASK_NAME = "peg_insert_side"  # the task registry's name (bdi_ppl.envs.registry)
 METAWORLD_ENV_NAME = "peg-insert-side-v3"
-NOISE_MODES = ("train", "test", "none")
-TERMINATIONS = ("success", "out_of_bounds", "timeout")
 STATE_DIM = 10
 STATE_LAYOUT: dict[str, tuple[int, ...]] = {"hand": (0, 1, 2), "gripper": (3,), "peg": (4, 5, 6), "hole": (7, 8, 9)}
 POS_DIMS = STATE_LAYOUT["hand"]
@@ -80,7 +75,6 @@ PEG_HEAD_OFFSET = np.array([-0.13, 0.0, -0.01])
 HOLE_MOUTH_OFFSET = np.array([0.066, 0.0, 0.0])
 #: the peg must stay in this box (m), else ``"out_of_bounds"``.
 PEG_WORKSPACE = (np.array([-0.6, 0.3, -0.05]), np.array([0.6, 1.1, 0.6]))
-_MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def _check_state(state: Any, name: str = "state") -> np.ndarray:
@@ -111,16 +105,10 @@ def full_observation_from_state(state: np.ndarray) -> np.ndarray:
     return full
 
 
-def _task(rand_vec: np.ndarray) -> Task:
-    """A metaworld ``Task`` encoded exactly as ``metaworld.MT1`` does."""
-    data = {"rand_vec": np.asarray(rand_vec, dtype=np.float64), "env_cls": SawyerPegInsertionSideEnvV3,
-            "partially_observable": False}
-    return Task(env_name=METAWORLD_ENV_NAME, data=pickle.dumps(data))
-
-
-class MetaworldInsertionEnv(gym.Env):
-    """A thin Gymnasium adapter over metaworld's ``peg-insert-side-v3`` (see the module docstring):
-    compact 10-D state, float64 4-D action, the package's noise modes, terminations and replay.
+class MetaworldInsertionEnv(MetaworldTaskEnv):
+    """Metaworld's ``peg-insert-side-v3`` behind the package's contract (see the module docstring and
+    :class:`~bdi_ppl.envs.metaworld_base.MetaworldTaskEnv`): compact 10-D state, float64 4-D action, the
+    package's noise modes, terminations and replay.
 
     :param max_steps: episode length limit (steps); the default expert needs ≤ 196 (median ≈ 90) on
         200 seeded tasks.
@@ -128,158 +116,15 @@ class MetaworldInsertionEnv(gym.Env):
     :param camera_name: metaworld camera for rendering, e.g. ``"corner"``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
     task_name = TASK_NAME
+    metaworld_cls = SawyerPegInsertionSideEnvV3
+    metaworld_name = METAWORLD_ENV_NAME
+    nominal_task = NOMINAL_TASK
+    object_workspace = PEG_WORKSPACE
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
                  camera_name: str | None = None) -> None:
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be an int >= 1; got {max_steps!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}; got {render_mode!r}")
-        self.max_steps = int(max_steps)
-        self.render_mode = render_mode
-        self._mw = SawyerPegInsertionSideEnvV3(render_mode=render_mode, camera_name=camera_name)
-        self._mw.max_path_length = self.max_steps + 1  # we truncate ourselves
-        hand, goal = self._mw._HAND_SPACE, self._mw.goal_space
-        self._peg_box = (PEG_WORKSPACE[0] - 1.0, PEG_WORKSPACE[1] + 1.0)  # peg obs clipped here (post-end only)
-        self.observation_space = spaces.Box(low=np.r_[hand.low, 0.0, self._peg_box[0], goal.low],
-                                            high=np.r_[hand.high, 1.0, self._peg_box[1], goal.high], dtype=np.float64)
-        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(4,), dtype=np.float64)
-        rs = self._mw._random_reset_space  # metaworld's rand_vec range: peg xyz, box xyz (m)
-        self.task_space = spaces.Box(low=rs.low, high=rs.high, dtype=np.float64)
-        self._streams: dict[str, np.random.Generator] | None = None
-        self._task_vec = NOMINAL_TASK.copy()
-        self._full: np.ndarray | None = None
-        self._steps, self._termination = 0, None
-
-    # ------------------------------------------------------------------ gym API
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode. ``options["noise"]`` ∈ {"train", "test", "none"} (default "train") picks
-        the task (module docstring); ``options["task"]`` (peg xyz, box xyz in m) sets it explicitly."""
-        super().reset(seed=seed)
-        options = dict(options or {})
-        if unknown := sorted(set(options) - {"noise", "task"}):
-            raise ValueError(f"options has unknown key(s) {unknown}; known: ['noise', 'task']")
-        noise = options.get("noise", "train")
-        if noise not in NOISE_MODES:
-            raise ValueError(f"options['noise'] must be one of {NOISE_MODES}; got {noise!r}")
-        if seed is not None or self._streams is None:
-            root = seed if seed is not None else int(self.np_random.integers(2**63))
-            train, test = (np.random.default_rng(c) for c in np.random.SeedSequence(root).spawn(2))
-            self._streams = {"train": train, "test": test}
-        if "task" in options:
-            task = self._check_task(options["task"])
-        elif noise == "none":
-            task = NOMINAL_TASK.copy()
-        else:
-            task = self._streams[noise].uniform(self.task_space.low, self.task_space.high)
-        return self._reset_task(task), self._info()
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._full is None:
-            raise RuntimeError("call reset() before step()")
-        if self._termination is not None:
-            raise RuntimeError(f"episode already ended ({self._termination}); call reset()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (4,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be a finite array of shape (4,); got {a!r}")
-        a = np.clip(a, -1.0, 1.0)
-        full, reward, _, _, mw_info = self._mw.step(a.astype(np.float32))
-        self._full = np.asarray(full, dtype=np.float64)
-        self._steps += 1
-        obs = self._compact()
-        terminated = truncated = False
-        lo, hi = PEG_WORKSPACE
-        if not (np.all(np.isfinite(self._mw.data.qpos)) and np.all(np.isfinite(self._full))):
-            self._termination, terminated = "out_of_bounds", True
-        elif mw_info["success"]:
-            self._termination, terminated = "success", True
-        elif np.any(obs[4:7] < lo) or np.any(obs[4:7] > hi):
-            self._termination, terminated = "out_of_bounds", True
-        elif self._steps >= self.max_steps:
-            self._termination, truncated = "timeout", True
-        info = {**self._info(), "applied_action": a, "metaworld": mw_info}
-        return obs, float(reward), terminated, truncated, info
-
-    def render(self) -> np.ndarray | None:
-        """``rgb_array``: metaworld's camera image ``[H, W, 3]`` uint8."""
-        return None if self.render_mode is None else self._mw.render()
-
-    def close(self) -> None:
-        self._mw.close()
-
-    # ------------------------------------------------------------------ replay (robomimic style)
-    def get_state(self) -> dict[str, Any]:
-        """The full simulator state: ``task`` [6] (peg xyz, box xyz; m), ``physics`` (MuJoCo's
-        ``mjSTATE_INTEGRATION`` vector), ``prev_obs`` [18] (metaworld's frame stack), ``full_obs``
-        [39], ``step`` and ``termination``. Restore it exactly with :meth:`reset_to`."""
-        if self._full is None:
-            raise RuntimeError("call reset() before get_state()")
-        m, d = self._mw.model, self._mw.data
-        physics = np.empty(mujoco.mj_stateSize(m, _MJ_STATE))
-        mujoco.mj_getState(m, d, physics, _MJ_STATE)
-        return {"task": self._task_vec.copy(), "physics": physics, "prev_obs": self._mw._prev_obs.copy(),
-                "full_obs": self._full.copy(), "step": int(self._steps), "termination": self._termination}
-
-    def reset_to(self, state: dict[str, Any]) -> np.ndarray:
-        """Restore a state from :meth:`get_state`; returns the observation."""
-        if not isinstance(state, dict):
-            raise TypeError(f"state must be a dict from get_state(); got {type(state).__name__}")
-        if missing := sorted({"task", "physics", "prev_obs", "full_obs", "step"} - set(state)):
-            raise ValueError(f"state is missing key(s) {missing}")
-        term = state.get("termination")
-        if term is not None and term not in TERMINATIONS:
-            raise ValueError(f"state['termination'] must be None or one of {TERMINATIONS}; got {term!r}")
-        m, physics = self._mw.model, np.asarray(state["physics"], dtype=np.float64)
-        if physics.shape != (n := mujoco.mj_stateSize(m, _MJ_STATE),):
-            raise ValueError(f"state['physics'] must have shape ({n},); got {physics.shape}")
-        self._reset_task(self._check_task(state["task"]))
-        mujoco.mj_setState(m, self._mw.data, physics, _MJ_STATE)
-        mujoco.mj_forward(m, self._mw.data)
-        self._mw._prev_obs = np.array(state["prev_obs"], dtype=np.float64)
-        self._full = np.array(state["full_obs"], dtype=np.float64)
-        self._mw._last_stable_obs = self._full.copy()
-        self._steps = self._mw.curr_path_length = int(state["step"])
-        self._termination = term
-        return self._compact()
-
-    # ------------------------------------------------------------------ helpers
-    def full_observation(self) -> np.ndarray:
-        """The current 39-D metaworld observation (hand, gripper, peg pos+quat, previous frame, goal)."""
-        if self._full is None:
-            raise RuntimeError("call reset() first")
-        return self._full.copy()
-
-    @property
-    def task(self) -> np.ndarray:
-        """The current task ``rand_vec`` [6]: peg start xyz, box xyz (m)."""
-        return self._task_vec.copy()
-
-    def _check_task(self, task: Any) -> np.ndarray:
-        t = np.asarray(task, dtype=np.float64)
-        if t.shape != (6,) or not np.all(np.isfinite(t)):
-            raise ValueError(f"task must be a finite (peg xyz, box xyz) of shape (6,); got {task!r}")
-        if np.linalg.norm(t[:2] - t[3:5]) < 0.1:  # metaworld would resample forever
-            raise ValueError(f"task's peg and box must be >= 0.1 m apart in xy; got {t.tolist()}")
-        return t
-
-    def _reset_task(self, task: np.ndarray) -> np.ndarray:
-        self._task_vec = task.copy()
-        self._mw.set_task(_task(task))
-        full, _ = self._mw.reset()
-        self._full = np.asarray(full, dtype=np.float64)
-        self._steps, self._termination = 0, None
-        return self._compact()
-
-    def _compact(self) -> np.ndarray:
-        f = self._full
-        return np.r_[f[0:3], np.clip(f[3], 0.0, 1.0), np.clip(f[4:7], *self._peg_box), f[36:39]].astype(np.float64)
-
-    def _info(self) -> dict[str, Any]:
-        return {"termination": self._termination, "is_success": self._termination == "success",
-                "step": self._steps, "task": self._task_vec.copy()}
+        super().__init__(max_steps=max_steps, render_mode=render_mode, camera_name=camera_name)
 
 
 @dataclass(frozen=True)
