@@ -384,7 +384,9 @@ def run_demo(out: str | Path = "runs/demo", seed: int = 0, quick: bool = True, *
     ``out/summary.md`` next to the figures. With ``quick=True`` the whole demo took 70 s on this project's
     2-core machine (``time make demo`` in a fresh clone with ``.venv`` in place; the two quick studies are
     60 s of it, the chapter-4 one 49 s since its mixtures warm-start from a uni-modal fit). That was measured
-    before the ``arm_tasks`` step, which adds 8.4 s (``run_demo(steps=["arm_tasks"])`` under ``nice -n 10``)."""
+    before the ``arm_tasks`` step, which adds 21.5 s for its six UR5e tasks (``run_demo(steps=["arm_tasks"])``
+    under ``nice -n 10``, load average ≈ 5.5 from other work on the 2 cores; it was 8.4 s when first measured,
+    one task fewer and less load)."""
     known = [n for n, _ in DEMO_STEPS]
     if steps is not None:
         bad = sorted(set(steps) - set(known))

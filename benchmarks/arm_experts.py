@@ -11,8 +11,8 @@ noise; ``task:test`` runs the task's ``"test"`` noise mode instead (``ur5e_table
 friction). The speed ratio is :func:`bdi_ppl.envs.metrics.task_speed_ratio` (mean step length of the
 state's position coordinates where the task's ``near`` hook holds — shaft reach: the gripper within 3 cm of a
 block or the table; table sweep: the tool within 3 cm of a gear; ring threading: the ring within 2 cm of a
-peg; shaft insertion: the shaft tip within 3 cm of a hole mouth or in a hole — over the mean elsewhere). Disturbance: the
-expert's actions are executed with ``ε ~ N(0, std² I)`` (one std per action dimension) added
+peg; shaft insertion: the shaft tip within 3 cm of a hole mouth or in a hole — over the mean elsewhere).
+Disturbance: the expert's actions are executed with ``ε ~ N(0, std² I)`` (one std per action dimension) added
 (``DisturbanceInjection``, a constant level), ``std`` in m/s (0.01 m/s = 0.5 mm per 20 Hz step).
 Prints a markdown table and, with ``--out``, writes it to a file.
 """

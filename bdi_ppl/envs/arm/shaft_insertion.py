@@ -97,8 +97,8 @@ class ShaftInsertionEnv(ArmEnv):
             if key in kwargs:
                 raise ValueError(f"{key} is fixed by the shaft-insertion task (xyz action, shaft held, contact "
                                  f"reaction 'reverse')")
-        kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(-0.25, 0.12, 0.38),
-                                                         camera_target=(-0.57, -0.19, 0.06)))
+        kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(-0.36, 0.0, 0.30),
+                                                         camera_target=(-0.57, -0.19, 0.08)))
         super().__init__(max_steps=max_steps, start_tcp=START_TIP - _TIP_OFFSET, collision_response="reverse",
                          reverse_speed=reverse_speed, start_noise={"train": start_noise, "test": start_noise},
                          **kwargs)

@@ -106,8 +106,8 @@ class TableSweepEnv(ArmEnv):
                 raise ValueError(f"{key} is fixed by the table-sweep task (xy action at a fixed height)")
         self.friction = {k: float(v) for k, v in fr.items()}
         self.friction_mode = "train"
-        kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(0.15, 0.0, 0.85),
-                                                         camera_target=(-0.52, 0.0, 0.1)))
+        kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(-1.1, 0.0, 0.7),
+                                                         camera_target=(-0.5, 0.0, 0.1)))
         super().__init__(max_steps=max_steps, start_tcp=START_TCP.copy(), translation_axes=(0, 1),
                          start_noise={"train": start_noise, "test": start_noise}, **kwargs)
         self.gear_bodies = [self.model.body(f"gear{j}").id for j in range(2)]
