@@ -13,7 +13,10 @@ state's position coordinates where the task's ``near`` hook holds — shaft reac
 block or the table; table sweep: the tool within 3 cm of a gear; ring threading: the ring within 2 cm of a
 peg; shaft insertion: the shaft tip within 3 cm of a hole mouth or in a hole — over the mean elsewhere).
 Disturbance: the expert's actions are executed with ``ε ~ N(0, std² I)`` (one std per action dimension) added
-(``DisturbanceInjection``, a constant level), ``std`` in m/s (0.01 m/s = 0.5 mm per 20 Hz step).
+(``DisturbanceInjection``, a constant level), ``std`` in the action's units: m/s for the UR5e tasks (0.01 m/s =
+0.5 mm per 20 Hz step), metaworld's action units for ``assembly`` / ``peg_insert_side`` (1 = 1 cm per step, so
+0.05 = 0.5 mm per step). Any registered task with a ``near`` hook can be named (``assembly``: the ring within 3 cm
+of the peg's top).
 Prints a markdown table and, with ``--out``, writes it to a file.
 """
 
@@ -70,7 +73,7 @@ def main(argv: list[str] | None = None) -> str:
     args = p.parse_args(argv)
     stds = tuple(args.stds)
     header = ["task", "episodes", "success", "mean length", "max length", "speed ratio", "ends"]
-    header += [f"success, std {s} m/s" for s in stds] + ["s (clean episodes)"]
+    header += [f"success, std {s}" for s in stds] + ["s (clean episodes)"]
     table = markdown_table(header, [measure(t, args.episodes, stds) for t in args.tasks])
     print(table)
     if args.out:

@@ -4,7 +4,8 @@ The 2-D clearance-limited tasks are registered as ``bdi_ppl/aperture-v0``,
 ``bdi_ppl/wall_wide-v0``, ``bdi_ppl/wall_complex-v0`` and ``bdi_ppl/aperture-v1`` (task name
 ``"aperture_v1"``: the aperture task with inertia; importing this package registers them), and
 metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
-(:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert). The UR5e arm in MuJoCo
+(:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert) and its assembly (a ring onto a
+peg) as ``bdi_ppl/assembly-v0`` (:mod:`bdi_ppl.envs.metaworld_assembly`). The UR5e arm in MuJoCo
 (model, Cartesian velocity control, a base env for the robot tasks) is :mod:`bdi_ppl.envs.arm`; its tasks are
 ``bdi_ppl/ur5e_shaft_reach-v0`` (chapter 4) and ``bdi_ppl/ur5e_shaft_reach_ch3-v0`` (chapter 3)
 (:mod:`bdi_ppl.envs.arm.shaft_reach`), ``bdi_ppl/ur5e_table_sweep-v0``, ``bdi_ppl/ur5e_ring_threading-v0``,
@@ -61,6 +62,12 @@ def _register() -> None:
                            expert="bdi_ppl.envs.metaworld_insertion:make_insertion_expert", pos_dims=(0, 1, 2),
                            near="bdi_ppl.envs.metaworld_insertion:near_mouth",
                            description="metaworld side peg insertion (a stand-in for 4.5.3)"))
+    # metaworld's assembly (a ring onto a peg: the ring-threading skill) behind the same contract
+    register_task(TaskSpec(name="assembly", env="bdi_ppl.envs.metaworld_assembly:MetaworldAssemblyEnv",
+                           expert="bdi_ppl.envs.metaworld_assembly:make_assembly_expert", pos_dims=(0, 1, 2),
+                           near="bdi_ppl.envs.metaworld_assembly:near_peg",
+                           description="metaworld assembly-v3: a ring onto a peg (the skill of 3.6's ring threading), "
+                                       "contact with the peg fails"))
     # the UR5e tasks (bdi_ppl.envs.arm): the tcp's xyz is the position; for the chapter-4 shaft reach the state's
     # first three coordinates (tcp − G_0) move exactly as the tcp (the shafts are fixed)
     for variant, name, pos, what in (("ch4", "ur5e_shaft_reach", (0, 1, 2), "chapter 4 (4.5.2): Q = 6, 400 steps"),

@@ -59,7 +59,8 @@ from bdi_ppl.envs.metaworld_base import NOISE_MODES, TERMINATIONS, MetaworldTask
 
 __all__ = ["ENV_ID", "InsertionExpert", "InsertionExpertConfig", "MetaworldInsertionEnv", "NOISE_MODES",
            "NOMINAL_TASK", "PEG_HEAD_OFFSET", "POS_DIMS", "STATE_DIM", "STATE_LAYOUT", "TASK_NAME", "TERMINATIONS",
-           "full_observation_from_state", "hole_mouth", "make_insertion_expert", "near_mouth", "peg_head"]
+           "build_scripted_expert", "full_observation_from_state", "hole_mouth", "make_insertion_expert", "near_mouth",
+           "peg_head"]
 
 ENV_ID = "bdi_ppl/peg_insert_side-v0"
 TASK_NAME = "peg_insert_side"  # the task registry's name (bdi_ppl.envs.registry)
@@ -195,22 +196,39 @@ class InsertionExpert:
     :param config: an :class:`InsertionExpertConfig` (defaults if None).
     """
 
+    config_class: type = InsertionExpertConfig
+    #: the coordinates of :meth:`target_offset` across the insertion axis (the side hole's axis is x)
+    lateral_dims: tuple[int, ...] = (1, 2)
+
     def __init__(self, rng: np.random.Generator, config: InsertionExpertConfig | None = None) -> None:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
-        if config is not None and not isinstance(config, InsertionExpertConfig):
-            raise TypeError(f"config must be an InsertionExpertConfig; got {type(config).__name__}")
+        if config is not None and not isinstance(config, self.config_class):
+            raise TypeError(f"config must be an {self.config_class.__name__}; got {type(config).__name__}")
         self.rng = rng
-        self.config = config or InsertionExpertConfig()
-        self._policy = _RobustPegPolicy()
+        self.config = config or self.config_class()
+        self._policy = self._make_policy()
 
+    # ------------------------------------------------------------------ the task's hooks
+    def _make_policy(self) -> Any:
+        return _RobustPegPolicy()
+
+    def full_observation(self, state: np.ndarray) -> np.ndarray:
+        """The scripted policy's 39-D input rebuilt from ``state``."""
+        return full_observation_from_state(state)
+
+    def target_offset(self, state: np.ndarray) -> np.ndarray:
+        """The part to insert minus its target (m): the peg tip minus the hole mouth."""
+        return peg_head(state) - hole_mouth(state)
+
+    # ------------------------------------------------------------------ Expert protocol
     def reset(self, state: np.ndarray) -> None:
         """Start an episode (the scripted policy is stateless; only validates ``state``)."""
-        _check_state(state)
+        self.target_offset(state)
 
     def mouth_distance(self, state: np.ndarray) -> float:
-        """Distance (m) from the peg tip to the hole mouth."""
-        return float(np.linalg.norm(peg_head(state) - hole_mouth(state)))
+        """Distance (m) from the part to insert to its target (here: the peg tip to the hole mouth)."""
+        return float(np.linalg.norm(self.target_offset(state)))
 
     def speed_factor(self, state: np.ndarray) -> float:
         """``f(d)`` in ``[slow_factor, 1]`` (see the class docstring)."""
@@ -220,7 +238,7 @@ class InsertionExpert:
 
     def nominal_action(self, state: np.ndarray) -> np.ndarray:
         """The noise-free risk-sensitive action ``(u, gripper)`` [4]."""
-        full = full_observation_from_state(state)
+        full = self.full_observation(state)
         with warnings.catch_warnings():  # metaworld warns when its P gain saturates; it is clipped here
             warnings.simplefilter("ignore", UserWarning)
             raw = np.asarray(self._policy.get_action(full), dtype=np.float64)
@@ -236,8 +254,8 @@ class InsertionExpert:
         return a
 
     def misalignment(self, state: np.ndarray) -> float:
-        """yz offset (m) of the peg tip from the hole axis."""
-        return float(np.linalg.norm((peg_head(state) - hole_mouth(state))[1:]))
+        """Offset (m) across the insertion axis (here: the peg tip's yz offset from the hole axis)."""
+        return float(np.linalg.norm(self.target_offset(state)[list(self.lateral_dims)]))
 
     def would_intervene(self, state: np.ndarray) -> bool:
         """True iff the tip is near the mouth and misaligned (class docstring)."""
@@ -249,12 +267,21 @@ def make_insertion_expert(env: Any, rng: np.random.Generator, config: InsertionE
                           **overrides: Any) -> InsertionExpert:
     """The registry's expert factory: an :class:`InsertionExpert` (the env is not needed: the expert
     reads the state alone); ``overrides`` are :class:`InsertionExpertConfig` fields."""
+    return build_scripted_expert(InsertionExpert, rng, config, overrides)
+
+
+def build_scripted_expert(cls: type, rng: np.random.Generator, config: Any, overrides: dict[str, Any]) -> Any:
+    """``cls(rng, config with overrides)`` for an :class:`InsertionExpert` (sub)class; an unknown override raises
+    a ``ValueError`` naming it and the known fields of ``cls.config_class``."""
     from dataclasses import replace
 
-    if bad := sorted(set(overrides) - {f.name for f in fields(InsertionExpertConfig)}):
-        raise ValueError(f"unknown expert option(s) {bad}; known: {[f.name for f in fields(InsertionExpertConfig)]}")
-    cfg = config or InsertionExpertConfig()
-    return InsertionExpert(rng, replace(cfg, **overrides) if overrides else cfg)
+    known = [f.name for f in fields(cls.config_class)]
+    if bad := sorted(set(overrides) - set(known)):
+        raise ValueError(f"unknown expert option(s) {bad}; known: {known}")
+    if config is not None and not isinstance(config, cls.config_class):
+        raise TypeError(f"config must be an {cls.config_class.__name__}; got {type(config).__name__}")
+    cfg = config or cls.config_class()
+    return cls(rng, replace(cfg, **overrides) if overrides else cfg)
 
 
 def near_mouth(name: str, states: np.ndarray) -> np.ndarray:
