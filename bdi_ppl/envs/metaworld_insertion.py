@@ -123,10 +123,6 @@ class MetaworldInsertionEnv(MetaworldTaskEnv):
     nominal_task = NOMINAL_TASK
     object_workspace = PEG_WORKSPACE
 
-    def __init__(self, max_steps: int = 300, render_mode: str | None = None,
-                 camera_name: str | None = None) -> None:
-        super().__init__(max_steps=max_steps, render_mode=render_mode, camera_name=camera_name)
-
 
 @dataclass(frozen=True)
 class InsertionExpertConfig:

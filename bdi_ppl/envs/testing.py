@@ -2,10 +2,10 @@
 ``base_kernel_test_case``). Subclass a contract in a test module (the subclass's name must start with
 ``Test``):
 
-* :class:`EnvContract` — for any package env (2-D, UR5e, …): Gymnasium's ``check_env``, seeded
-  determinism, bit-exact ``get_state``/``reset_to`` replay, timeout as truncation, bad actions raising,
-  out-of-Box actions clipped, unknown noise modes raising. Hooks: ``make_env(**overrides)`` (must accept
-  ``max_steps``), ``_random_actions``, ``has_start_noise``.
+* :class:`EnvContract` — for any package env (2-D, UR5e, metaworld, …): Gymnasium's ``check_env``, seeded
+  determinism, bit-exact ``get_state``/``reset_to`` replay (or within ``replay_atol``), timeout as truncation,
+  bad actions raising, out-of-Box actions clipped, unknown noise modes raising. Hooks: ``make_env(**overrides)``
+  (must accept ``max_steps``), ``_random_actions``, ``has_start_noise``, ``replay_atol``.
 * :class:`TaskEnvContract` — the 2-D clearance tasks (set ``task_name``): the above plus the layout checks
   (spaces, reset noise modes, wall contact, leaving the task space, ...).
 
@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
-__all__ = ["EnvContract", "TaskEnvContract", "states_equal"]
+__all__ = ["EnvContract", "TaskEnvContract", "oracle_along_demonstration", "states_equal"]
 
 
 def states_equal(a: Any, b: Any) -> bool:
@@ -40,6 +40,10 @@ class EnvContract:
 
     #: whether ``reset(seed=s)`` with the default ("train") noise gives different starts for different seeds
     has_start_noise: bool = True
+    #: None: a replay from ``get_state`` must equal the original continuation bit for bit; a number: replays must
+    #: equal each other bit for bit and the original within this absolute tolerance (metaworld: solver internals
+    #: outside MuJoCo's state)
+    replay_atol: float | None = None
 
     # ------------------------------------------------------------------ hooks
     def make_env(self, **overrides: Any) -> Any:
@@ -88,8 +92,15 @@ class EnvContract:
         after = env.get_state()
         env.reset(seed=99)  # scramble
         env.reset_to(snap)
-        assert states_equal(env.get_state(), snap)
+        assert self.replay_atol is not None or states_equal(env.get_state(), snap)
         second, _ = self._roll(env, acts[10:])
+        if self.replay_atol is not None:
+            env.reset_to(snap)
+            third, _ = self._roll(env, acts[10:])
+            assert len(first) == len(second) == len(third)
+            assert all(np.array_equal(x, y) for x, y in zip(second, third, strict=True))
+            assert np.max(np.abs(np.array(second) - np.array(first))) <= self.replay_atol
+            return
         assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second, strict=True))
         assert states_equal(env.get_state(), after)
 
@@ -142,6 +153,21 @@ class EnvContract:
             assert "noise" in str(e)
         else:
             raise AssertionError("an unknown noise mode must raise ValueError")
+
+
+def oracle_along_demonstration(env: Any, expert: Any, seed: int) -> tuple[list[bool], bool, np.ndarray]:
+    """One episode of ``expert`` on ``env`` (``reset(seed=seed)``), querying ``expert.would_intervene`` once per
+    step before acting: ``(flags, terminated, last observation)``. An oracle should stay quiet (all False) along
+    its own successful demonstration."""
+    obs, _ = env.reset(seed=seed)
+    expert.reset(obs)
+    flags, term = [], False
+    for _ in range(env.max_steps):
+        flags.append(bool(expert.would_intervene(obs)))
+        obs, _, term, trunc, _ = env.step(expert.act(obs))
+        if term or trunc:
+            break
+    return flags, bool(term), obs
 
 
 class TaskEnvContract(EnvContract):

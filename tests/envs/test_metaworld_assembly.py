@@ -25,7 +25,7 @@ from bdi_ppl.envs.metaworld_assembly import (
 )
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.rollout import collect
-from bdi_ppl.envs.testing import EnvContract
+from bdi_ppl.envs.testing import EnvContract, oracle_along_demonstration
 
 NAME = "assembly"
 
@@ -34,24 +34,10 @@ class TestAssemblyContract(EnvContract):
     """The env contract; metaworld's replay matches the *original* continuation to ~1e-9, not bit for bit (solver
     internals outside MuJoCo's state, as for ``peg_insert_side``), so that one check is relaxed."""
 
+    replay_atol = 1e-9
+
     def make_env(self, **overrides: Any) -> MetaworldAssemblyEnv:
         return make_task(NAME, **overrides)
-
-    def test_replay_is_bit_identical(self) -> None:
-        env = self.make_env()
-        env.reset(seed=2)
-        acts = self._random_actions(env, 40, seed=4)
-        self._roll(env, acts[:10])
-        snap = env.get_state()
-        first, _ = self._roll(env, acts[10:])
-        env.reset(seed=99)
-        env.reset_to(snap)
-        second, _ = self._roll(env, acts[10:])
-        env.reset_to(snap)
-        third, _ = self._roll(env, acts[10:])
-        assert len(first) == len(second) == len(third)
-        assert all(np.array_equal(x, y) for x, y in zip(second, third, strict=True))  # replays: bit-identical
-        np.testing.assert_allclose(np.array(second), np.array(first), rtol=0, atol=1e-9)
 
 
 @pytest.fixture(scope="module")
@@ -181,14 +167,8 @@ def test_motor_noise_grows_with_speed(env: MetaworldAssemblyEnv) -> None:
 
 def test_oracle(env: MetaworldAssemblyEnv) -> None:
     ex = AssemblyExpert(np.random.default_rng(0))
-    obs, _ = env.reset(seed=5)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
-    assert term and obs is not None and not any(flags)
+    flags, term, obs = oracle_along_demonstration(env, ex, seed=5)
+    assert term and not any(flags)
     s = obs.copy()
     s[7:10] = s[10:13] + [0.01, 0.0, 0.02]  # 1 cm off the axis, 2 cm above the top
     assert ex.would_intervene(s)

@@ -411,6 +411,21 @@ class ArmEnv(gym.Env):
             raise ValueError(f"tcp {tcp.tolist()} is not reachable with the requested orientation (error {err:.2g})")
         return q
 
+    def hold_from_start(self, body: int, offset: np.ndarray, opening: float, k: int = 0) -> None:
+        """For a task whose object is held from the start (call it in ``reset_scene``): the fingers at ``opening``
+        (m per finger), the free body ``body`` at ``tcp + offset`` (m, world frame) with the identity orientation,
+        then welded to the gripper (:meth:`~bdi_ppl.envs.arm.grasp.WeldGrasp.engage` of graspable object ``k``)."""
+        m, d = self.model, self.data
+        for side in ("left", "right"):
+            d.qpos[m.joint(f"finger_{side}").qposadr[0]] = opening
+        d.ctrl[self.gripper_act] = opening
+        mujoco.mj_forward(m, d)
+        adr = m.jnt_qposadr[m.body_jntadr[body]]
+        d.qpos[adr:adr + 3] = self.tcp_position() + np.asarray(offset, dtype=np.float64)
+        d.qpos[adr + 3:adr + 7] = [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_forward(m, d)
+        self.grasp.engage(d, k)
+
     def _init_contact_masks(self) -> None:
         """``self._pair[g1, g2]``: whether a contact between geoms g1 and g2 is a collision (robot–obstacle or
         arm links that are not neighbours); the held object's rows are switched on while it is held."""

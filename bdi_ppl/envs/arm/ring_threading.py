@@ -146,16 +146,7 @@ class RingThreadingEnv(ArmEnv):
         add_graspable(spec, "ring")
 
     def reset_scene(self, noise: str) -> None:
-        m, d = self.model, self.data
-        for side in ("left", "right"):
-            d.qpos[m.joint(f"finger_{side}").qposadr[0]] = _FINGER_OPENING
-        d.ctrl[self.gripper_act] = _FINGER_OPENING
-        mujoco.mj_forward(m, d)
-        adr = m.jnt_qposadr[m.body_jntadr[self.ring_body]]
-        d.qpos[adr:adr + 3] = self.tcp_position() + RING_OFFSET
-        d.qpos[adr + 3:adr + 7] = [1.0, 0.0, 0.0, 0.0]
-        mujoco.mj_forward(m, d)
-        self.grasp.engage(d, 0)
+        self.hold_from_start(self.ring_body, RING_OFFSET, _FINGER_OPENING)
 
     def observation(self) -> np.ndarray:
         return np.r_[self.joint_positions(), self.tcp_position(), self.target_top]

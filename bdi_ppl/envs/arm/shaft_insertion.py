@@ -132,16 +132,7 @@ class ShaftInsertionEnv(ArmEnv):
         eq.solref = [0.004, 1.0]  # a stiff weld: the shaft's contacts with the hole must not bend it off the tcp
 
     def reset_scene(self, noise: str) -> None:
-        m, d = self.model, self.data
-        for side in ("left", "right"):
-            d.qpos[m.joint(f"finger_{side}").qposadr[0]] = _FINGER_OPENING
-        d.ctrl[self.gripper_act] = _FINGER_OPENING
-        mujoco.mj_forward(m, d)
-        adr = m.jnt_qposadr[m.body_jntadr[self.shaft_body]]
-        d.qpos[adr:adr + 3] = self.tcp_position() + _TIP_OFFSET + [0.0, 0.0, SHAFT_LENGTH / 2]
-        d.qpos[adr + 3:adr + 7] = [1.0, 0.0, 0.0, 0.0]
-        mujoco.mj_forward(m, d)
-        self.grasp.engage(d, 0)
+        self.hold_from_start(self.shaft_body, _TIP_OFFSET + [0.0, 0.0, SHAFT_LENGTH / 2], _FINGER_OPENING)
 
     def observation(self) -> np.ndarray:
         tip = self.tip_position()

@@ -31,7 +31,7 @@ from bdi_ppl.envs.arm.shaft_insertion_expert import ShaftInsertionExpert
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.rollout import collect
-from bdi_ppl.envs.testing import EnvContract
+from bdi_ppl.envs.testing import EnvContract, oracle_along_demonstration
 
 NAME = "ur5e_shaft_insertion"
 
@@ -189,15 +189,8 @@ def test_motor_noise_grows_with_speed() -> None:
 
 def test_oracle_quiet_on_the_path_and_alarmed_near_the_base() -> None:
     env = ShaftInsertionEnv()
-    obs, _ = env.reset(seed=5)
     ex = make_expert(env, np.random.default_rng(0))
-    ex.reset(obs)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
+    flags, term, obs = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
 
     def state(tip: np.ndarray) -> np.ndarray:
