@@ -29,6 +29,11 @@ nominal path, or the clearance is below ``min_clearance``, or it would be after 
 displacement; keep control (hysteresis) until back within ``max_deviation / 2`` with ``2·min_clearance``
 clearance. Stateful like the 2-D expert's: query once per step, in order; ``reset`` clears it.
 
+**Geometry hooks**: the scene enters only through :meth:`~ShaftReachExpert.goal`, :meth:`~ShaftReachExpert.approach`,
+:meth:`~ShaftReachExpert.clearance`, :meth:`~ShaftReachExpert.too_close`, :meth:`~ShaftReachExpert.tcp` (the
+steered point from a state), ``column_z`` and ``config_class``, so another task with the same reach-then-descend
+structure subclasses it (:class:`~bdi_ppl.envs.arm.shaft_insertion_expert.ShaftInsertionExpert`).
+
 >>> import numpy as np
 >>> from bdi_ppl.envs.arm.shaft_reach import ShaftReachEnv
 >>> env = ShaftReachEnv(); obs, _ = env.reset(seed=0)
