@@ -102,7 +102,9 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
 
     :param max_steps: episode length limit (steps).
     :param render_mode: ``None`` or ``"rgb_array"`` (MuJoCo offscreen; set ``MUJOCO_GL=egl``).
-    :param camera_name: metaworld camera for rendering, e.g. ``"corner"``.
+    :param camera_name: metaworld camera for rendering; None: ``render_camera`` (``"corner4"``).
+    :param render_width: image width (pixels).
+    :param render_height: image height (pixels).
     """
 
     task_name = TASK_NAME
@@ -113,8 +115,9 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
     terminations = TERMINATIONS
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
-                 camera_name: str | None = None) -> None:
-        super().__init__(max_steps=max_steps, render_mode=render_mode, camera_name=camera_name)
+                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480) -> None:
+        super().__init__(max_steps=max_steps, render_mode=render_mode, camera_name=camera_name,
+                         render_width=render_width, render_height=render_height)
         m = self._mw.model
         self._peg_geoms = np.flatnonzero(m.geom_bodyid == m.body("peg").id)
 

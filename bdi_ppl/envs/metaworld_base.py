@@ -58,7 +58,10 @@ class MetaworldTaskEnv(gym.Env):
 
     :param max_steps: episode length limit (steps).
     :param render_mode: ``None`` or ``"rgb_array"`` (MuJoCo offscreen; set ``MUJOCO_GL=egl``).
-    :param camera_name: metaworld camera for rendering, e.g. ``"corner"``.
+    :param camera_name: metaworld camera for rendering (``"corner"``, ``"corner2"``… ``"corner4"``, ``"topview"``,
+        ``"behindGripper"``, ``"gripperPOV"``); None: the class's :attr:`render_camera`.
+    :param render_width: image width (pixels), metaworld's ``width``.
+    :param render_height: image height (pixels), metaworld's ``height`` (the same names as the UR5e envs').
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
@@ -69,18 +72,27 @@ class MetaworldTaskEnv(gym.Env):
     object_workspace: tuple[np.ndarray, np.ndarray] = (np.full(3, -np.inf), np.full(3, np.inf))
     object_dims: tuple[int, int] = (4, 7)  # the state slice the workspace test reads
     terminations: tuple[str, ...] = TERMINATIONS
+    #: the camera when ``camera_name`` is None: a corner view of the table that shows the hand, the object and the
+    #: goal side (metaworld's default free camera looks at the arm from the front, the objects small behind it)
+    render_camera: str | None = "corner4"
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
-                 camera_name: str | None = None) -> None:
+                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480) -> None:
         if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
             raise ValueError(f"max_steps must be an int >= 1; got {max_steps!r}")
+        for what, v in (("render_width", render_width), ("render_height", render_height)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{what} must be an int >= 1; got {v!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}; got {render_mode!r}")
         self.max_steps = int(max_steps)
         self.render_mode = render_mode
         if self.metaworld_cls is None:
             raise TypeError(f"{type(self).__name__} must set metaworld_cls (a task subclass of MetaworldTaskEnv)")
-        self._mw = self.metaworld_cls(render_mode=render_mode, camera_name=camera_name)
+        camera = camera_name if camera_name is not None else self.render_camera
+        self._mw = self.metaworld_cls(render_mode=render_mode, camera_name=camera, width=int(render_width),
+                                      height=int(render_height))
+        self._upside_down = self._camera_upside_down(camera)
         self._mw.max_path_length = self.max_steps + 1  # we truncate ourselves
         lo, hi = self.observation_bounds()
         self.observation_space = spaces.Box(low=lo, high=hi, dtype=np.float64)
@@ -147,8 +159,26 @@ class MetaworldTaskEnv(gym.Env):
         return obs, float(reward), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        """``rgb_array``: metaworld's camera image ``[H, W, 3]`` uint8."""
-        return None if self.render_mode is None else self._mw.render()
+        """``rgb_array``: metaworld's camera image ``[render_height, render_width, 3]`` uint8, world-up at the top:
+        a camera whose image "up" axis points below the horizon (metaworld's ``corner*`` cameras) renders the scene
+        upside down, so its image is turned by 180° (the view of the same camera rolled upright; a vertical flip
+        alone would mirror it)."""
+        if self.render_mode is None:
+            return None
+        img = self._mw.render()
+        return np.ascontiguousarray(img[::-1, ::-1]) if self._upside_down else img
+
+    def _camera_upside_down(self, camera: str | None) -> bool:
+        """Whether the named fixed camera's image "up" axis (its frame's y, world coordinates at the start) points
+        downwards; False for the free camera (None)."""
+        if camera is None:
+            return False
+        m, d = self._mw.model, self._mw.data
+        cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if cid < 0:
+            raise ValueError(f"camera_name must be a camera of {self.metaworld_name!r}; got {camera!r}")
+        mujoco.mj_forward(m, d)
+        return bool(d.cam_xmat[cid].reshape(3, 3)[2, 1] < 0.0)
 
     def close(self) -> None:
         self._mw.close()

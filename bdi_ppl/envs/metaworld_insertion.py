@@ -114,7 +114,9 @@ class MetaworldInsertionEnv(MetaworldTaskEnv):
     :param max_steps: episode length limit (steps); the default expert needs ≤ 196 (median ≈ 90) on
         200 seeded tasks.
     :param render_mode: ``None`` or ``"rgb_array"`` (MuJoCo offscreen; set ``MUJOCO_GL=egl``).
-    :param camera_name: metaworld camera for rendering, e.g. ``"corner"``.
+    :param camera_name: metaworld camera for rendering; None: ``render_camera`` (``"corner4"``).
+    :param render_width: image width (pixels).
+    :param render_height: image height (pixels).
     """
 
     task_name = TASK_NAME

@@ -229,3 +229,28 @@ def test_expert_bad_input() -> None:
         InsertionExpertConfig(noise_scale=-1.0)
     with pytest.raises(ValueError, match="state"):
         InsertionExpert(np.random.default_rng(0)).act(np.zeros(9))
+
+
+def test_render_size_camera_and_upright_corner_view() -> None:
+    """``render_width``/``render_height`` are metaworld's image size; the default ``corner4`` camera's image "up"
+    points downwards in the world, so its frame is turned by 180° (docs/tasks_arm.png shows it upright); a camera
+    looking straight down (``topview``) is returned as metaworld renders it."""
+    env = MetaworldInsertionEnv(render_mode="rgb_array", render_width=64, render_height=48)
+    try:
+        env.reset(seed=0)
+        img = env.render()
+        assert img.shape == (48, 64, 3) and img.dtype == np.uint8 and img.std() > 5
+        assert env._upside_down and np.array_equal(img, env._mw.render()[::-1, ::-1])
+    finally:
+        env.close()
+    top = MetaworldInsertionEnv(render_mode="rgb_array", camera_name="topview", render_width=32, render_height=32)
+    try:
+        top.reset(seed=0)
+        assert not top._upside_down and np.array_equal(top.render(), top._mw.render())
+    finally:
+        top.close()
+    with pytest.raises(ValueError, match="camera_name"):
+        MetaworldInsertionEnv(render_mode="rgb_array", camera_name="nope")
+    with pytest.raises(ValueError, match="render_width"):
+        MetaworldInsertionEnv(render_width=0)
+    assert MetaworldInsertionEnv().render() is None
