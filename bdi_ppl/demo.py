@@ -18,10 +18,11 @@ Current steps (chapter 3 / 4 tasks, section 3.5.1 and 4.4.1):
    (``experiments/ch4_wall_wide.toml``, ``[quick]``), its table and Figures 4.5–4.7.
 6. ``ch3_quick`` — the quick aperture-passing study for DAgger, EnsembleDAgger and DP-OnIL_UCB
    (``experiments/ch3_aperture.toml``, ``[quick]``), its table and Figures 3.3–3.5.
-7. ``arm_tasks`` — every registered UR5e task (:func:`arm_task_names`) with one seeded expert demonstration
-   rendered offscreen at its start, where it first comes near a clearance and at its end (``tasks_arm.png``),
-   and the expert table (success, mean length, speed ratio near clearance; ``benchmarks/arm_experts.py`` measures
-   the same on 100 episodes with disturbances).
+7. ``arm_tasks`` — every registered robot-arm (MuJoCo 3-D) task (:func:`arm_task_names`: the registry rows with no
+   2-D layout, i.e. metaworld's Sawyer tasks and the UR5e tasks) with one seeded expert demonstration rendered
+   offscreen at its start, where it first comes near a clearance and at its end (``tasks_arm.png``), and the
+   expert table (success, mean length, speed ratio near clearance; ``benchmarks/arm_experts.py`` measures the
+   same on 100 episodes with disturbances: the UR5e tasks by default, any of them with ``--tasks``).
 """
 
 from __future__ import annotations
@@ -253,23 +254,25 @@ def step_ch3_quick(ctx: DemoContext) -> None:
 
 
 def arm_task_names() -> list[str]:
-    """The registered UR5e tasks (rows whose env lives in ``bdi_ppl.envs.arm``), in registry order."""
+    """The registered robot-arm (MuJoCo 3-D) tasks, in registry order: every row with no 2-D layout
+    (``TaskSpec.layout`` False), i.e. metaworld's Sawyer tasks and the UR5e tasks. Their envs take
+    ``render_mode="rgb_array"``, ``render_width`` and ``render_height``."""
     from bdi_ppl.envs import TASKS
 
-    return [n for n, spec in TASKS.items() if spec.env.startswith("bdi_ppl.envs.arm.")]
+    return [n for n, spec in TASKS.items() if not spec.layout]
 
 
 def _arm_names(tasks: Sequence[str] | None) -> list[str]:
     known = arm_task_names()
     names = known if tasks is None else list(tasks)
     if not names or any(n not in known for n in names):
-        raise ValueError(f"tasks must be a non-empty list of UR5e tasks {known}; got {tasks!r}")
+        raise ValueError(f"tasks must be a non-empty list of robot-arm tasks {known}; got {tasks!r}")
     return names
 
 
 def _arm_key_frames(name: str, seed: int, expert_rng: np.random.Generator, *, width: int = 320,
                     height: int = 240) -> tuple[list[tuple[str, np.ndarray]], dict[str, Any]]:
-    """One expert episode of arm task ``name`` (episode seed ``seed``, train start noise), rendered offscreen at
+    """One expert episode of robot-arm task ``name`` (episode seed ``seed``, train start noise), rendered offscreen at
     its start, at the first state the registry's ``near`` hook calls near a clearance, and at its end."""
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
@@ -295,12 +298,12 @@ def _arm_key_frames(name: str, seed: int, expert_rng: np.random.Generator, *, wi
 
 
 def draw_arm_tasks(path: str | Path, *, seed: int = 0, tasks: Sequence[str] | None = None) -> Path:
-    """One panel per UR5e task (default :func:`arm_task_names`): a seeded expert demonstration's key frames
+    """One panel per robot-arm task (default :func:`arm_task_names`): a seeded expert demonstration's key frames
     side by side (:func:`_arm_key_frames`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    os.environ.setdefault("MUJOCO_GL", "egl")  # before the arm envs import mujoco (bdi_ppl.envs.arm does too)
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before the envs import mujoco (bdi_ppl.envs.arm does too)
     names = _arm_names(tasks)
     fig = Figure(figsize=(10.5, 2.9 * len(names)))
     FigureCanvasAgg(fig)
@@ -322,8 +325,9 @@ def draw_arm_tasks(path: str | Path, *, seed: int = 0, tasks: Sequence[str] | No
 
 
 def arm_expert_table(episodes: int, *, seed: int = 0, tasks: Sequence[str] | None = None) -> list[list[Any]]:
-    """Rows ``[task, episodes, successes/episodes, mean length, max length, speed ratio]`` of the UR5e experts
-    (train start noise), as ``benchmarks/arm_experts.py`` measures them (there: 100 episodes, seeds 0/1)."""
+    """Rows ``[task, episodes, successes/episodes, mean length, max length, speed ratio]`` of the robot-arm
+    experts (default :func:`arm_task_names`; train start noise), as ``benchmarks/arm_experts.py`` measures the UR5e
+    ones (there: 100 episodes, seeds 0/1)."""
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
     from bdi_ppl.envs.metrics import task_speed_ratio
@@ -345,14 +349,15 @@ def arm_expert_table(episodes: int, *, seed: int = 0, tasks: Sequence[str] | Non
 
 
 def step_arm_tasks(ctx: DemoContext, *, tasks: Sequence[str] | None = None, episodes: int | None = None) -> None:
-    """The ``arm_tasks`` step: ``tasks_arm.png`` and the UR5e expert table (``tasks``/``episodes`` narrow it)."""
+    """The ``arm_tasks`` step: ``tasks_arm.png`` and the robot-arm expert table, metaworld's and the UR5e tasks
+    (``tasks``/``episodes`` narrow it)."""
     path = draw_arm_tasks(ctx.out / "tasks_arm.png", seed=ctx.seed, tasks=tasks)
     ctx.add_figure(path)
     n = episodes if episodes is not None else ctx.episodes(5, 20)
     rows = arm_expert_table(n, seed=ctx.seed, tasks=tasks)
     for r in rows:
         ctx.results[f"arm_experts/{r[0]}"] = {"success": r[2], "mean_length": float(r[3]), "speed_ratio": float(r[5])}
-    ctx.add_section(f"UR5e tasks: experts ({n} seeded episodes each, train start noise)",
+    ctx.add_section(f"Robot-arm tasks (metaworld Sawyer, UR5e): experts ({n} seeded episodes each, train start noise)",
                     f"One expert demonstration per task (start, first state near a clearance, end): `{path}`\n\n"
                     + markdown_table(["task", "episodes", "success", "mean length (steps)", "max length",
                                       "speed ratio near clearance / elsewhere"], rows))
@@ -384,9 +389,10 @@ def run_demo(out: str | Path = "runs/demo", seed: int = 0, quick: bool = True, *
     ``out/summary.md`` next to the figures. With ``quick=True`` the whole demo took 70 s on this project's
     2-core machine (``time make demo`` in a fresh clone with ``.venv`` in place; the two quick studies are
     60 s of it, the chapter-4 one 49 s since its mixtures warm-start from a uni-modal fit). That was measured
-    before the ``arm_tasks`` step, which adds 21.5 s for its six UR5e tasks (``run_demo(steps=["arm_tasks"])``
-    under ``nice -n 10``, load average ≈ 5.5 from other work on the 2 cores; it was 8.4 s when first measured,
-    one task fewer and less load)."""
+    before the ``arm_tasks`` step, which adds 25.8 s for its eight robot-arm tasks, metaworld's two and the six
+    UR5e ones (``run_demo(steps=["arm_tasks"])`` under ``nice -n 10``, load average ≈ 3.5 from other work on the
+    2 cores; 26.4 s wall with the imports; with the six UR5e tasks alone it was 21.5 s at load ≈ 5.5, and 8.4 s
+    when first measured, with five UR5e tasks and less load)."""
     known = [n for n, _ in DEMO_STEPS]
     if steps is not None:
         bad = sorted(set(steps) - set(known))

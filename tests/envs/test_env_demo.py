@@ -37,20 +37,31 @@ def test_steps_can_be_appended(tmp_path) -> None:
         run_demo(tmp_path, steps=["nope"])
 
 
-def test_arm_tasks_step_renders_and_tabulates_one_task(tmp_path) -> None:
-    from bdi_ppl.demo import arm_task_names, step_arm_tasks
+def test_arm_task_names_are_every_robot_task_with_no_2d_layout() -> None:
+    from bdi_ppl.demo import arm_task_names
+    from bdi_ppl.envs import TASKS
 
     names = arm_task_names()
-    assert names[0] == "ur5e_shaft_reach" and "ur5e_ring_threading_sim" in names and "wall_wide" not in names
+    assert names == [n for n, spec in TASKS.items() if not spec.layout]
+    assert names[:2] == ["peg_insert_side", "assembly"]  # metaworld's Sawyer tasks, then the UR5e ones
+    assert "ur5e_shaft_reach" in names and "ur5e_ring_threading_sim" in names and "ur5e_shaft_insertion" in names
+    assert "wall_wide" not in names and "aperture" not in names
+
+
+def test_arm_tasks_step_renders_and_tabulates_a_metaworld_and_a_ur5e_task(tmp_path) -> None:
+    from bdi_ppl.demo import step_arm_tasks
+
     ctx = DemoContext(out=tmp_path, seed=0, quick=True)
-    step_arm_tasks(ctx, tasks=["ur5e_shaft_reach"], episodes=2)
+    tasks = ["peg_insert_side", "ur5e_shaft_reach"]
+    step_arm_tasks(ctx, tasks=tasks, episodes=2)
     png = tmp_path / "tasks_arm.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     assert ctx.figures == [png]
     (section,) = ctx.sections
-    rows = [line for line in section.splitlines() if line.startswith("| ur5e_")]
-    assert [r.split(" | ")[0] for r in rows] == ["| ur5e_shaft_reach"]
-    assert re.search(r"\| ur5e_shaft_reach \| 2 \| [0-2]/2 \|", rows[0])
-    assert ctx.results["arm_experts/ur5e_shaft_reach"]["success"] == rows[0].split(" | ")[2]
-    with pytest.raises(ValueError, match="UR5e tasks"):
+    rows = [line for line in section.splitlines() if line.startswith(tuple(f"| {t} " for t in tasks))]
+    assert [r.split(" | ")[0][2:] for r in rows] == tasks
+    for name, row in zip(tasks, rows, strict=True):
+        assert re.search(rf"\| {name} \| 2 \| [0-2]/2 \|", row)
+        assert ctx.results[f"arm_experts/{name}"]["success"] == row.split(" | ")[2]
+    with pytest.raises(ValueError, match="robot-arm tasks"):
         step_arm_tasks(ctx, tasks=["wall_wide"])
