@@ -1,4 +1,4 @@
-"""``bdi-ppl``: the command line (demo, run, status, figures, bench, diagnose).
+"""``bdi-ppl``: the command line (demo, run, status, figures, bench, diagnose, sbc).
 
 A user error (a missing config or run folder, malformed TOML, an unknown method, key or seed) prints one
 line, ``bdi-ppl: error: ...``, and exits with status 2, as argparse does; ``--debug`` shows the traceback.
@@ -144,6 +144,23 @@ def _diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sbc(args: argparse.Namespace) -> int:
+    from bdi_ppl.inference.mhgp_sbc import SBCConfig, run_sbc, write_report
+
+    cfg = _user_errors(SBCConfig, n=args.n, components=args.components, draws=args.draws, bins=args.bins,
+                       beta=args.beta, points=tuple(args.points), seed=args.seed)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        run = _user_errors(run_sbc, cfg, args.replications, args.out, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"bdi-ppl: interrupted; finished replications are kept in {args.out}, rerun to resume", file=sys.stderr)
+        return 130
+    checks = write_report(run, figure=args.figure)
+    print((run.folder / "sbc_table.md").read_text())
+    print(f"{len(checks)} quantities, {len(run.records)} replications: {run.folder}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bdi_ppl.executors import BACKENDS  # light: no torch at import
 
@@ -204,6 +221,23 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--no-progress", action="store_true", help="hide NUTS's progress bars")
     dg.add_argument("--out", default="runs/diagnose", help="report folder (default: runs/diagnose)")
     dg.set_defaults(func=_diagnose)
+
+    sb = sub.add_parser("sbc", help="simulation-based calibration of MHGP's variational posterior (rank "
+                                    "histograms, uniformity tests); resumes if interrupted")
+    sb.add_argument("--replications", type=int, default=100, help="simulate-fit-rank replications (default: 100)")
+    sb.add_argument("--draws", type=int, default=99, help="posterior draws L per replication (default: 99)")
+    sb.add_argument("--bins", type=int, default=10,
+                    help="histogram / chi-square bins; must divide draws + 1 (default: 10)")
+    sb.add_argument("--n", type=int, default=40, help="inputs evenly spaced on [0, 3] (default: 40)")
+    sb.add_argument("--components", type=int, default=2, help="M (default: 2)")
+    sb.add_argument("--beta", type=float, default=1.0, help="stick concentration of the simulation (default: 1)")
+    sb.add_argument("--points", type=float, nargs="+", default=[0.5, 1.5, 2.5],
+                    help="states at which g and f are ranked (default: 0.5 1.5 2.5)")
+    sb.add_argument("--seed", type=int, default=0, help="root seed (default: 0)")
+    sb.add_argument("--figure", default=None, help="where to write the rank histograms (default: OUT/sbc_ranks.png)")
+    sb.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sb.add_argument("--out", default="runs/sbc", help="run folder (default: runs/sbc)")
+    sb.set_defaults(func=_sbc)
     return p
 
 

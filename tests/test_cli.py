@@ -10,7 +10,7 @@ import pytest
 from bdi_ppl.cli import build_parser
 
 
-@pytest.mark.parametrize("sub", ["demo", "run", "status", "figures", "bench"])
+@pytest.mark.parametrize("sub", ["demo", "run", "status", "figures", "bench", "diagnose", "sbc"])
 def test_every_subcommand_has_help(sub, capsys):
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args([sub, "--help"])
@@ -39,8 +39,10 @@ def _cli(*args, cwd=None):
     (["status", "{tmp}"], "is not a run folder"),
     (["figures", "{tmp}"], "is not a run folder"),
     (["bench", "no_such_benchmark"], "no benchmark named 'no_such_benchmark'"),
+    (["sbc", "--draws", "98", "--out", "{tmp}/o"], "draws + 1 must be divisible by bins = 10"),
+    (["sbc", "--replications", "0", "--out", "{tmp}/o"], "replications must be an integer >= 1"),
 ], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "status-not-a-run",
-        "figures-not-a-run", "unknown-bench"])
+        "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications"])
 def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):
     from pathlib import Path
 
@@ -58,3 +60,16 @@ def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):
 def test_debug_shows_the_traceback(tmp_path):
     out = _cli("--debug", "run", str(tmp_path / "missing.toml"))
     assert out.returncode != 0 and "Traceback" in out.stderr and "does not exist" in out.stderr
+
+
+def test_sbc_writes_its_report_and_resumes(tmp_path, capsys):
+    from bdi_ppl.cli import main
+
+    args = ["sbc", "--replications", "2", "--draws", "9", "--n", "12", "--no-progress", "--out", str(tmp_path / "s")]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "R = 2 replications, L = 9 draws, n = 12 inputs" in out and "| pi_max |" in out
+    assert sorted(p.name for p in (tmp_path / "s" / "reps").iterdir()) == ["rep_00000.json", "rep_00001.json"]
+    before = (tmp_path / "s" / "reps" / "rep_00000.json").stat().st_mtime_ns
+    assert main(args) == 0  # a rerun resumes: nothing is refitted
+    assert (tmp_path / "s" / "reps" / "rep_00000.json").stat().st_mtime_ns == before
