@@ -40,7 +40,7 @@ def _cli(*args, cwd=None):
     (["figures", "{tmp}"], "is not a run folder"),
     (["bench", "no_such_benchmark"], "no benchmark named 'no_such_benchmark'"),
     (["sbc", "--draws", "98", "--out", "{tmp}/o"], "draws + 1 must be divisible by bins = 10"),
-    (["sbc", "--replications", "0", "--out", "{tmp}/o"], "replications must be an integer >= 1"),
+    (["sbc", "--replications", "0", "--out", "{tmp}/o"], "replications must be an integer ≥ 1"),
 ], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "status-not-a-run",
         "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications"])
 def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):

@@ -59,6 +59,7 @@ from torch.distributions import constraints
 from tqdm.auto import tqdm
 
 from bdi_ppl.inference.sbc_ranks import RankCheck, check_uniformity, plot_rank_histograms, rank_table, ranks_of
+from bdi_ppl.loops.common import check_positive_int
 
 __all__ = ["SBCConfig", "SBCRun", "quantity_names", "held_model", "simulate", "replicate", "run_sbc", "write_report"]
 
@@ -71,12 +72,6 @@ def _positive(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive finite number; got {value!r}")
     return float(value)
-
-
-def _count(name: str, value: object, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}; got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -116,10 +111,10 @@ class SBCConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _count("n", self.n, 4)
-        _count("components", self.components, 2)
-        _count("draws", self.draws, 1)
-        _count("bins", self.bins, 2)
+        check_positive_int("n", self.n, 4)
+        check_positive_int("components", self.components, 2)
+        check_positive_int("draws", self.draws, 1)
+        check_positive_int("bins", self.bins, 2)
         if (self.draws + 1) % self.bins:
             raise ValueError(f"draws + 1 must be divisible by bins = {self.bins}; got draws = {self.draws}")
         for name in ("s_max", "beta", "f_lengthscale", "f_outputscale", "g_lengthscale", "g_outputscale", "tol"):
@@ -131,9 +126,9 @@ class SBCConfig:
             raise ValueError(f"points must be a non-empty sequence of states in [0, s_max = {self.s_max}]; "
                              f"got {self.points!r}")
         object.__setattr__(self, "points", pts)
-        _count("max_iter", self.max_iter, 1)
-        _count("m_steps", self.m_steps, 1)
-        _count("seed", self.seed, 0)
+        check_positive_int("max_iter", self.max_iter, 1)
+        check_positive_int("m_steps", self.m_steps, 1)
+        check_positive_int("seed", self.seed, 0)
 
     def inputs(self) -> tuple[np.ndarray, np.ndarray]:
         """``(S [n, 1], idx [len(points)])``: the inputs and the index of each point's nearest input."""
@@ -297,7 +292,7 @@ def _rep_path(folder: Path, r: int) -> Path:
 def run_sbc(cfg: SBCConfig, replications: int, out: str | Path, progress: bool = True) -> SBCRun:
     """Run replications ``0..replications-1`` into the run folder ``out``, skipping those already there, each
     written as it finishes; a tqdm bar shows progress. Returns the finished ones (:class:`SBCRun`)."""
-    R = _count("replications", replications, 1)
+    R = check_positive_int("replications", replications, 1)
     folder = _open_folder(cfg, out)
     todo = [r for r in range(R) if not _rep_path(folder, r).exists()]
     bar = tqdm(total=R, initial=R - len(todo), disable=not progress, desc="SBC", unit="rep")

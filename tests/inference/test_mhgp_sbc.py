@@ -98,8 +98,8 @@ def test_the_fit_holds_the_hyperparameters_and_moves_lambda():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"n": 2}, "n must be an integer >= 4"),
-    ({"components": 1}, "components must be an integer >= 2"),
+    ({"n": 2}, "n must be an integer ≥ 4"),
+    ({"components": 1}, "components must be an integer ≥ 2"),
     ({"draws": 98}, "draws + 1 must be divisible by bins = 10"),
     ({"beta": 0.0}, "beta must be a positive finite number"),
     ({"mu0": float("nan")}, "mu0 must be a finite number"),
@@ -113,7 +113,7 @@ def test_bad_settings_name_the_argument(kwargs, message):
 
 
 def test_bad_replications_and_folders(tmp_path):
-    with pytest.raises(ValueError, match="replications must be an integer >= 1; got 0"):
+    with pytest.raises(ValueError, match="replications must be an integer ≥ 1; got 0"):
         run_sbc(TINY, 0, tmp_path)
     with pytest.raises(FileNotFoundError, match="is not an SBC run folder"):
         load_run(tmp_path / "nothing")
