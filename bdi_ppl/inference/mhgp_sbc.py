@@ -64,6 +64,8 @@ from bdi_ppl.loops.common import check_positive_int
 __all__ = ["SBCConfig", "SBCRun", "quantity_names", "held_model", "simulate", "replicate", "run_sbc", "write_report"]
 
 _DT = torch.float64
+#: ``median |z|`` of a standard normal: ``median(|z|) / MAD_NORMAL`` estimates the sd of ``z`` robustly.
+MAD_NORMAL = 0.6744897501960817
 #: Notes shown beside a quantity in the table.
 NOTES = {"pi_1": "label-dependent", "mean g": "joint q(g)", "mean exp(g)": "joint q(g)"}
 
@@ -261,7 +263,9 @@ class SBCRun:
                       for q in quantity_names(self.config)}
 
     def z_scores(self, q: str) -> np.ndarray:
-        """``(true − posterior mean) / posterior sd`` per replication (sd ≈ 1 if calibrated)."""
+        """``(true − posterior mean) / posterior sd`` per replication: its sd is ≈ 1 if the posterior is calibrated
+        and Gaussian-like, ``> 1`` if too narrow. The report also gives ``median |z| / 0.674`` (robust to the few
+        replications of a wrong partition or label, which dominate the plain sd)."""
         return np.array([(rec["true"][q] - rec["mean"][q]) / max(rec["sd"][q], 1e-300) for rec in self.records])
 
 
@@ -333,8 +337,11 @@ def write_report(run: SBCRun, figure: str | Path | None = None, alpha: float = 0
         raise ValueError(f"out: {run.folder} has {len(run.records)} finished replication(s); at least 2 are needed")
     cfg = run.config
     checks = {q: check_uniformity(run.ranks[q], cfg.draws, bins=cfg.bins, alpha=alpha) for q in run.ranks}
-    z_sd = {q: f"{np.std(run.z_scores(q)):.2f}" for q in run.ranks}
-    table = rank_table(checks, notes=NOTES, extra={"sd of z (1)": z_sd})
+    z = {q: run.z_scores(q) for q in run.ranks}
+    z_sd = {q: float(np.std(v)) for q, v in z.items()}
+    z_mad = {q: float(np.median(np.abs(v)) / MAD_NORMAL) for q, v in z.items()}
+    table = rank_table(checks, notes=NOTES, extra={"sd of z (1)": {q: f"{v:.2f}" for q, v in z_sd.items()},
+                                                   "robust sd of z (1)": {q: f"{v:.2f}" for q, v in z_mad.items()}})
     seconds = [rec["seconds"] for rec in run.records]
     head = (f"SBC of MHGP's variational posterior: R = {len(run.records)} replications, L = {cfg.draws} draws, "
             f"n = {cfg.n} inputs on [0, {cfg.s_max:g}], M = {cfg.components}, β = {cfg.beta:g}, hyperparameters "
@@ -344,6 +351,6 @@ def write_report(run: SBCRun, figure: str | Path | None = None, alpha: float = 0
     fig_path = Path(figure) if figure is not None else run.folder / "sbc_ranks.png"
     plot_rank_histograms(run.ranks, cfg.draws, fig_path, bins=cfg.bins)
     np.savez(run.folder / "ranks.npz", **{q.replace("/", "_"): r for q, r in run.ranks.items()})
-    summary = {q: {**c.as_dict(), "z_sd": float(z_sd[q])} for q, c in checks.items()}
+    summary = {q: {**c.as_dict(), "z_sd": z_sd[q], "z_robust_sd": z_mad[q]} for q, c in checks.items()}
     (run.folder / "summary.json").write_text(json.dumps(summary, indent=2))
     return checks

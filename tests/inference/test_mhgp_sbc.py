@@ -43,6 +43,7 @@ def test_report_files(tiny_run):
     assert (tiny_run.folder / "sbc_ranks.png").read_bytes()[:4] == b"\x89PNG"
     summary = json.loads((tiny_run.folder / "summary.json").read_text())
     assert set(summary) == set(quantity_names(TINY)) and "verdict" in summary["pi_max"]
+    assert all(summary[q]["z_sd"] > 0 and summary[q]["z_robust_sd"] > 0 for q in summary)
     with np.load(tiny_run.folder / "ranks.npz") as z:
         np.testing.assert_array_equal(z["pi_max"], tiny_run.ranks["pi_max"])
 
