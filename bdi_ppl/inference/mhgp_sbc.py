@@ -61,7 +61,8 @@ from tqdm.auto import tqdm
 from bdi_ppl.inference.sbc_ranks import RankCheck, check_uniformity, plot_rank_histograms, rank_table, ranks_of
 from bdi_ppl.loops.common import check_positive_int
 
-__all__ = ["SBCConfig", "SBCRun", "quantity_names", "held_model", "simulate", "replicate", "run_sbc", "write_report"]
+__all__ = ["SBCConfig", "SBCRun", "quantity_names", "held_model", "simulate", "replicate", "run_sbc", "load_run",
+           "tails_table", "write_report"]
 
 _DT = torch.float64
 #: ``median |z|`` of a standard normal: ``median(|z|) / MAD_NORMAL`` estimates the sd of ``z`` robustly.
@@ -330,6 +331,25 @@ def load_run(out: str | Path, replications: int | None = None) -> SBCRun:
     return SBCRun(cfg, folder, records)
 
 
+def tails_table(run: SBCRun) -> str:
+    """Where the extreme ranks come from: per summary, the replications whose rank is ``≤ 1`` (truth below
+    all but at most one draw) and ``≥ L − 1`` (above), against the ``2R/(L+1)`` expected of each under
+    calibration, with the median true value and median posterior mean in each tail (markdown)."""
+    L, R = run.config.draws, len(run.records)
+    lines = [f"Extreme ranks (expected {2 * R / (L + 1):.1f} of each under calibration):", "",
+             "| quantity | rank ≤ 1 | median truth / VI mean there | rank ≥ L−1 | median truth / VI mean there |",
+             "|---|---|---|---|---|"]
+    for q, r in run.ranks.items():
+        true = np.array([rec["true"][q] for rec in run.records])
+        mean = np.array([rec["mean"][q] for rec in run.records])
+        cells = []
+        for sel in (r <= 1, r >= L - 1):
+            where = f"{np.median(true[sel]):.3g} / {np.median(mean[sel]):.3g}" if sel.any() else ""
+            cells += [str(int(sel.sum())), where]
+        lines.append(f"| {q} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def write_report(run: SBCRun, figure: str | Path | None = None, alpha: float = 0.01) -> dict[str, RankCheck]:
     """Uniformity checks per summary; writes ``sbc_table.md``, ``sbc_ranks.png`` (or ``figure``),
     ``ranks.npz`` and ``summary.json`` into the run folder. Returns the checks."""
@@ -347,7 +367,7 @@ def write_report(run: SBCRun, figure: str | Path | None = None, alpha: float = 0
             f"n = {cfg.n} inputs on [0, {cfg.s_max:g}], M = {cfg.components}, β = {cfg.beta:g}, hyperparameters "
             f"held at the simulation values; χ²/KS level {alpha:g}, {cfg.bins} bins; "
             f"{np.mean(seconds):.1f} s per replication.\n\n")
-    (run.folder / "sbc_table.md").write_text(head + table + "\n")
+    (run.folder / "sbc_table.md").write_text(head + table + "\n\n" + tails_table(run) + "\n")
     fig_path = Path(figure) if figure is not None else run.folder / "sbc_ranks.png"
     plot_rank_histograms(run.ranks, cfg.draws, fig_path, bins=cfg.bins)
     np.savez(run.folder / "ranks.npz", **{q.replace("/", "_"): r for q, r in run.ranks.items()})

@@ -39,7 +39,8 @@ def test_report_files(tiny_run):
     checks = write_report(tiny_run)
     assert list(checks) == quantity_names(TINY)
     table = (tiny_run.folder / "sbc_table.md").read_text()
-    assert "R = 4 replications, L = 19 draws" in table and table.count("\n| ") == 11
+    assert "R = 4 replications, L = 19 draws" in table and table.count("\n| ") == 22
+    assert "Extreme ranks (expected 0.4 of each under calibration)" in table
     assert (tiny_run.folder / "sbc_ranks.png").read_bytes()[:4] == b"\x89PNG"
     summary = json.loads((tiny_run.folder / "summary.json").read_text())
     assert set(summary) == set(quantity_names(TINY)) and "verdict" in summary["pi_max"]
