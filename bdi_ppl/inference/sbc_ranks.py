@@ -161,7 +161,8 @@ def rank_table(checks: Mapping[str, RankCheck], notes: Mapping[str, str] | None 
 def plot_rank_histograms(ranks: Mapping[str, np.ndarray], L: int, path: str | Path, bins: int = 10,
                          band: float = 0.99, titles: Sequence[str] | None = None):
     """Rank histograms (one panel per quantity) with the ``band`` binomial interval of a bin's count under
-    uniform ranks (grey) and its expectation (line), as in Talts et al. Fig. 1; writes ``path`` (PNG).
+    uniform ranks (grey, dashed edges) and its expectation (line), as in Talts et al. Fig. 1; writes ``path``
+    (PNG).
 
     :returns: the matplotlib figure.
     """
@@ -186,6 +187,8 @@ def plot_rank_histograms(ranks: Mapping[str, np.ndarray], L: int, path: str | Pa
         ax.axhspan(lo, hi, color="0.85", zorder=0)
         ax.axhline(R / bins, color="0.4", lw=0.8, zorder=1)
         ax.hist(r, bins=np.linspace(-0.5, L + 0.5, bins + 1), color="C0", edgecolor="white", zorder=2)
+        for edge in (lo, hi):  # the band's edges also over the bars
+            ax.axhline(edge, color="0.3", lw=0.7, ls="--", zorder=3)
         ax.set_title(titles[k] if titles else names[k], fontsize=9)
         ax.set_xlim(-0.5, L + 0.5)
         ax.tick_params(labelsize=7)
