@@ -154,6 +154,11 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         "cold"), ``True`` a *warm* start from a uni-modal fit (:meth:`warm_init`), ``"best"`` both, keeping
         the higher bound (``start_names`` / ``restart_bounds`` record each). When each helps, measured:
         :mod:`~bdi_ppl.models.mixture_gp_starts`. The chapter-4 registry uses ``True``.
+    :param warm_lengthscales: the warm start's uni-modal fit is run from each of these initial lengthscale
+        factors (× ``lengthscale_init · |max S − min S|``) and the one with the highest bound is kept
+        (``warm_bounds``; :meth:`~bdi_ppl.models.mixture_gp_starts.MHGPStarts._unimodal_values`). The default
+        ``(1, 0.1)`` adds a start at a tenth of C.2.1's lengthscale, from which the noise GP finds the
+        demonstrator's signal-dependent noise where C.2.1's start leaves it flat; ``(1,)`` is C.2.1 alone.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -190,6 +195,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         lengthscale_init: float = 1.0,
         mu0_init: float = 0.01,
         warm_start: bool | str = False,
+        warm_lengthscales: Sequence[float] = (1.0, 0.1),
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -231,6 +237,11 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
         self.lengthscale_init, self.mu0_init = float(lengthscale_init), float(mu0_init)
+        factors = tuple(warm_lengthscales) if isinstance(warm_lengthscales, (list, tuple)) else None
+        if not factors or not all(isinstance(c, (int, float)) and np.isfinite(c) and c > 0 for c in factors):
+            raise ValueError(f"warm_lengthscales must be a non-empty sequence of numbers > 0; got {warm_lengthscales!r}")
+        self.warm_lengthscales = tuple(float(c) for c in factors)
+        self.warm_bounds: dict[float, float] = {}
         if warm_start not in (False, True, "best"):
             raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
         self.warm_start = warm_start
@@ -321,12 +332,22 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         if self.max_points is not None and S.shape[0] > self.max_points:
             keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
             S, A = S[keep], A[keep]
-        N, D = A.shape
         self._uni_cache = None
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
+        self._init_hyperparameters(self.lengthscale_init)
+        self._init_factors(self.seed)
+        mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
+        return self
+
+    def _init_hyperparameters(self, lengthscale_factor: float) -> None:
+        """C.2.1's initialisation on the stored data: lengthscales at ``lengthscale_factor · |max S − min S|``
+        (the kernels :meth:`setup` initialises), output scales at ``mean var(a*)`` (f) and 1 (g),
+        ``μ0 = log(mu0_init · var(a*))``, ``λ_n = ½``, the constant noise at ``0.01 var(a*)``."""
+        S, A = self._S.numpy(), self._A.numpy()
+        N, D = A.shape
         var_a = torch.as_tensor(np.maximum(A.var(0), 1e-12), dtype=_DT)
-        ls0 = self.lengthscale_init * float(max(abs(S.max() - S.min()), 1e-6))
+        ls0 = lengthscale_factor * float(max(abs(S.max() - S.min()), 1e-6))
         free = lambda mod, raw: raw not in mod._pyro_samples  # noqa: E731 (a prior wins over the init)
         init_f = self._default_f or self.init_lengthscales
         init_g = self._default_g or self.init_lengthscales
@@ -343,9 +364,6 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         self._set_param("mu0", torch.log(self.mu0_init * var_a))
         self._set_param("Lambda", torch.full((N, D), 0.5, dtype=_DT), constraints.positive)
         self._set_param("noise", 0.01 * var_a, constraints.positive)
-        self._init_factors(self.seed)
-        mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
-        return self
 
     def _init_factors(self, seed: int | None) -> None:
         """Initial q(Z) (seeded, ``init``), the matching q(v), an empty history and fresh pivots."""

@@ -36,27 +36,42 @@ class MHGPStarts:
 
     def _unimodal_values(self) -> dict:
         """The uni-modal model (``M = 1``) fitted on this model's data: its kernel states and its
-        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached)."""
+        ``μ0``, ``Λ``, ``noise`` (computed once per :meth:`setup`, then cached).
+
+        It is fitted from each initial lengthscale factor in ``warm_lengthscales`` (× ``lengthscale_init ·
+        |max S − min S|``, C.2.1) and the fit with the highest bound is kept (``warm_bounds`` records each).
+        Why: from C.2.1's lengthscale the log-noise GP g can stay flat (lengthscale ≫ the data) in a
+        local optimum whose bound is far below a fit that tracks the demonstrator's signal-dependent
+        noise (README, "The noise GP stays flat"; measured on ``wall_complex`` demonstrations with motor
+        noise κ = 0.4: bound 5262 from ×1 against 7542 from ×0.1)."""
         from bdi_ppl.inference.mhgp_em import run_em
 
         if self._uni_cache is not None:
             return self._uni_cache
-        uni = copy.deepcopy(self)
-        uni.num_components = 1
-        uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
-        uni.warm_start = False
-        uni.restarts = 1
-        uni.max_points = None
-        uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
-        uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
-        uni.__dict__.pop("_hyper_guide_cache", None)
-        uni.history = []
-        uni.refresh_pivots()
-        run_em(uni)
+        best, self.warm_bounds = None, {}
+        for factor in self.warm_lengthscales:
+            uni = copy.deepcopy(self)
+            uni.num_components = 1
+            uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
+            uni.warm_start = False
+            uni.restarts = 1
+            uni.max_points = None
+            uni._init_hyperparameters(self.lengthscale_init * factor)
+            uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
+            uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
+            uni.__dict__.pop("_hyper_guide_cache", None)
+            uni.history = []
+            uni.refresh_pivots()
+            run_em(uni)
+            bound = float(uni.elbo())
+            self.warm_bounds[float(factor)] = bound
+            if best is None or bound > best[0]:
+                best = (bound, uni)
+        bound, uni = best
         self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
                            "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
                            **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
-                           "bound": uni.elbo()}
+                           "bound": bound}
         return self._uni_cache
 
     def warm_init(self, seed: int | None = None) -> None:
