@@ -8,7 +8,9 @@ A ``[sweep]`` table lists values and the resolver expands them into labelled run
 over its keys, per method). A bare key is a hyperparameter (``sweep.chi = [1e-5, 1e-3]``: every listed
 method that has ``chi`` runs once per value, labelled ``"DP-OnIL_UCB chi=1e-05"``; methods without it run
 once, unlabelled); a dotted key names a value of ``task_options``, ``expert`` or ``loop_config``
-(``sweep.expert.kappa = [0.0, 0.1]``), kept per run under ``run["overrides"]``.
+(``sweep.expert.kappa = [0.0, 0.1]``), kept per run under ``run["overrides"]``. The expert option ``subject``
+(``sweep.expert.subject = ["subject_a", ...]``) names a simulated demonstrator (:mod:`bdi_ppl.envs.subjects`) and
+is checked here.
 
 >>> cfg = resolve_config({"name": "t", "loop": "onpolicy", "task": "aperture", "seeds": [0],
 ...                       "methods": ["DAgger"]})
@@ -197,6 +199,15 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     if unknown_lc:
         raise ValueError(f"config 'loop_config' has unknown keys {sorted(unknown_lc)} for the {cfg['loop']} loop; "
                          f"known: {sorted(loop_config_fields(cfg['loop']))}")
+    from bdi_ppl.envs.subjects import get_subject
+
+    for run in runs:  # a simulated demonstrator (expert.subject) must exist before any work starts
+        subject = run_sections(cfg, run)["expert"].get("subject")
+        if subject is not None:
+            try:
+                get_subject(subject)
+            except ValueError as e:
+                raise ValueError(f"config 'expert.subject' of run {run['label']!r}: {e}") from None
     return cfg
 
 

@@ -17,6 +17,14 @@ Disturbance: the expert's actions are executed with ``ε ~ N(0, std² I)`` (one 
 0.5 mm per 20 Hz step), metaworld's action units for ``assembly`` / ``peg_insert_side`` (1 = 1 cm per step, so
 0.05 = 0.5 mm per step). Any registered task with a ``near`` hook can be named (``assembly``: the ring within 3 cm
 of the peg's top).
+``--subjects subject_a subject_b ...`` measures each task's expert as each simulated demonstrator
+(:mod:`bdi_ppl.envs.subjects`; one row per task and subject, same seeds); ``--stds`` with no value skips the
+disturbance columns:
+
+    nice -n 10 .venv/bin/python benchmarks/arm_experts.py --stds --subjects subject_a subject_b subject_c subject_d \
+        --tasks ur5e_shaft_reach ur5e_shaft_reach_ch3 ur5e_table_sweep ur5e_ring_threading ur5e_ring_threading_sim \
+        ur5e_shaft_insertion --out benchmarks/results/arm_subjects.md
+
 Prints a markdown table and, with ``--out``, writes it to a file.
 """
 
@@ -35,7 +43,7 @@ TASKS = ("ur5e_shaft_reach", "ur5e_shaft_reach_ch3", "ur5e_table_sweep", "ur5e_t
          "ur5e_ring_threading_sim", "ur5e_shaft_insertion")
 
 
-def measure(task: str, episodes: int, stds: tuple[float, ...]) -> list[list]:
+def measure(task: str, episodes: int, stds: tuple[float, ...], subject: str | None = None) -> list:
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
     from bdi_ppl.envs.metrics import task_speed_ratio
@@ -45,17 +53,20 @@ def measure(task: str, episodes: int, stds: tuple[float, ...]) -> list[list]:
     label = task
     task, _, noise = task.partition(":")
     noise = noise or "train"
+    kw = {} if subject is None else {"subject": subject}
     env = make_task(task)
+    expert = make_expert(env, np.random.default_rng(0), **kw)
     t0 = time.perf_counter()
-    demos = collect(env, make_expert(env, np.random.default_rng(0)), episodes, np.random.default_rng(1), noise=noise)
+    demos = collect(env, expert, episodes, np.random.default_rng(1), noise=noise)
     seconds = time.perf_counter() - t0
     lengths = [e["length"] for e in demos.metadata["episodes"]]
     terms = sorted({e["termination"] for e in demos.metadata["episodes"]})
-    row = [label, episodes, f"{int(demos.success.sum())}/{episodes}", f"{np.mean(lengths):.1f}", max(lengths),
-           f"{task_speed_ratio(demos, task):.3f}", ", ".join(terms)]
+    row = [label] + ([] if subject is None else [subject, expert.config.noise_scale])
+    row += [episodes, f"{int(demos.success.sum())}/{episodes}", f"{np.mean(lengths):.1f}", max(lengths),
+            f"{task_speed_ratio(demos, task):.3f}", ", ".join(terms)]
     for std in stds:
         noisy = DisturbanceInjection(make_task(task), std**2, np.random.default_rng(2))
-        d = collect(noisy, make_expert(noisy, np.random.default_rng(0)), episodes, np.random.default_rng(1),
+        d = collect(noisy, make_expert(noisy, np.random.default_rng(0), **kw), episodes, np.random.default_rng(1),
                     noise=noise)
         row.append(f"{int(d.success.sum())}/{episodes}")
     row.append(f"{seconds:.1f}")
@@ -68,13 +79,16 @@ def main(argv: list[str] | None = None) -> str:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--tasks", nargs="+", default=list(TASKS))
-    p.add_argument("--stds", nargs="+", type=float, default=list(STDS), help="disturbance stds (m/s)")
+    p.add_argument("--stds", nargs="*", type=float, default=list(STDS), help="disturbance stds (m/s); none: skip")
+    p.add_argument("--subjects", nargs="*", default=None, help="simulated demonstrators (bdi_ppl.envs.subjects)")
     p.add_argument("--out", default=None, help="also write the table to this file")
     args = p.parse_args(argv)
     stds = tuple(args.stds)
-    header = ["task", "episodes", "success", "mean length", "max length", "speed ratio", "ends"]
+    subjects = args.subjects or [None]
+    header = ["task"] + (["subject", "κ"] if args.subjects else [])
+    header += ["episodes", "success", "mean length", "max length", "speed ratio", "ends"]
     header += [f"success, std {s}" for s in stds] + ["s (clean episodes)"]
-    table = markdown_table(header, [measure(t, args.episodes, stds) for t in args.tasks])
+    table = markdown_table(header, [measure(t, args.episodes, stds, s) for t in args.tasks for s in subjects])
     print(table)
     if args.out:
         with open(args.out, "w") as f:

@@ -10,7 +10,8 @@ A row (:class:`TaskSpec`) holds
   ``task_options``); entry points are imported on first use, so ``import bdi_ppl.envs`` imports neither
   metaworld nor the UR5e model;
 * ``expert`` — the expert factory ``"module:attr"``, called as ``factory(env, rng, **kw)`` (a study's
-  ``[expert]`` table is ``kw``) by :func:`make_expert`;
+  ``[expert]`` table is ``kw``) by :func:`make_expert`; ``kw["subject"]`` names a simulated demonstrator
+  (:mod:`~bdi_ppl.envs.subjects`) for any task's expert;
 * ``pos_dims`` — the indices of the position coordinates within the state, for the thesis's speed
   ``f_v = ||s^pos_{t+1} − s^pos_t||²`` (section 3.5) that :func:`~bdi_ppl.envs.rollout.run_episode`
   records (:func:`position_dims`);
@@ -90,8 +91,19 @@ class TaskSpec:
         return _resolve(self.env)(**{**self.env_kwargs, **overrides})
 
     def make_expert(self, env: Any, rng: np.random.Generator, **kw: Any) -> Any:
-        """The task's expert for ``env`` (its own generator ``rng``; ``kw`` as the factory takes them)."""
-        return _resolve(self.expert)(env, rng, **kw)
+        """The task's expert for ``env`` (its own generator ``rng``; ``kw`` as the factory takes them).
+
+        ``subject="subject_a"`` (:mod:`~bdi_ppl.envs.subjects`) makes it that simulated demonstrator: the expert
+        is built with the other ``kw``, and its config's slow speed and κ are then scaled by the subject's
+        multipliers (a throw-away build reads that config; ``rng`` is used only by the expert returned)."""
+        subject = kw.pop("subject", None)
+        factory = _resolve(self.expert)
+        if subject is not None:
+            from bdi_ppl.envs.subjects import subject_overrides
+
+            base = factory(env, np.random.default_rng(0), **kw).config
+            kw = {**kw, **subject_overrides(subject, base)}
+        return factory(env, rng, **kw)
 
     def near_fn(self) -> Callable[[str, np.ndarray], np.ndarray] | None:
         """The ``near`` hook, or None."""

@@ -9,7 +9,7 @@ import pytest
 
 MODULES = ["bdi_ppl.envs", "bdi_ppl.envs.geometry", "bdi_ppl.envs.layouts", "bdi_ppl.envs.task",
            "bdi_ppl.envs.experts", "bdi_ppl.envs.wrappers", "bdi_ppl.envs.rollout", "bdi_ppl.envs.render",
-           "bdi_ppl.envs.metrics", "bdi_ppl.envs.registry"]
+           "bdi_ppl.envs.metrics", "bdi_ppl.envs.registry", "bdi_ppl.envs.subjects"]
 
 
 @pytest.mark.parametrize("name", MODULES)
