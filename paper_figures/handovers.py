@@ -2,12 +2,17 @@
 (issue 12, item 4: DP-OnIL_μ against DP-OnIL_UCB). For every method of an on-policy run folder, over
 all seeds and iterations (``iter{k}_episodes.npz``):
 
-* the share of steps in expert mode within ``--margin`` cm of an aperture and elsewhere;
+* the share of steps in expert mode near a clearance and elsewhere;
 * the failed episodes, how many of them were in auto mode at their last step, and how many ended
-  within ``--margin`` cm of an aperture;
-* the steps in auto mode that are farther than ``--far`` cm from every state demonstrated before that
+  near a clearance;
+* the steps in auto mode whose position is farther than ``--far`` from every position demonstrated before that
   iteration (the initial demonstrations and earlier expert-mode steps): the states the gate let the
   robot drive into without data.
+
+"Near a clearance" is, on a 2-D task, within ``--margin`` cm of an aperture; on any other task (UR5e, metaworld)
+the registry's ``near`` hook (the task's own margin; ``--margin`` does not apply). Positions are the registry
+row's ``pos_dims`` of the state (x, y on the 2-D tasks, also where the state holds the velocity); ``--far`` is in
+the task's units (default 1 cm on the 2-D tasks, 0.01 m otherwise).
 
 Writes ``handovers.md`` and returns the rows.
 
@@ -25,7 +30,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bdi_ppl.data import Demonstrations
-from paper_figures._common import RunFolder, parser
+from paper_figures._common import RunFolder, near_fn, parser
 
 
 def _episodes(run: RunFolder, label: str, seed: int) -> list[tuple[int, Demonstrations]]:
@@ -38,17 +43,21 @@ def _episodes(run: RunFolder, label: str, seed: int) -> list[tuple[int, Demonstr
 
 
 def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[str, Any] | None:
-    from bdi_ppl.envs import get_layout
+    from bdi_ppl.envs.registry import get_task
 
-    lay = get_layout(run.cfg["task"])
+    task = run.cfg["task"]
+    near_of = near_fn(task, margin)
+    if near_of is None:
+        raise ValueError(f"run_folder {run.path}: task {task!r} has neither a 2-D layout nor a near hook")
+    dims = list(get_task(task).pos_dims)
     near_exp = near_all = far_exp = far_all = 0
     failed = failed_auto = failed_near = episodes = auto = auto_far = 0
     for r in run.by_label[label]:
         init = run.artifact(label, r["seed"], "iter0_demos.npz")
-        seen = [Demonstrations.load(init).states[:, :2]] if init.exists() else []
+        seen = [Demonstrations.load(init).states[:, dims]] if init.exists() else []
         for _, d in _episodes(run, label, r["seed"]):
-            pos = d.states[:, :2]  # positions (cm), also where the state holds the velocity
-            near = lay.near_aperture(pos, margin=margin)
+            pos = d.states[:, dims]
+            near = near_of(d.states)
             near_all += int(near.sum())
             near_exp += int((near & d.expert_mode).sum())
             far_all += int((~near).sum())
@@ -64,7 +73,7 @@ def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[st
                 sel = np.flatnonzero(d.episode == e)
                 failed += 1
                 failed_auto += int(not d.expert_mode[sel[-1]])
-                failed_near += int(lay.near_aperture(d.next_states[sel[-1], :2][None], margin=margin)[0])
+                failed_near += int(near_of(d.next_states[sel[-1]][None])[0])
             seen.append(pos[d.expert_mode])
     if episodes == 0:
         return None
@@ -75,13 +84,21 @@ def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[st
 
 
 def main(args) -> list[dict[str, Any]]:
+    from bdi_ppl.envs.registry import get_task
+
     run = RunFolder(args.run_folder)
     if run.cfg["loop"] != "onpolicy":
         raise ValueError(f"run_folder {run.path} is a {run.cfg['loop']} study; handovers needs an on-policy one")
-    rows = [row for label in run.labels if (row := method_row(run, label, args.margin, args.far)) is not None]
-    m, f = args.margin, args.far
-    lines = [f"| method | episodes | expert share ≤ {m:g} cm of an aperture | elsewhere | failed episodes | "
-             f"… last step in auto mode | … ended ≤ {m:g} cm of an aperture | auto steps > {f:g} cm from the data |",
+    spec = get_task(run.cfg["task"])
+    unit = spec.units
+    far = getattr(args, "far", None)
+    far = (1.0 if unit == "cm" else 0.01) if far is None else float(far)
+    if not np.isfinite(far) or far <= 0:
+        raise ValueError(f"far must be a positive distance in {unit}; got {far!r}")
+    rows = [row for label in run.labels if (row := method_row(run, label, args.margin, far)) is not None]
+    near = f"≤ {args.margin:g} cm of an aperture" if spec.layout else "near a clearance (the task's near hook)"
+    lines = [f"| method | episodes | expert share {near} | elsewhere | failed episodes | "
+             f"… last step in auto mode | … ended {near} | auto steps > {far:g} {unit} from the data |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['label']} | {r['episodes']} | {100 * r['expert_share_near']:.1f} % | "
@@ -97,6 +114,9 @@ def main(args) -> list[dict[str, Any]]:
 
 if __name__ == "__main__":
     p = parser(__doc__)
-    p.add_argument("--margin", type=float, default=1.0, help="cm from an aperture box that counts as near it")
-    p.add_argument("--far", type=float, default=1.0, help="cm from the demonstrated states that counts as far")
+    p.add_argument("--margin", type=float, default=1.0,
+                   help="cm from an aperture box that counts as near it (2-D tasks; others use their near hook)")
+    p.add_argument("--far", type=float, default=None,
+                   help="distance from the demonstrated positions that counts as far, in the task's units "
+                        "(default 1 cm / 0.01 m)")
     main(p.parse_args(sys.argv[1:]))

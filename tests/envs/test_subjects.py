@@ -47,7 +47,8 @@ def test_subject_composes_with_other_expert_options_and_keeps_the_rng():
     cfg = make_expert(env, np.random.default_rng(0), subject="subject_d", noise_scale=0.05).config
     assert cfg.noise_scale == pytest.approx(0.075)
     obs, _ = env.reset(seed=3)
-    plain, b = make_expert(env, np.random.default_rng(7)), make_expert(env, np.random.default_rng(7), subject="subject_b")
+    plain = make_expert(env, np.random.default_rng(7))
+    b = make_expert(env, np.random.default_rng(7), subject="subject_b")
     plain.reset(obs), b.reset(obs)
     np.testing.assert_array_equal(plain.act(obs), b.act(obs))  # subject_b is the default expert, same noise draws
     with pytest.raises(ValueError, match="subject must be one of"):

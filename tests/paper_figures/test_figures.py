@@ -186,3 +186,80 @@ def test_routes_table(quick_study, tmp_path):
         assert sum(count.values()) > 0
         assert all(set(route.split(" → ")) <= names for route in count)
     assert "| MHGP-BDI |" in out.read_text()
+
+
+def test_subjects_report(quick_study, tmp_path):
+    """Table 4.5 on the quick four-subjects study: one value per (method, subject), mean ± std over subjects
+    (population std), the thesis's numbers beside them, a PNG."""
+    from paper_figures import subjects
+
+    out = tmp_path / "subjects.png"
+    data = subjects.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_insertion_subjects")),
+                                            out=str(out)))
+    assert data["methods"] == ["MGP-BC", "MHGP-BDI"] and data["subjects"] == ["subject_a", "subject_d"]
+    for key in ("final_demo_success", "test_performance"):
+        for m in data["methods"]:
+            assert set(data["values"][key][m]) == {"subject_a", "subject_d"}
+            assert all(0.0 <= v <= 1.0 for v in data["values"][key][m].values())
+    table = out.with_suffix(".md").read_text()
+    assert "| subject_a |" in table and "| MGP-BC |" in table and "40.0 ± 15.8" in table  # the thesis's MGP-BC
+    assert out.exists() and out.stat().st_size > 10_000
+    assert subjects._ms([0.5, 0.3, 0.6, 0.2], 100) == "40.0 ± 15.8"  # the thesis's Table 4.5 arithmetic
+    assert subjects.method_key("DP-OnIL_UCB subject=subject_b") == "DP-OnIL_UCB"
+    with pytest.raises(ValueError, match="no expert.subject"):
+        subjects.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_insertion")), out=str(out)))
+
+
+def test_handovers_on_a_robot_task(quick_study, tmp_path):
+    """No 2-D layout: near a clearance is the registry's near hook, distances in m over the row's pos_dims."""
+    from paper_figures import handovers
+
+    out = tmp_path / "handovers.md"
+    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out),
+                                             margin=1.0, far=None))
+    assert len(rows) == 8
+    gated = [r for r in rows if not r["label"].startswith("BC")]
+    assert any(r["expert_share_near"] < 1.0 for r in gated)  # the gated methods let the robot drive somewhere
+    for r in rows:
+        assert 0.0 <= r["expert_share_near"] <= 1.0 and 0 <= r["failed_in_auto"] <= r["failed"] <= r["episodes"]
+    text = out.read_text()
+    assert "near hook" in text and "0.01 m" in text
+    with pytest.raises(ValueError, match="far must be a positive distance in m"):
+        handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out),
+                                          margin=1.0, far=-1.0))
+
+
+def test_fig3_9_on_policy_modes_on_a_robot_task(quick_study, tmp_path):
+    from paper_figures import fig3_9
+
+    out = tmp_path / "fig3_9.png"
+    data = fig3_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_ring_threading")), out=str(out)))
+    assert set(data["modes"]) == {"EnsembleDAgger subject=subject_a", "DP-OnIL_mu subject=subject_a",
+                                  "DP-OnIL_UCB subject=subject_a"}
+    assert all(m["expert"] > 0 and m["auto"] > 0 for m in data["modes"].values())  # both modes drawn
+    assert out.exists() and out.stat().st_size > 30_000
+    with pytest.raises(ValueError, match="on-policy"):
+        fig3_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_insertion")), out=str(out)))
+
+
+def test_fig4_9_disturbance_along_a_demonstration(quick_study, tmp_path):
+    from paper_figures import fig4_9
+
+    out = tmp_path / "fig4_9.png"
+    data = fig4_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_insertion")), out=str(out)))
+    level = data["levels"]["MHGP-BDI"]
+    assert level.ndim == 1 and level.size > 10 and np.all(level >= 0) and level.max() > 0
+    # state-dependent: smaller at the hole than in open space (the seeded quick run)
+    assert data["near_mean"]["MHGP-BDI"] < data["far_mean"]["MHGP-BDI"]
+    assert out.exists() and out.stat().st_size > 30_000
+    with pytest.raises(ValueError, match="disturbance"):
+        fig4_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out)))
+
+
+def test_draw_all_adds_the_robot_and_subject_figures():
+    from paper_figures import figure_names
+
+    cfg = {"loop": "onpolicy", "task": "ur5e_ring_threading", "expert": {},
+           "runs": [{"label": "BC subject=subject_a", "overrides": {"expert": {"subject": "subject_a"}}}]}
+    assert figure_names(cfg) == ["fig3_5", "fig3_3", "fig3_4", "fig3_9", "subjects"]
+    assert figure_names({**cfg, "task": "aperture", "runs": [{"label": "BC"}]}) == ["fig3_5", "fig3_3", "fig3_4"]
