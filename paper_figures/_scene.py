@@ -10,7 +10,7 @@ import numpy as np
 
 from paper_figures._common import plt
 
-__all__ = ["scene_image", "draw_scene", "position_views"]
+__all__ = ["scene_image", "draw_scene", "position_views", "open_robot_run", "label_axes", "scatter_kw"]
 
 
 def scene_image(task: str, *, width: int = 360, height: int = 270) -> np.ndarray:
@@ -49,6 +49,18 @@ def position_views(task: str) -> tuple[list[int], list[tuple[int, int, str]]]:
     if len(dims) >= 3:
         views.append((0, 2, "side view (pos. dims 0, 2)"))
     return dims, views
+
+
+def open_robot_run(run_folder: str, loop: str, figure: str) -> tuple[Any, str, list[int], list[tuple[int, int, str]]]:
+    """``(RunFolder, task, dims, views)`` of a run folder of ``loop`` (:func:`position_views`); another loop's
+    folder raises a ``ValueError`` naming ``figure``."""
+    from paper_figures._common import RunFolder
+
+    run = RunFolder(run_folder)
+    if run.cfg["loop"] != loop:
+        raise ValueError(f"run_folder {run.path} is a {run.cfg['loop']} study; {figure} needs a {loop} one")
+    dims, views = position_views(run.cfg["task"])
+    return run, run.cfg["task"], dims, views
 
 
 def label_axes(ax: plt.Axes, task: str, i: int, j: int) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from bdi_ppl.data import Demonstrations
 from paper_figures._common import RunFolder, parser, plt, save
-from paper_figures._scene import draw_scene, label_axes, position_views, scatter_kw
+from paper_figures._scene import draw_scene, label_axes, open_robot_run, scatter_kw
 from paper_figures.handovers import _episodes
 from paper_figures.subjects import method_key
 
@@ -35,11 +35,7 @@ def onpolicy_labels(run: RunFolder) -> list[str]:
 
 
 def main(args) -> dict[str, Any]:
-    run = RunFolder(args.run_folder)
-    if run.cfg["loop"] != "onpolicy":
-        raise ValueError(f"run_folder {run.path} is a {run.cfg['loop']} study; fig3_9 needs an on-policy one")
-    task = run.cfg["task"]
-    dims, views = position_views(task)
+    run, task, dims, views = open_robot_run(args.run_folder, "onpolicy", "fig3_9")
     labels = onpolicy_labels(run)
     fig, axes = plt.subplots(len(views), len(labels) + 1, figsize=(3.6 * (len(labels) + 1), 3.3 * len(views)),
                              squeeze=False)

@@ -20,7 +20,7 @@ import numpy as np
 
 from bdi_ppl.data import Demonstrations
 from paper_figures._common import RunFolder, near_fn, parser, plt, save
-from paper_figures._scene import draw_scene, label_axes, position_views, scatter_kw
+from paper_figures._scene import draw_scene, label_axes, open_robot_run, scatter_kw
 from paper_figures.fig4_6 import _last_iteration_files
 
 #: the methods drawn, with whether their disturbance depends on the state
@@ -40,11 +40,7 @@ def injected_along(run: RunFolder, label: str) -> tuple[np.ndarray, np.ndarray] 
 
 
 def main(args) -> dict[str, Any]:
-    run = RunFolder(args.run_folder)
-    if run.cfg["loop"] != "disturbance":
-        raise ValueError(f"run_folder {run.path} is a {run.cfg['loop']} study; fig4_9 needs a disturbance one")
-    task = run.cfg["task"]
-    dims, views = position_views(task)
+    run, task, dims, views = open_robot_run(args.run_folder, "disturbance", "fig4_9")
     i, j, title = views[0]
     near = near_fn(task)
     found = [(lab, dep, along) for m, dep in METHODS if (lab := run.find(m)) is not None

@@ -238,7 +238,7 @@ def test_fig3_9_on_policy_modes_on_a_robot_task(quick_study, tmp_path):
                                   "DP-OnIL_UCB subject=subject_a"}
     assert all(m["expert"] > 0 and m["auto"] > 0 for m in data["modes"].values())  # both modes drawn
     assert out.exists() and out.stat().st_size > 30_000
-    with pytest.raises(ValueError, match="on-policy"):
+    with pytest.raises(ValueError, match="fig3_9 needs a onpolicy one"):
         fig3_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_insertion")), out=str(out)))
 
 
