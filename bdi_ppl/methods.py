@@ -144,11 +144,11 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters; select="gated": (4.34) among the
 # components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
 # thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with these settings;
-# warm_lengthscales: the warm start keeps the better bound of uni-modal fits from C.2.1's lengthscale and a tenth of it
-# (the noise GP can stay flat from C.2.1's; README, "The noise GP stays flat"); [1.0] is the earlier behaviour.
+# warm_lengthscales: [1.0] starts the warm start's uni-modal fit from C.2.1's lengthscale only; [1.0, 0.1] keeps the
+# better bound of that and a tenth of it (the noise GP can stay flat from C.2.1's; README, "The noise GP stays flat").
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
-           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1))
+           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0,))
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

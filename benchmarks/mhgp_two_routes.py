@@ -28,6 +28,8 @@ def configs() -> dict:
         "default": lambda m, s: MHGP(num_components=m, seed=s),                        # cold, gated, ScaleKernel
         "cold_variance": lambda m, s: MHGP(num_components=m, seed=s, select="variance"),
         "registry": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True),      # warm, gated (methods._GP)
+        "registry_c21_warm": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True,  # the warm start from
+                                               warm_lengthscales=(1.0,)),                 # C.2.1's lengthscale only
         "best_gated": lambda m, s: MHGP(num_components=m, seed=s, warm_start="best"),
     }
 

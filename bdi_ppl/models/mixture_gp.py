@@ -157,8 +157,11 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
     :param warm_lengthscales: the warm start's uni-modal fit is run from each of these initial lengthscale
         factors (× ``lengthscale_init · |max S − min S|``) and the one with the highest bound is kept
         (``warm_bounds``; :meth:`~bdi_ppl.models.mixture_gp_starts.MHGPStarts._unimodal_values`). The default
-        ``(1, 0.1)`` adds a start at a tenth of C.2.1's lengthscale, from which the noise GP finds the
-        demonstrator's signal-dependent noise where C.2.1's start leaves it flat; ``(1,)`` is C.2.1 alone.
+        ``(1,)`` is C.2.1's start alone. ``(1, 0.1)`` adds a tenth of it, from which the noise GP finds a
+        demonstrator's signal-dependent noise where C.2.1's start leaves it flat (bound +1,300 nats on
+        ``wall_complex`` demonstrations with κ = 0.4), but the mixture started from that fit keeps one
+        component on the two-route check more often (5 of 12 fits succeed, against 8 of 12); README,
+        "The noise GP stays flat".
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -195,7 +198,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         lengthscale_init: float = 1.0,
         mu0_init: float = 0.01,
         warm_start: bool | str = False,
-        warm_lengthscales: Sequence[float] = (1.0, 0.1),
+        warm_lengthscales: Sequence[float] = (1.0,),
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -239,7 +242,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         self.lengthscale_init, self.mu0_init = float(lengthscale_init), float(mu0_init)
         factors = tuple(warm_lengthscales) if isinstance(warm_lengthscales, (list, tuple)) else None
         if not factors or not all(isinstance(c, (int, float)) and np.isfinite(c) and c > 0 for c in factors):
-            raise ValueError(f"warm_lengthscales must be a non-empty sequence of numbers > 0; got {warm_lengthscales!r}")
+            raise ValueError("warm_lengthscales must be a non-empty sequence of numbers > 0; "
+                             f"got {warm_lengthscales!r}")
         self.warm_lengthscales = tuple(float(c) for c in factors)
         self.warm_bounds: dict[float, float] = {}
         if warm_start not in (False, True, "best"):

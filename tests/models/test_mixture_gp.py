@@ -258,3 +258,21 @@ def test_best_start_keeps_the_higher_bound_of_cold_and_warm():
     assert np.sort(best.posterior().resp.sum(0))[-2] > 30  # the kept fit has both branches
     with pytest.raises(ValueError, match="warm_start"):
         MHGP(2, warm_start="sometimes")
+
+
+def test_warm_start_keeps_the_best_bound_of_its_lengthscale_starts():
+    """``warm_lengthscales``: the warm start's uni-modal fit runs from each factor, keeps the highest bound
+    (recorded in ``warm_bounds``), and the mixture starts from it; ``(1,)`` is C.2.1's start alone."""
+    rng = np.random.default_rng(0)
+    S = np.linspace(0.0, 10.0, 150)[:, None]
+    sd = np.where(S[:, 0] > 5.0, 0.3, 0.02)  # a noise level that jumps: quiet left, loud right
+    A = np.sin(S) + sd[:, None] * rng.normal(size=S.shape)
+    m = MHGP(2, seed=0, warm_start=True, warm_lengthscales=(1.0, 0.1), max_iter=3).fit(S, A)
+    assert set(m.warm_bounds) == {1.0, 0.1}
+    assert m._uni_cache["bound"] == max(m.warm_bounds.values())
+    c21 = MHGP(2, seed=0, warm_start=True, max_iter=3).fit(S, A)
+    assert set(c21.warm_bounds) == {1.0} and c21.warm_bounds[1.0] == pytest.approx(m.warm_bounds[1.0])
+    with pytest.raises(ValueError, match="warm_lengthscales"):
+        MHGP(2, warm_lengthscales=())
+    with pytest.raises(ValueError, match="warm_lengthscales"):
+        MHGP(2, warm_lengthscales=(1.0, -0.1))
