@@ -16,6 +16,14 @@ MHGP keyword (values are read as Python literals); ``--kernel rbf|scale`` choose
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --restarts 3
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_wide_v2 --method UHGP-BDI --fit-seeds 1
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --fit-seeds 2 --trace
+
+``--noise`` also reports, near a clearance (the registry's ``near`` hook) and elsewhere, the learned noise
+``exp(μ_g)``, the squared residual of the responsibility-weighted mean, and (with ``--kappa κ``, the
+demonstrator's motor-noise coefficient) the true signal-dependent variance ``(κ‖a*‖)²`` per action dimension:
+
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_demonstrator_calibration \
+        --method "DART noise_scale=0.4" --fit-model MHGP-BDI --iterations 1 --fit-seeds 1 --episodes 0 \
+        --noise --kappa 0.4 [--set num_components=1] [--set "warm_lengthscales=(1.0, 0.1)"]
 """
 
 from __future__ import annotations
@@ -49,7 +57,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--ls-prior", type=float, default=0.0,
                     help="if > 0: a LogNormal(log(value), 1) prior (cm) on every f lengthscale through PyroSample")
     ap.add_argument("--json", type=Path, help="write the rows here")
-    ap.add_argument("--method", default="MHGP-BDI")
+    ap.add_argument("--method", default="MHGP-BDI", help="whose demonstrations (a run label)")
+    ap.add_argument("--fit-model", default=None, help="the GP method whose registry settings fit (default --method)")
+    ap.add_argument("--iterations", type=int, nargs="+", default=None, help="only these iterations' demonstrations")
+    ap.add_argument("--noise", action="store_true", help="report the learned noise near a clearance and elsewhere")
+    ap.add_argument("--kappa", type=float, default=None, help="with --noise: the demonstrator's κ (true noise)")
     ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
@@ -64,14 +76,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
     else:
         if args.run is None:
             raise SystemExit("pass a run folder or --task")
-        folder = args.run / "results" / args.method / f"seed{args.seed}"
+        from bdi_ppl.run_folder import result_path
+
+        folder = result_path(args.run, args.method, args.seed).with_suffix("")
         files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
+        if args.iterations is not None:
+            files = [f for f in files if int(f.name[4:].split("_")[0]) in args.iterations]
         if not files:
             raise SystemExit(f"no iter*_demos.npz in {folder}")
         demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
         task = json.loads((args.run / "config.json").read_text())["task"]
     env = make_task(task)
-    spec = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
+    spec = {k: v for k, v in get_method("disturbance", args.fit_model or args.method).resolve().items()
             if k not in ("inject", "thesis_config")}
     if args.config == "thesis":
         kw = {k: spec[k] for k in ("num_components", "heteroscedastic")}
@@ -89,29 +105,53 @@ def main(argv: list[str] | None = None) -> list[dict]:
         t0 = time.perf_counter()
         m = _build(args, kw, s).fit(demos.states, demos.actions)
         fit_s = time.perf_counter() - t0
-        res = evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0))
+        res = (evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0)) if args.episodes > 0
+               else None)
         hyper = m.posterior().hyper
         ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
         mass = m.posterior().resp.sum(0)
         starts = dict(zip(m.start_names, m.restart_bounds, strict=False))
-        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate, "f_lengthscales": ls,
-                     "mass": mass.tolist(), "terminations": res.terminations, "start_bounds": starts,
+        rows.append({"fit_seed": s, "elbo": m.elbo(), "success": res.success_rate if res else None,
+                     "f_lengthscales": ls, "mass": mass.tolist(), "terminations": res.terminations if res else None,
+                     "start_bounds": starts, "warm_bounds": dict(m.warm_bounds),
                      "loops": m.n_iter, "fit_s": fit_s, "ranks": m.ranks,
                      "last_gain": m.history[-1] - m.history[-2] if len(m.history) > 1 else None})
         print(f"fit seed {s}: bound {m.elbo():.1f}  loops {m.n_iter} (last gain {rows[-1]['last_gain'] or 0:.1f}, "
               f"{fit_s:.0f} s, ranks {m.ranks})  "
               f"starts {({k: round(v, 1) for k, v in starts.items()})}  "
-              f"success {res.success_rate:.2f}  "
+              f"success {res.success_rate if res else float('nan'):.2f}  "
               f"f lengthscales {np.round(ls, 2).tolist()}  mass {np.round(mass).astype(int).tolist()}  "
-              f"{res.terminations}", flush=True)
+              f"{res.terminations if res else ''}", flush=True)
+        if args.noise:
+            rows[-1]["noise"] = _noise_report(m, task, demos, args.kappa)
         if args.trace:
             _trace(m, env, demos)
-    print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
-          f"({demos.num_transitions} transitions, task {task}); per seed "
-          f"{[round(100 * r['success']) for r in rows]} %")
+    if args.episodes > 0:
+        print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
+              f"({demos.num_transitions} transitions, task {task}); per seed "
+              f"{[round(100 * r['success']) for r in rows]} %")
     if args.json is not None:
         args.json.write_text(json.dumps({"argv": argv, "rows": rows}, indent=1))
     return rows
+
+
+def _noise_report(m, task: str, demos, kappa: float | None) -> dict:
+    """Per-dimension means near a clearance and elsewhere: learned ``exp(μ_g)`` at the training states, the
+    squared residual of ``Σ_m r_nm f_m``, and (``kappa``) the true ``(κ‖a*‖)²``; also g's kernel values."""
+    from bdi_ppl.envs.registry import near_clearance
+
+    post = m.posterior()
+    near = np.asarray(near_clearance(task, demos.states), bool)
+    fbar = np.einsum("nm,mnd->nd", post.resp, post.f_mean)
+    columns = {"exp(g)": np.exp(post.g_mean).mean(1), "residual^2": ((demos.actions - fbar) ** 2).mean(1)}
+    if kappa is not None:
+        columns["true (κ‖a*‖)^2"] = (kappa * np.linalg.norm(demos.actions, axis=1)) ** 2
+    out = {name: {"near": float(v[near].mean()), "away": float(v[~near].mean())} for name, v in columns.items()}
+    out["g_kernel"] = {k: float(np.ravel(v)[0]) for k, v in post.hyper.items() if k.startswith("kernel_g")}
+    levels = "  ".join(f"{name}: near {v['near']:.2e} away {v['away']:.2e}" for name, v in out.items()
+                       if name != "g_kernel")
+    print(f"    {levels}  g kernel {({k: round(v, 3) for k, v in out['g_kernel'].items()})}")
+    return out
 
 
 def expert_demonstrations(task: str, num: int, seed: int):
