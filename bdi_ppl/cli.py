@@ -331,6 +331,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         parser.exit(2, f"{parser.prog}: error: {e}\n")
+    except BrokenPipeError:  # the reader went away (``bdi-ppl status RUN | head``): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python docs' recipe: no second error
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -73,3 +73,23 @@ def test_sbc_writes_its_report_and_resumes(tmp_path, capsys):
     before = (tmp_path / "s" / "reps" / "rep_00000.json").stat().st_mtime_ns
     assert main(args) == 0  # a rerun resumes: nothing is refitted
     assert (tmp_path / "s" / "reps" / "rep_00000.json").stat().st_mtime_ns == before
+
+
+def test_a_closed_pipe_is_not_a_traceback(monkeypatch, tmp_path):
+    """``bdi-ppl status RUN | head``: the reader closing the pipe ends the command quietly (status 141)."""
+    import bdi_ppl.cli as cli
+
+    def closed(args):
+        raise BrokenPipeError
+
+    monkeypatch.setattr(cli, "_status", closed)
+    out = tmp_path / "stdout"
+    with open(out, "w") as fh:
+        monkeypatch.setattr("sys.stdout", fh)
+        import os
+        saved = os.dup(1)
+        try:
+            assert cli.main(["status", str(tmp_path)]) == 141
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
