@@ -120,13 +120,18 @@ class GPMethod:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p = {k: v for k, v in self.params.items() if k != "inject"}  # `inject` is the loop's, not the model's
-        if p.pop("thesis_config", False):  # C.2.1's kernels, one cold start, (4.34); the registry's thinning and EM
+        assignments = p.pop("assignments", "transition")
+        if assignments not in ("transition", "demonstration"):
+            raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
+        if p.pop("thesis_config", False):  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
             p.pop("warm_start", None)
             p.pop("select", None)
+            p.pop("warm_lengthscales", None)
+            assignments = "transition"
             model = MHGP.thesis_defaults(seed=_seed_of(rng), **p)
         else:
             model = MHGP(seed=_seed_of(rng), **p)
-        model.fit(demos.states, demos.actions)
+        model.fit(demos.states, demos.actions, groups=demos.episode if assignments == "demonstration" else None)
         return model.as_policy()
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
@@ -144,11 +149,16 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters; select="gated": (4.34) among the
 # components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
 # thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with these settings;
-# warm_lengthscales: [1.0] starts the warm start's uni-modal fit from C.2.1's lengthscale only; [1.0, 0.1] keeps the
-# better bound of that and a tenth of it (the noise GP can stay flat from C.2.1's; README, "The noise GP stays flat").
+# thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34, one assignment per transition)
+# with these settings;
+# warm_lengthscales: [1.0, 0.1] starts the warm start's uni-modal fit from C.2.1's lengthscale and from a tenth of it
+# and keeps the better bound (from C.2.1's alone the noise GP can stay flat; README, "The noise GP stays flat");
+# assignments="demonstration": one mixture assignment per demonstration (MHGP.fit(groups=demos.episode)): a
+# demonstrator follows one route throughout, so the spread within a component is the noise's to explain; "transition"
+# is the thesis's (4.16), one per point (README, "One assignment per demonstration").
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
-           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0,))
+           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration")
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

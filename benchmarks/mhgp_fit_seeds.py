@@ -100,10 +100,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.max_points >= 0:
         kw["max_points"] = args.max_points or None
     kw.update(parse_overrides(args.set))
+    groups = demos.episode if kw.pop("assignments", "transition") == "demonstration" else None
     rows = []
     for s in range(args.fit_seeds):
         t0 = time.perf_counter()
-        m = _build(args, kw, s).fit(demos.states, demos.actions)
+        m = _build(args, kw, s).fit(demos.states, demos.actions, groups=groups)
         fit_s = time.perf_counter() - t0
         res = (evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0)) if args.episodes > 0
                else None)

@@ -31,7 +31,17 @@ def configs() -> dict:
         "registry_c21_warm": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True,  # the warm start from
                                                warm_lengthscales=(1.0,)),                 # C.2.1's lengthscale only
         "best_gated": lambda m, s: MHGP(num_components=m, seed=s, warm_start="best"),
+        # one assignment per demonstration (fit(..., groups=)), with the registry's start or the bound-chosen
+        # warm lengthscale (×1 or ×0.1)
+        "registry_demo": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True),
+        "registry_demo_ls01": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True,
+                                                warm_lengthscales=(1.0, 0.1)),
+        "thesis_demo": lambda m, s: t(num_components=m, seed=s),
     }
+
+
+#: configurations fitted with one assignment per demonstration
+GROUPED = ("registry_demo", "registry_demo_ls01", "thesis_demo")
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -49,10 +59,10 @@ def main(argv: list[str] | None = None) -> dict:
     for name in args.configs:
         rows = []
         for ds in range(args.demo_seeds):
-            S, A = two_routes_demos(seed=ds)
+            S, A, E = two_routes_demos(seed=ds, episodes=True)
             for fs in range(args.fit_seeds):
                 t0 = time.perf_counter()
-                m = table[name](args.components, fs).fit(S, A)
+                m = table[name](args.components, fs).fit(S, A, groups=E if name in GROUPED else None)
                 ends = [two_routes_outcome(m.as_policy().act, s) for s in STARTS]
                 rows.append({"demo_seed": ds, "fit_seed": fs, "outcomes": ends, "elbo": m.elbo(),
                              "mass": np.round(m.posterior().resp.sum(0)).astype(int).tolist(),

@@ -84,6 +84,28 @@ def test_every_chapter4_method_fits_acts_and_sets_a_disturbance(name, wide_demos
         assert v.shape == (2,) and np.all(v >= 0) and np.all(np.isfinite(v))
 
 
+@pytest.mark.parametrize("assignments", ["demonstration", "transition"])
+def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_demos):
+    """The registry fits the mixtures with one assignment per demonstration (``groups=demos.episode``);
+    ``assignments="transition"`` and ``thesis_config`` keep the thesis's one per point (4.16)."""
+    import numpy as np
+
+    from bdi_ppl.methods import build_method
+
+    assert get_method("disturbance", "MHGP-BDI").defaults["assignments"] == "demonstration"
+    method = build_method("disturbance", "MGP-BC", {**FAST_GP, "assignments": assignments})
+    model = method.fit(wide_demos, np.random.default_rng(0))._p.model
+    assert (model._groups is not None) == (assignments == "demonstration")
+    if model._groups is not None:
+        assert int(model._groups.max()) + 1 == wide_demos.num_episodes  # (thinned to 120 points)
+        r = model.r.numpy()
+        assert np.allclose(r[model._groups.numpy() == 0], r[0])
+    thesis = build_method("disturbance", "MGP-BC", {**FAST_GP, "thesis_config": True})
+    assert thesis.fit(wide_demos, np.random.default_rng(0))._p.model._groups is None
+    with pytest.raises(ValueError, match="assignments"):
+        build_method("disturbance", "MGP-BC", {"assignments": "episode"}).fit(wide_demos, np.random.default_rng(0))
+
+
 @pytest.mark.parametrize("name", list_methods("onpolicy"))
 def test_every_chapter3_method_fits_and_gates(name):
     import numpy as np

@@ -27,23 +27,26 @@ __all__ = ["WALL_X", "WALL_HALF_Y", "GOAL_X", "two_routes_demos", "two_routes_ou
 WALL_X, WALL_HALF_Y, GOAL_X = (4.0, 6.0), 1.5, 9.5
 
 
-def two_routes_demos(n_per_route: int = 3, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def two_routes_demos(n_per_route: int = 3, seed: int = 0, episodes: bool = False):
     """``2 · n_per_route`` demonstrations (48 steps each): ``n_per_route`` above the wall, then their
-    mirror images below. :returns: ``(S [N, 2], A [N, 2])``."""
+    mirror images below. :returns: ``(S [N, 2], A [N, 2])``, and with ``episodes`` also ``[N]`` demonstration
+    ids (``0 … 2·n_per_route − 1``; for ``MHGP.fit(..., groups=)``)."""
     if n_per_route < 1:
         raise ValueError(f"n_per_route must be >= 1; got {n_per_route}")
     rng = np.random.default_rng(seed)
-    S, A = [], []
-    for _ in range(n_per_route):
+    S, A, E = [], [], []
+    for e in range(n_per_route):
         s = np.zeros(2)
         while s[0] < GOAL_X:
             a = np.array([0.2, 0.15 if s[0] < WALL_X[0] else 0.0]) + rng.normal(0.0, 0.005, 2)
             S.append(s.copy())
             A.append(a)
+            E.append(e)
             s = s + a
-    S, A = np.array(S), np.array(A)
+    S, A, E = np.array(S), np.array(A), np.array(E)
     flip = np.array([1.0, -1.0])
-    return np.r_[S, S * flip], np.r_[A, A * flip]
+    out = np.r_[S, S * flip], np.r_[A, A * flip]
+    return (*out, np.r_[E, E + n_per_route]) if episodes else out
 
 
 def two_routes_outcome(act: Callable[[np.ndarray], np.ndarray], start: tuple[float, float] = (0.0, 0.0),

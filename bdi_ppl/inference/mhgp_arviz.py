@@ -272,7 +272,11 @@ def to_inference_data(
         g = rng.standard_normal((K, N, D))
         g *= g_sd
         g += post.g_mean
-        draws["z"][c] = sample_categorical(rng, post.resp[None], (K, N))
+        if model._groups is None:
+            draws["z"][c] = sample_categorical(rng, post.resp[None], (K, N))
+        else:  # one assignment per group, drawn from its q(z_e) and shared by its points
+            first = model._group_rows().numpy()
+            draws["z"][c] = sample_categorical(rng, post.resp[first][None], (K, first.size))[:, model._groups.numpy()]
         loglik[c] = _mixture_loglik(A, pi, f, g)
         z_rep = sample_categorical(rng, pi[:, None, :], (K, N))
         f_z = np.take_along_axis(f, z_rep[:, None, :, None].repeat(D, -1), 1)[:, 0]

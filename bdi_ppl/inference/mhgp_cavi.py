@@ -43,6 +43,7 @@ def update_resp(
     beta_a: torch.Tensor,
     beta_b: torch.Tensor,
     prune_tol: float = DEFAULT_PRUNE_TOL,
+    groups: torch.Tensor | None = None,
 ) -> torch.Tensor:
     r""":math:`q^*(\mathbf Z)` (B.8)–(B.10), generalised to ``D`` dimensions sharing one ``z_n``:
 
@@ -56,27 +57,44 @@ def update_resp(
     :math:`\mathbf H_{nn} = e^{\mu_g - \sigma_g^2/2}`; the correct constant is :math:`\mathbb E[g] =
     \mu_g`, which is the same for every ``m`` and cancels in the softmax.)
 
+    With ``groups`` (``[N]`` ids in ``[0, G)``, one assignment per group: a demonstration follows one mode
+    throughout, :class:`~bdi_ppl.models.MHGP`'s ``fit(..., groups=)``) the optimal :math:`q(z_e)` of group
+    ``e`` sums the likelihood part over its points,
+
+    .. math::
+
+        \log\rho_{em} = \mathbb E\log\pi_m + \sum_{n\in e}\sum_d\Big[-\tfrac12\mathbb E[e^{-g_{nd}}]
+           \big((a_{nd}-\mu^{(m,d)}_{f,n})^2 + C^{(m,d)}_{nn}\big)\Big],
+
+    and every point of the group gets its group's row.
+
     :returns: ``[N, M]`` new responsibilities (pruned at ``prune_tol``, rows sum to one).
     """
     esr = expected_sq_residual(A, factors)  # [N, M, D]
-    log_rho = expected_log_pi(beta_a, beta_b) - 0.5 * (qg.e_inv[:, None, :] * esr).sum(-1)
-    r = torch.softmax(log_rho, dim=1)
+    log_lik = -0.5 * (qg.e_inv[:, None, :] * esr).sum(-1)  # [N, M]
+    if groups is not None:
+        log_lik = log_lik.new_zeros(int(groups.max()) + 1, log_lik.shape[1]).index_add_(0, groups, log_lik)
+    r = torch.softmax(expected_log_pi(beta_a, beta_b) + log_lik, dim=1)
     if prune_tol > 0:
         r = torch.where(r < prune_tol, torch.zeros_like(r), r)
         r = r / r.sum(1, keepdim=True)
-    return r
+    return r if groups is None else r[groups]
 
 
-def update_sticks(r: torch.Tensor, beta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def update_sticks(r: torch.Tensor, beta: torch.Tensor,
+                  weights: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     r""":math:`q^*(v_m) = \mathrm{Beta}(a_m, b_m)` (B.12)–(B.14) for the ``M − 1`` free sticks:
 
     .. math::
 
         a_m = 1 + \sum_n r_{nm},\qquad b_m = \beta + \sum_{j>m}\sum_n r_{nj}.
 
+    With one assignment per group, the sums run over groups: ``weights [N]`` is ``1/|e(n)|``, the inverse
+    size of point ``n``'s group, so that :math:`\sum_n w_n r_{nm} = \sum_e r_{em}`.
+
     :returns: ``(a [M-1], b [M-1])``.
     """
-    Nm = r.sum(0)
+    Nm = (r if weights is None else r * weights[:, None]).sum(0)
     tail = torch.flip(torch.cumsum(torch.flip(Nm, [0]), 0), [0])  # sum_{j >= m}
     a = 1.0 + Nm[:-1]
     b = beta + tail[1:]

@@ -51,13 +51,14 @@ def e_step(model, max_sweeps: int | None = None, tol: float | None = None) -> tu
         Kf = model._grams_f()
         qg = model._qg()
         beta = model.beta
-        bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
+        zw = model._z_weights
+        bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta, z_weights=zw)
         sweeps = 0
         for sweeps in range(1, max_sweeps + 1):  # noqa: B007
             old = float(bv.total)
-            model.r = update_resp(A, bv.factors, qg, model.beta_a, model.beta_b, model.prune_tol)
-            model.beta_a, model.beta_b = update_sticks(model.r, beta)
-            bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta)
+            model.r = update_resp(A, bv.factors, qg, model.beta_a, model.beta_b, model.prune_tol, model._groups)
+            model.beta_a, model.beta_b = update_sticks(model.r, beta, zw)
+            bv = collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b, qg, beta, z_weights=zw)
             if abs(float(bv.total) - old) <= tol * abs(old):
                 break
     return bv, sweeps
@@ -95,7 +96,7 @@ def lambda_fixed_point(model, bv: BoundValue, max_halvings: int = 4) -> bool:
         for _ in range(max_halvings + 1):
             lam = torch.exp(log_lam + rho * step)
             value = float(collapsed_bound(Kf, A, model.r, model.beta_a, model.beta_b,
-                                          model._qg(Lambda=lam), beta).total)
+                                          model._qg(Lambda=lam), beta, z_weights=model._z_weights).total)
             if value > old:
                 model.Lambda = lam
                 return True

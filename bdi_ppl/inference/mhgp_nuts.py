@@ -179,6 +179,9 @@ def nuts_latent_dim(model, hyper_priors: bool = False) -> int:
 
 
 def _check_size(model, hyper_priors: bool) -> int:
+    if getattr(model, "_groups", None) is not None:
+        raise ValueError("the NUTS reference marginalises one assignment per point (4.16); this model was fitted "
+                         "with groups= (one assignment per group), which it does not support yet")
     dim = nuts_latent_dim(model, hyper_priors)
     if dim > MAX_LATENT_DIM:
         N, D = model._A.shape

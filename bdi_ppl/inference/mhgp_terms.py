@@ -312,7 +312,9 @@ def f_marginals(Kf_m: torch.Tensor, fac: FFactor) -> tuple[torch.Tensor, torch.T
     return mean, var
 
 
-def z_terms(r: torch.Tensor, e_log_pi: torch.Tensor) -> torch.Tensor:
+def z_terms(r: torch.Tensor, e_log_pi: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     r""":math:`\mathbb E_q[\log p(\mathbf Z|\mathbf v)] + \mathrm H[q(\mathbf Z)]
-    = \sum_{n,m} r_{nm}(\mathbb E\log\pi_m - \log r_{nm})` (``0 log 0 = 0``)."""
-    return (r * e_log_pi).sum() - torch.special.xlogy(r, r).sum()
+    = \sum_{n,m} r_{nm}(\mathbb E\log\pi_m - \log r_{nm})` (``0 log 0 = 0``); with one assignment per
+    group, ``weights [N] = 1/|e(n)|`` makes it :math:`\sum_{e,m} r_{em}(\mathbb E\log\pi_m - \log r_{em})`."""
+    t = r * e_log_pi - torch.special.xlogy(r, r)
+    return (t if weights is None else t * weights[:, None]).sum()

@@ -64,6 +64,7 @@ def collapsed_bound(
     qg: QG,
     beta: torch.Tensor,
     fast: bool = True,
+    z_weights: torch.Tensor | None = None,
 ) -> BoundValue:
     r"""The bound with :math:`q(\mathbf f)` at its optimum for the given ``r`` and :math:`q(\mathbf g)`.
 
@@ -77,12 +78,14 @@ def collapsed_bound(
     :param qg: moments and KL of :math:`q(\mathbf g)` (or the homoscedastic constant).
     :param beta: scalar stick-breaking concentration :math:`\beta`.
     :param fast: hand-written backward passes for the factors (see ``mhgp_linalg``).
+    :param z_weights: ``None`` (one assignment per point, (4.16)) or ``[N]`` ``1/|e(n)|`` for one
+        assignment per group of points (``r`` then equal within a group; see ``mhgp_cavi.update_resp``).
     """
     M = len(Kf)
     factors = [component_factor(Kf[m], A, r[:, m : m + 1] * qg.e_inv, fast=fast) for m in range(M)]
     f_term = torch.stack([fac.term for fac in factors]).sum()
     lik_const = (-0.5 * LOG_2PI - 0.5 * qg.mean).sum()
-    z_term = z_terms(r, expected_log_pi(beta_a, beta_b))
+    z_term = z_terms(r, expected_log_pi(beta_a, beta_b), z_weights)
     kl_v = kl_beta(beta_a, beta_b, 1.0, beta).sum() if M > 1 else A.new_zeros(())
     kl_g = qg.kl.sum()
     total = f_term + lik_const + z_term - kl_v - kl_g

@@ -71,6 +71,7 @@ from bdi_ppl.inference.mhgp_em import default_threads, mark_parameters
 from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
 from bdi_ppl.models.mixture_gp_algebra import _DT, MHGPAlgebra, _local
 from bdi_ppl.models.mixture_gp_init import as_2d as _as_2d
+from bdi_ppl.models.mixture_gp_init import as_groups as _as_groups
 from bdi_ppl.models.mixture_gp_init import init_resp as _init_resp
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
 from bdi_ppl.models.mixture_gp_program import MHGPProgram
@@ -252,6 +253,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         self._uni_cache: dict | None = None
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None
+        self._groups: torch.Tensor | None = None  # [N] group labels (one assignment per group), or None
+        self._z_weights: torch.Tensor | None = None  # [N] 1/|group|, or None
         self._predictor: MHGPPredictor | None = None
         self.history: list[float] = []
 
@@ -322,23 +325,29 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             return
         setattr(self, name, PyroParam(value, constraint))
 
-    def setup(self, S: np.ndarray, A: np.ndarray) -> MHGP:
+    def setup(self, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None) -> MHGP:
         """Validate and store the data and initialise all factors and hyperparameters (C.2.1),
         without optimising. :meth:`fit` calls this.
 
         :param S: ``[N, Q]`` states (``[N]`` is read as ``Q = 1``).
         :param A: ``[N, D]`` expert actions (``[N]`` is read as ``D = 1``).
+        :param groups: ``None`` or ``[N]`` integer labels (see :meth:`fit`).
         """
         S = _as_2d("S", S)
         A = _as_2d("A", A, n_expected=S.shape[0])
         if S.shape[0] < 2:
             raise ValueError(f"S must hold at least 2 points; got N = {S.shape[0]}")
+        groups = None if groups is None else _as_groups(groups, S.shape[0])
         if self.max_points is not None and S.shape[0] > self.max_points:
             keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
             S, A = S[keep], A[keep]
+            groups = None if groups is None else _as_groups(groups[keep], len(keep))
         self._uni_cache = None
         self._S = torch.tensor(S, dtype=_DT)  # a copy: callers may pass read-only arrays (Demonstrations)
         self._A = torch.tensor(A, dtype=_DT)
+        self._groups = None if groups is None else torch.as_tensor(groups)
+        self._z_weights = None if groups is None else torch.as_tensor(
+            1.0 / np.bincount(groups)[groups], dtype=_DT)
         self._init_hyperparameters(self.lengthscale_init)
         self._init_factors(self.seed)
         mark_parameters(self)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
@@ -374,9 +383,10 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         from bdi_ppl.inference.mhgp_cavi import update_sticks
 
         S, A = self._S.numpy(), self._A.numpy()
-        self.r = torch.as_tensor(_init_resp(S, A, self.num_components, self.init, seed), dtype=_DT)
+        groups = None if self._groups is None else self._groups.numpy()
+        self.r = torch.as_tensor(_init_resp(S, A, self.num_components, self.init, seed, groups), dtype=_DT)
         with torch.no_grad(), self._hyper_values():
-            self.beta_a, self.beta_b = update_sticks(self.r, self.beta.detach())
+            self.beta_a, self.beta_b = update_sticks(self.r, self.beta.detach(), self._z_weights)
         self._predictor = None
         self.history = []
         self.refresh_pivots()
@@ -386,7 +396,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         """The bound at the current factors, differentiable in the hyperparameters."""
         self._check_fitted()
         grams = self._grams_f(support_only=torch.is_grad_enabled())  # the M-step: O(support · r²) per component
-        return collapsed_bound(grams, self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta)
+        return collapsed_bound(grams, self._A, self.r, self.beta_a, self.beta_b, self._qg(), self.beta,
+                               z_weights=self._z_weights)
 
     def elbo(self) -> float:
         """The analytic bound :math:`\\mathcal L(q, \\Omega')` (B.15, generalised to ``D``) at the current
@@ -420,7 +431,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             t = self._posterior_tensors(full_cov)
         return MHGPPosterior.from_tensors(t)
 
-    def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None) -> MHGP:
+    def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None,
+            groups: np.ndarray | None = None) -> MHGP:
         """Algorithm 4's inner loops: closed-form sweeps to convergence (E-step), then ``m_steps``
         gradient iterations of :class:`~bdi_ppl.inference.ThesisELBO` on Ω' (M-step, L-BFGS by default,
         or Adam via ``pyro.infer.SVI``), until the bound's relative change is below ``tol`` or ``max_iter`` loops.
@@ -428,6 +440,12 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         :param S: ``[N, Q]`` states.
         :param A: ``[N, D]`` expert actions.
         :param seed: overrides the constructor's ``seed``.
+        :param groups: ``None`` (the thesis's (4.16): one assignment ``z_n`` per point) or ``[N]`` integer
+            labels, e.g. ``Demonstrations.episode``: one assignment per group, so that every point of a
+            demonstration belongs to the same component (the demonstrator chose one mode for the whole
+            demonstration). The spread *within* a component is then the noise's to explain, not the
+            assignments' (README, "Coherent assignments"). Each group's rows must be in their path order
+            (they are, in ``Demonstrations``) for the k-means start to compare paths.
 
         >>> import numpy as np
         >>> S = np.linspace(0, 6, 40)[:, None]
@@ -439,7 +457,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
 
         if seed is not None:
             self.seed = seed
-        self.setup(S, A)
+        self.setup(S, A, groups)
         run_em(self)
         self._predictor = None
         return self

@@ -73,7 +73,8 @@ def posterior_tensors(model, full_cov: bool = False) -> dict:
     A, r = model._A, model.r
     grams = model._grams_f()
     qg = model._qg(fast=False)  # plain autograd: the guide's q(f), q(g) may be differentiated
-    bv = collapsed_bound(grams, A, r, model.beta_a, model.beta_b, qg, model.beta, fast=False)
+    bv = collapsed_bound(grams, A, r, model.beta_a, model.beta_b, qg, model.beta, fast=False,
+                         z_weights=model._z_weights)
     Kf = model._gram_f() if full_cov else None
     means, vars_, covs = [], [], []
     for m, fac in enumerate(bv.factors):
@@ -188,7 +189,8 @@ class MHGPPredictor:
         self.model = model
         A, r = model._A, model.r
         qg = model._qg()
-        bv = collapsed_bound(model._grams_f(), A, r, model.beta_a, model.beta_b, qg, model.beta)
+        bv = collapsed_bound(model._grams_f(), A, r, model.beta_a, model.beta_b, qg, model.beta,
+                             z_weights=model._z_weights)
         self.S = model._S.numpy().copy()
         self.D = A.shape[1]
         self.M = model.num_components

@@ -34,7 +34,8 @@ class MHGPProgram:
         * ``v`` ``[M-1]`` sticks (absent when ``M = 1``; ``v_M = 1`` is fixed);
         * ``g`` ``[D, N]`` log noise variances (absent when homoscedastic);
         * ``f`` ``[M, D, N]`` latent policy functions;
-        * ``z`` ``[N]`` component assignments (in ``plate("data")``; enumerable);
+        * ``z`` ``[N]`` component assignments (in ``plate("data")``; enumerable), or ``[G]`` with one
+          assignment per group (``fit(..., groups=)``; in ``plate("groups")``);
         * ``a`` ``[N, D]`` observed actions.
         """
         self._check_fitted()
@@ -53,8 +54,13 @@ class MHGPProgram:
         Lf = torch.linalg.cholesky(Kf)[:, None].expand(M, D, N, N)
         f = pyro.sample("f", dist.MultivariateNormal(torch.zeros(M, D, N, dtype=_DT), scale_tril=Lf).to_event(2))
         fz = f.transpose(-1, -2)  # [M, N, D]
+        if self._groups is None:
+            with pyro.plate("data", N):
+                z = pyro.sample("z", dist.Categorical(pi))
+        else:
+            with pyro.plate("groups", int(self._groups.max()) + 1):
+                z = pyro.sample("z", dist.Categorical(pi))[..., self._groups]
         with pyro.plate("data", N):
-            z = pyro.sample("z", dist.Categorical(pi))
             mean = fz[z, torch.arange(N)]
             pyro.sample("a", dist.Normal(mean, var.sqrt()).to_event(1), obs=A)
 
@@ -76,5 +82,16 @@ class MHGPProgram:
             pyro.sample("g", dist.MultivariateNormal(post["g_mean"].T, post["g_cov"] + eye).to_event(1))
         f_mean = post["f_mean"].transpose(-1, -2)  # [M, D, N]
         pyro.sample("f", dist.MultivariateNormal(f_mean, post["f_cov"] + eye).to_event(2))
-        with pyro.plate("data", self._S.shape[0]):
-            pyro.sample("z", dist.Categorical(self.r))
+        if self._groups is None:
+            with pyro.plate("data", self._S.shape[0]):
+                pyro.sample("z", dist.Categorical(self.r))
+        else:
+            first = self._group_rows()
+            with pyro.plate("groups", first.numel()):
+                pyro.sample("z", dist.Categorical(self.r[first]))
+
+    def _group_rows(self) -> torch.Tensor:
+        """``[G]`` the first row of each group (its responsibilities are the group's)."""
+        G = int(self._groups.max()) + 1
+        N = self._groups.numel()
+        return torch.full((G,), N, dtype=torch.long).scatter_reduce(0, self._groups, torch.arange(N), "amin")

@@ -80,6 +80,13 @@ def test_too_large_is_refused_with_the_size_supported():
         nuts_inference_data(m, num_samples=5, warmup_steps=5, num_chains=1, disable_progbar=True)
 
 
+def test_grouped_assignments_are_refused_by_name():
+    S = np.linspace(0, 3, 12)[:, None]
+    m = MHGP(2, seed=0).setup(S, np.sin(S), groups=np.repeat([0, 1], 6))
+    with pytest.raises(ValueError, match="groups="):
+        nuts_inference_data(m, num_samples=5, warmup_steps=5, num_chains=1, disable_progbar=True)
+
+
 def test_marginalised_likelihood_equals_brute_force_enumeration():
     g = torch.Generator().manual_seed(0)
     N, M, D = 4, 3, 2

@@ -12,7 +12,7 @@ from torch.distributions import Beta, Categorical, MultivariateNormal, Normal, k
 
 from bdi_ppl.inference.mhgp_cavi import update_resp, update_sticks
 from bdi_ppl.inference.mhgp_em import torch_threads
-from bdi_ppl.inference.mhgp_terms import kl_beta, qg_moments
+from bdi_ppl.inference.mhgp_terms import expected_log_pi, kl_beta, qg_moments, z_terms
 from bdi_ppl.inference.thesis_elbo import collapsed_bound
 from bdi_ppl.models.mixture_gp import MHGP
 
@@ -228,3 +228,54 @@ def test_lowrank_elbo_is_a_valid_bound_by_monte_carlo(het):
     assert an <= exact + 1e-9
     assert an <= mc + 3 * se, (an, mc, se)
     assert abs(mc - an) < 3 * se + 1e-3 * abs(an), (an, mc, se, exact)
+
+
+# ------------------------------------------------------------------ one assignment per group (fit(groups=))
+def _fitted_grouped(M: int = 3, het: bool = True) -> MHGP:
+    S, A = _data(9, 2, 0)
+    groups = np.repeat([2, 0, 1], 3)  # any integer labels; relabelled in order of appearance
+    m = MHGP(M, heteroscedastic=het, seed=0, max_iter=2, m_steps=3, max_e_sweeps=3, prune_tol=0.0,
+             warm_start=False)
+    m.fit(S, A, groups=groups)
+    with torch.no_grad():
+        m.Lambda = torch.as_tensor(np.random.default_rng(0).uniform(0.2, 1.5, (9, 2)), dtype=DT)
+    return m
+
+
+@pytest.mark.parametrize("het", [True, False], ids=["het", "homo"])
+def test_grouped_elbo_matches_pyro_trace_elbo(het):
+    """With one assignment per group the analytic bound (group-weighted z terms and sticks) is Pyro's
+    Monte-Carlo ELBO of the grouped MHGP.model / MHGP.guide (z in plate("groups"))."""
+    m = _fitted_grouped(het=het)
+    r = m.r.numpy()
+    assert np.allclose(r[0:3], r[0]) and np.allclose(r[6:9], r[6])  # one row per group
+    torch.manual_seed(7)
+    vals = []
+    for _ in range(400):
+        gtr = poutine.trace(m.guide).get_trace()
+        assert gtr.nodes["z"]["value"].shape == (3,)
+        mtr = poutine.trace(poutine.replay(m.model, trace=gtr)).get_trace()
+        vals.append(float((mtr.log_prob_sum() - gtr.log_prob_sum()).detach()))
+    vals = np.array(vals)
+    se = vals.std(ddof=1) / np.sqrt(len(vals))
+    assert abs(vals.mean() - m.elbo()) < 3 * se, (vals.mean(), m.elbo(), se)
+    # the check can fail: the per-point z terms of (4.16) give a different number
+    e_log_pi = expected_log_pi(m.beta_a, m.beta_b)
+    wrong = m.elbo() - float(z_terms(m.r, e_log_pi, m._z_weights)) + float(z_terms(m.r, e_log_pi))
+    assert abs(vals.mean() - wrong) > 3 * se
+
+
+def test_grouped_updates_never_lower_the_bound():
+    """The grouped q(Z) update is exact coordinate ascent: the bound does not decrease across it."""
+    m = _fitted_grouped()
+    with torch.no_grad(), m._hyper_values():
+        Kf, qg, beta = m._grams_f(), m._qg(), m.beta
+        values = []
+        for _ in range(4):
+            bv = collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta, z_weights=m._z_weights)
+            values.append(float(bv.total))
+            m.r = update_resp(m._A, bv.factors, qg, m.beta_a, m.beta_b, prune_tol=0.0, groups=m._groups)
+            values.append(float(collapsed_bound(Kf, m._A, m.r, m.beta_a, m.beta_b, qg, beta,
+                                                z_weights=m._z_weights).total))
+            m.beta_a, m.beta_b = update_sticks(m.r, beta, m._z_weights)
+    assert all(b >= a - 1e-9 for a, b in zip(values, values[1:], strict=False)), values

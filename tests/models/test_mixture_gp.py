@@ -276,3 +276,60 @@ def test_warm_start_keeps_the_best_bound_of_its_lengthscale_starts():
         MHGP(2, warm_lengthscales=())
     with pytest.raises(ValueError, match="warm_lengthscales"):
         MHGP(2, warm_lengthscales=(1.0, -0.1))
+
+
+# ------------------------------------------------------------------ one assignment per demonstration
+def _branch_groups(n: int = 60, per_branch: int = 3) -> np.ndarray:
+    """two_branches as 2·per_branch 'demonstrations' (contiguous runs of points), labels shuffled."""
+    labels = np.repeat(np.arange(2 * per_branch), n // per_branch)
+    return np.array([7, 3, 11, 0, 5, 9])[labels]
+
+
+def test_groups_share_one_assignment():
+    S, A = two_branches()
+    groups = _branch_groups()
+    m = MHGP(3, seed=0).fit(S, A, groups=groups)
+    r = m.posterior().resp
+    for g in np.unique(groups):
+        rows = r[groups == g]
+        assert np.allclose(rows, rows[0])
+    lab, branch = r.argmax(1), np.r_[np.zeros(60), np.ones(60)]
+    assert all(len(set(branch[lab == k])) == 1 for k in set(lab))  # no component mixes the branches
+    # the sticks count demonstrations, not points: 6 groups in all
+    assert m.beta_a.sum() - len(m.beta_a) <= 6 + 1e-9
+
+
+def test_group_start_puts_a_route_in_one_component():
+    """The k-means start on path signatures: demonstrations of one route start in the same component."""
+    from bdi_ppl.models.mixture_gp_init import init_resp
+
+    S = np.concatenate([np.c_[np.linspace(0, 1, 20), sign * np.linspace(0, 1, 20) ** 2]
+                        for sign in (1, 1, 1, -1, -1, -1)])
+    groups = np.repeat(np.arange(6), 20)
+    lab = init_resp(S, np.zeros((120, 1)), 3, "kmeans", 0, groups).argmax(1)
+    assert len(set(lab[:60])) == 1 and len(set(lab[60:])) == 1 and lab[0] != lab[-1]
+    rand = init_resp(S, np.zeros((120, 1)), 3, "random", 0, groups)
+    assert np.allclose(rand[:20], rand[0]) and not np.allclose(rand[0], rand[20])
+
+
+def test_groups_survive_thinning():
+    S, A = two_branches()
+    m = MHGP(2, seed=0, max_points=50, max_iter=2).fit(S, A, groups=_branch_groups())
+    assert m._groups.shape == (50,) and int(m._groups.max()) == 5
+
+
+@pytest.mark.parametrize("groups,msg", [(np.zeros(5, int), "shape"), (np.linspace(0, 1, 120), "integer")],
+                         ids=["shape", "non-integer"])
+def test_bad_groups(groups, msg):
+    S, A = two_branches()
+    with pytest.raises(ValueError, match=msg):
+        MHGP(2).fit(S, A, groups=groups)
+
+
+def test_grouped_inference_data_draws_one_z_per_group():
+    S, A = two_branches(n=30)
+    groups = np.repeat(np.arange(4), 15)
+    idata = MHGP(2, seed=0, max_iter=3).fit(S, A, groups=groups).to_inference_data(num_samples=20, chains=2)
+    z = idata.posterior["z"].values  # [chain, draw, obs]
+    for g in range(4):
+        assert (z[..., groups == g] == z[..., groups == g][..., :1]).all()

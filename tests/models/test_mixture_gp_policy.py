@@ -11,14 +11,19 @@ from bdi_ppl.models.mixture_gp import MHGP
 CONFIGS = {
     "thesis": lambda m, seed: MHGP.thesis_defaults(num_components=m, seed=seed),
     "default": lambda m, seed: MHGP(num_components=m, seed=seed),
-    "registry": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True),  # methods._GP's starts
+    "warm": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True),  # the warm start, per-point z
+    # methods._GP: the warm start from the bound-chosen lengthscale, one assignment per demonstration
+    "registry": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True, warm_lengthscales=(1.0, 0.1)),
 }
+#: configurations fitted with one assignment per demonstration (fit(..., groups=episode ids))
+GROUPED = {"registry"}
 STARTS = [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]
 #: Fewest successful fits of four (demonstration seeds 0, 1 × fit seeds 0, 1), measured over 12 (demo
 #: seeds 0–3 × fit seeds 0–2): the default (cold start, gated selection) 12/12; the thesis's configuration
 #: ((4.34) follows the flat component of the straight stretch after the wall) 9/12; the warm start
-#: (one component keeps most points, and its mean averages the routes) 8/12.
-MIN_SUCCESSES = {"default": 4, "thesis": 2, "registry": 2}
+#: (one component keeps most points, and its mean averages the routes) 8/12; the registry's (warm start, one
+#: assignment per demonstration) 12/12 (``benchmarks/mhgp_two_routes.py --configs registry_demo_ls01``).
+MIN_SUCCESSES = {"default": 4, "thesis": 2, "warm": 2, "registry": 4}
 
 
 def succeeds(policy) -> bool:
@@ -27,12 +32,12 @@ def succeeds(policy) -> bool:
 
 @pytest.fixture(scope="module")
 def demos():
-    return {seed: two_routes_demos(seed=seed) for seed in (0, 1)}
+    return {seed: two_routes_demos(seed=seed, episodes=True) for seed in (0, 1)}
 
 
 def test_unimodal_gp_drives_into_the_wall(demos):
     """The premise: averaging the routes fails here (with or without the thesis's kernel)."""
-    S, A = demos[0]
+    S, A, _ = demos[0]
     for config in ("thesis", "default"):
         policy = CONFIGS[config](1, 0).fit(S, A).as_policy()
         assert [two_routes_outcome(policy.act, s) for s in STARTS] == ["wall"] * 3, config
@@ -40,6 +45,9 @@ def test_unimodal_gp_drives_into_the_wall(demos):
 
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_mixture_goes_round_the_wall(demos, config):
-    wins = [succeeds(CONFIGS[config](3, fit_seed).fit(*demos[demo_seed]).as_policy())
-            for demo_seed in (0, 1) for fit_seed in (0, 1)]
+    def fit(demo_seed, fit_seed):
+        S, A, E = demos[demo_seed]
+        return CONFIGS[config](3, fit_seed).fit(S, A, groups=E if config in GROUPED else None)
+
+    wins = [succeeds(fit(demo_seed, fit_seed).as_policy()) for demo_seed in (0, 1) for fit_seed in (0, 1)]
     assert sum(wins) >= MIN_SUCCESSES[config], wins
