@@ -79,15 +79,13 @@ class ArtifactSaver:
         if self.folder is None or event not in ("fit", "failed"):
             return
         k = payload["iteration"]
-        if event == "failed":  # a learning failure: the iteration's successful demonstrations, no policy
-            if self.loop == "disturbance":
-                payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
-                np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])
+        if self.loop == "disturbance":  # after a fit, and after a learning failure (no policy then)
+            payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
+            np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])
+        if event == "failed":
             return
         policy = payload["policy"]
         if self.loop == "disturbance":
-            payload["new_demos"].save(self.folder / f"iter{k}_demos.npz")
-            np.save(self.folder / f"iter{k}_injected_variance.npy", payload["injected_variance"])
             mixture = getattr(policy, "mixture", None)  # MHGP policies: every component, not just the selected one
             if mixture is not None:
                 pred = mixture(self._start_state()[None, :])

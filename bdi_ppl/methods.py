@@ -28,7 +28,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.protocols import Expert, Gate, Policy
 
-__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "LOOPS"]
+__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "split_gp_params", "LOOPS"]
 
 LOOPS = ("disturbance", "onpolicy")
 
@@ -110,6 +110,27 @@ class NeuralBC:
         return lambda s, _v=var: _v
 
 
+def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
+    """A chapter-4 GP row's hyperparameters as ``(MHGP keywords, thesis_config, assignments)``: without the
+    loop's ``inject``; with ``thesis_config`` the keywords :meth:`MHGP.thesis_defaults` sets itself are dropped
+    and the assignments are the thesis's, one per transition (4.16). Benchmarks fit the registry's model with it.
+
+    >>> kw, thesis, assignments = split_gp_params(get_method("disturbance", "MHGP-BDI").resolve())
+    >>> thesis, assignments, "inject" in kw
+    (False, 'demonstration', False)
+    """
+    p = {k: v for k, v in params.items() if k != "inject"}  # `inject` is the loop's, not the model's
+    assignments = p.pop("assignments", "transition")
+    if assignments not in ("transition", "demonstration"):
+        raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
+    thesis = bool(p.pop("thesis_config", False))
+    if thesis:  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
+        for key in ("warm_start", "select", "warm_lengthscales"):
+            p.pop(key, None)
+        assignments = "transition"
+    return p, thesis, assignments
+
+
 class GPMethod:
     """The MHGP model in one of its Table 4.3 configurations (M, heteroscedastic, injecting or not)."""
 
@@ -119,18 +140,8 @@ class GPMethod:
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
 
-        p = {k: v for k, v in self.params.items() if k != "inject"}  # `inject` is the loop's, not the model's
-        assignments = p.pop("assignments", "transition")
-        if assignments not in ("transition", "demonstration"):
-            raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
-        if p.pop("thesis_config", False):  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
-            p.pop("warm_start", None)
-            p.pop("select", None)
-            p.pop("warm_lengthscales", None)
-            assignments = "transition"
-            model = MHGP.thesis_defaults(seed=_seed_of(rng), **p)
-        else:
-            model = MHGP(seed=_seed_of(rng), **p)
+        p, thesis, assignments = split_gp_params(self.params)
+        model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
         model.fit(demos.states, demos.actions, groups=demos.episode if assignments == "demonstration" else None)
         return model.as_policy()
 

@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> dict:
     from bdi_ppl.data import Demonstrations
     from bdi_ppl.inference import mhgp_em
     from bdi_ppl.inference.mhgp_lowrank import select_pivots
-    from bdi_ppl.methods import get_method
+    from bdi_ppl.methods import get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -42,8 +42,8 @@ def main(argv: list[str] | None = None) -> dict:
     if not files:
         raise SystemExit(f"no iter*_demos.npz in {folder}")
     demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
-    kw = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
-          if k not in ("inject", "thesis_config")}
+    kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    groups = demos.episode if assignments == "demonstration" else None
     kw.update(parse_overrides(args.set))
 
     evals, loops = [0], []
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     mhgp_em._loss, mhgp_em.e_step = counting_loss, timed_e_step
     try:
-        m = MHGP(seed=0, **kw).fit(demos.states, demos.actions)
+        m = MHGP(seed=0, **kw).fit(demos.states, demos.actions, groups=groups)
     finally:
         mhgp_em._loss, mhgp_em.e_step = loss, e_step
     total = time.perf_counter() - t0

@@ -39,10 +39,9 @@ import numpy as np
 def main(argv: list[str] | None = None) -> list[dict]:
     from mhgp_fit import parse_overrides
 
-    from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method
+    from bdi_ppl.methods import get_method, split_gp_params
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, nargs="?", help="a chapter-4 run folder (or use --task)")
@@ -76,19 +75,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     else:
         if args.run is None:
             raise SystemExit("pass a run folder or --task")
-        from bdi_ppl.run_folder import result_path
-
-        folder = result_path(args.run, args.method, args.seed).with_suffix("")
-        files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
-        if args.iterations is not None:
-            files = [f for f in files if int(f.name[4:].split("_")[0]) in args.iterations]
-        if not files:
-            raise SystemExit(f"no iter*_demos.npz in {folder}")
-        demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
-        task = json.loads((args.run / "config.json").read_text())["task"]
+        demos, task = run_demonstrations(args.run, args.method, args.seed, args.iterations)
     env = make_task(task)
-    spec = {k: v for k, v in get_method("disturbance", args.fit_model or args.method).resolve().items()
-            if k not in ("inject", "thesis_config")}
+    spec, _, assignments = split_gp_params(get_method("disturbance", args.fit_model or args.method).resolve())
+    spec["assignments"] = assignments
     if args.config == "thesis":
         kw = {k: spec[k] for k in ("num_components", "heteroscedastic")}
     else:
@@ -153,6 +143,21 @@ def _noise_report(m, task: str, demos, kappa: float | None) -> dict:
                        if name != "g_kernel")
     print(f"    {levels}  g kernel {({k: round(v, 3) for k, v in out['g_kernel'].items()})}")
     return out
+
+
+def run_demonstrations(run: Path, label: str, seed: int, iterations: list[int] | None = None):
+    """``(Demonstrations, task)``: the demonstrations one (label, seed) pair of a chapter-4 run folder collected,
+    all iterations or only ``iterations``, in iteration order."""
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.run_folder import result_path
+
+    folder = result_path(run, label, seed).with_suffix("")
+    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
+    files = [f for f in files if iterations is None or int(f.name[4:].split("_")[0]) in iterations]
+    if not files:
+        raise SystemExit(f"no matching iter*_demos.npz in {folder}")
+    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
+    return demos, json.loads((run / "config.json").read_text())["task"]
 
 
 def expert_demonstrations(task: str, num: int, seed: int):

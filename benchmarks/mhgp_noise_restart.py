@@ -10,7 +10,6 @@ success over ``--episodes`` test episodes, before and after (README, "the demons
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -19,15 +18,14 @@ import numpy as np
 
 def main(argv: list[str] | None = None) -> list[dict]:
     import torch
+    from mhgp_fit_seeds import run_demonstrations
 
-    from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.registry import near_clearance
     from bdi_ppl.inference.mhgp_em import run_em
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method
+    from bdi_ppl.methods import get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
-    from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, help="a chapter-4 run folder")
@@ -40,17 +38,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = ap.parse_args(argv)
     if not args.factor > 0:
         raise SystemExit(f"--factor must be > 0; got {args.factor}")
-    folder = result_path(args.run, args.label, args.seed).with_suffix("")
-    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
-    files = [f for f in files if args.iterations is None or int(f.name[4:].split("_")[0]) in args.iterations]
-    if not files:
-        raise SystemExit(f"no matching iter*_demos.npz in {folder}")
-    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
-    task = json.loads((args.run / "config.json").read_text())["task"]
+    demos, task = run_demonstrations(args.run, args.label, args.seed, args.iterations)
     env, near = make_task(task), np.asarray(near_clearance(task, demos.states), bool)
-    kw = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
-          if k not in ("inject", "thesis_config")}
-    m = MHGP(seed=0, **kw).fit(demos.states, demos.actions)
+    kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    groups = demos.episode if assignments == "demonstration" else None
+    m = MHGP(seed=0, **kw).fit(demos.states, demos.actions, groups=groups)
     rows = []
 
     def report(stage: str) -> None:

@@ -21,7 +21,7 @@ def main(argv: list[str] | None = None) -> dict:
     from bdi_ppl.data import Demonstrations
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method
+    from bdi_ppl.methods import get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -38,11 +38,11 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(f"no iter*_demos.npz in {folder}")
     demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
     env = make_task(json.loads((args.run / "config.json").read_text())["task"])
-    spec = {k: v for k, v in get_method("disturbance", args.method).resolve().items()
-            if k not in ("inject", "thesis_config")}
+    spec, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    groups = demos.episode if assignments == "demonstration" else None
     res: dict[str, list[float]] = {f"{s}/{k}/{r}": [] for s, k, r in VARIANTS}
     for fs in range(args.fit_seeds):
-        m = MHGP(**dict(spec, seed=fs)).fit(demos.states, demos.actions)
+        m = MHGP(**dict(spec, seed=fs)).fit(demos.states, demos.actions, groups=groups)
         for s, k, r in VARIANTS:
             m.select, m.select_k, m.select_min_resp = s, k, r
             m._predictor = None  # rebuilt with the new selection settings
