@@ -163,6 +163,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         ``wall_complex`` demonstrations with κ = 0.4), but the mixture started from that fit keeps one
         component on the two-route check more often (5 of 12 fits succeed, against 8 of 12); README,
         "The noise GP stays flat".
+    :param warm_max_points: the warm start's uni-modal fits use at most this many evenly spaced rows
+        (``None``: all). They only set where the mixture's EM starts; the mixture then fits every point.
     :param progress: show a tqdm progress bar in :meth:`fit`.
     """
 
@@ -200,6 +202,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         mu0_init: float = 0.01,
         warm_start: bool | str = False,
         warm_lengthscales: Sequence[float] = (1.0,),
+        warm_max_points: int | None = None,
         progress: bool = False,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
@@ -247,6 +250,9 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
                              f"got {warm_lengthscales!r}")
         self.warm_lengthscales = tuple(float(c) for c in factors)
         self.warm_bounds: dict[float, float] = {}
+        if warm_max_points is not None and (not isinstance(warm_max_points, (int, np.integer)) or warm_max_points < 2):
+            raise ValueError(f"warm_max_points must be None or an integer >= 2; got {warm_max_points!r}")
+        self.warm_max_points = None if warm_max_points is None else int(warm_max_points)
         if warm_start not in (False, True, "best"):
             raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
         self.warm_start = warm_start
@@ -444,7 +450,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             labels, e.g. ``Demonstrations.episode``: one assignment per group, so that every point of a
             demonstration belongs to the same component (the demonstrator chose one mode for the whole
             demonstration). The spread *within* a component is then the noise's to explain, not the
-            assignments' (README, "Coherent assignments"). Each group's rows must be in their path order
+            assignments' (README, "One assignment per demonstration"). Each group's rows must be in their path order
             (they are, in ``Demonstrations``) for the k-means start to compare paths.
 
         >>> import numpy as np

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 from pyro.nn.module import PyroParam
 from torch.distributions import constraints
@@ -43,21 +44,32 @@ class MHGPStarts:
         Why: from C.2.1's lengthscale the log-noise GP g can stay flat (lengthscale ≫ the data) in a
         local optimum whose bound is far below a fit that tracks the demonstrator's signal-dependent
         noise (README, "The noise GP stays flat"; measured on ``wall_complex`` demonstrations with motor
-        noise κ = 0.4: bound 5262 from ×1 against 7542 from ×0.1)."""
+        noise κ = 0.4: bound 5262 from ×1 against 7542 from ×0.1).
+
+        With ``warm_max_points`` the uni-modal fits see only that many evenly spaced rows (they only start
+        the mixture's EM, which then fits every point); each row's λ is its nearest subset row's, with its
+        deviation from ½ scaled by ``|subset| / N`` so that the start's ``μ_g`` is kept."""
         from bdi_ppl.inference.mhgp_em import run_em
 
         if self._uni_cache is not None:
             return self._uni_cache
+        N = self._S.shape[0]
+        sub = None
+        if self.warm_max_points is not None and N > self.warm_max_points:
+            sub = torch.as_tensor(np.unique(np.linspace(0, N - 1, self.warm_max_points).round().astype(np.int64)))
         best, self.warm_bounds = None, {}
         for factor in self.warm_lengthscales:
             uni = copy.deepcopy(self)
+            if sub is not None:  # the start's hyperparameters from evenly spaced rows (trajectories: nearby states)
+                uni._S, uni._A = self._S[sub], self._A[sub]
+            uni._groups = uni._z_weights = None
             uni.num_components = 1
             uni.kernel_f = torch.nn.ModuleList([copy.deepcopy(self.kernel_f[0])])
             uni.warm_start = False
             uni.restarts = 1
             uni.max_points = None
             uni._init_hyperparameters(self.lengthscale_init * factor)
-            uni.r = torch.ones(self._S.shape[0], 1, dtype=_DT)
+            uni.r = torch.ones(uni._S.shape[0], 1, dtype=_DT)
             uni.beta_a = uni.beta_b = torch.zeros(0, dtype=_DT)
             uni.__dict__.pop("_hyper_guide_cache", None)
             uni.history = []
@@ -68,10 +80,14 @@ class MHGPStarts:
             if best is None or bound > best[0]:
                 best = (bound, uni)
         bound, uni = best
+        values = {name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")}
+        if sub is not None:
+            # every row takes the Λ of its nearest subset row, its deviation from ½ shrunk by the density ratio so
+            # that μ_g = K_g(λ − ½) + μ0 (4.24) keeps its values: each subset row stands for N/|sub| rows
+            nearest = torch.bucketize(torch.arange(N, dtype=_DT), (sub[1:] + sub[:-1]).to(_DT) / 2)
+            values["Lambda"] = 0.5 + (values["Lambda"][nearest] - 0.5) * (sub.numel() / N)
         self._uni_cache = {"kernel_f": copy.deepcopy(uni.kernel_f[0].state_dict()),
-                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()),
-                           **{name: getattr(uni, name).detach().clone() for name in ("mu0", "Lambda", "noise")},
-                           "bound": bound}
+                           "kernel_g": copy.deepcopy(uni.kernel_g.state_dict()), **values, "bound": bound}
         return self._uni_cache
 
     def warm_init(self, seed: int | None = None) -> None:

@@ -278,6 +278,26 @@ def test_warm_start_keeps_the_best_bound_of_its_lengthscale_starts():
         MHGP(2, warm_lengthscales=(1.0, -0.1))
 
 
+def test_warm_start_on_a_subset_keeps_the_noise_it_finds():
+    """``warm_max_points``: the uni-modal start fitted on evenly spaced rows gives every row a λ whose
+    μ_g (4.24) matches the start fitted on all rows (the density-ratio scaling of λ − ½)."""
+    rng = np.random.default_rng(1)
+    s = np.sort(rng.uniform(0, 1, 1200))[:, None]
+    A = np.sin(6 * s) + np.where(s < 0.5, 0.02, 0.2) * rng.normal(size=s.shape)  # true variance 4e-4 / 4e-2
+    mu = {}
+    for wmp in (None, 300):
+        m = MHGP(2, warm_start=True, warm_max_points=wmp, seed=0, warm_lengthscales=(1.0, 0.1)).setup(s, A)
+        m.warm_init(0)
+        assert m.Lambda.shape == (1200, 1)
+        with torch.no_grad(), m._hyper_values():
+            mu[wmp] = m._qg().mean[:, 0].numpy()
+        quiet, loud = np.exp(mu[wmp][s[:, 0] < 0.5]).mean(), np.exp(mu[wmp][s[:, 0] > 0.5]).mean()
+        assert quiet < 1.5e-3 and 2e-2 < loud < 6e-2, (wmp, quiet, loud)
+    assert np.corrcoef(mu[None], mu[300])[0, 1] > 0.98
+    with pytest.raises(ValueError, match="warm_max_points"):
+        MHGP(2, warm_max_points=1)
+
+
 # ------------------------------------------------------------------ one assignment per demonstration
 def _branch_groups(n: int = 60, per_branch: int = 3) -> np.ndarray:
     """two_branches as 2·per_branch 'demonstrations' (contiguous runs of points), labels shuffled."""
