@@ -167,7 +167,6 @@ def study_status(folder: str | Path) -> StudyStatus:
     runner_path = folder / "runner.json"
     runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
     st = StudyStatus(folder=folder, workers=runner.get("workers"))
-    seconds = []
     by_method: dict[str, list[float]] = {}
     method_of = {run["label"]: run.get("method", run["label"]) for run in cfg["runs"]}
     for run in cfg["runs"]:
@@ -178,7 +177,6 @@ def study_status(folder: str | Path) -> StudyStatus:
             if res.exists():
                 st.done.append((label, seed))
                 sec = json.loads(res.read_text()).get("wall_seconds")
-                seconds.append(sec)
                 if isinstance(sec, (int, float)):
                     by_method.setdefault(method_of[label], []).append(float(sec))
             elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
@@ -192,7 +190,7 @@ def study_status(folder: str | Path) -> StudyStatus:
     if "todo" in runner:  # a run started with --methods/--seeds: only its own pairs are still to come
         asked = {(label, int(seed)) for label, seed in runner["todo"]}
         st.queued = sum(1 for pair in st.pending if pair in asked)
-    seconds = [s for s in seconds if isinstance(s, (int, float))]
+    seconds = [sec for secs in by_method.values() for sec in secs]
     if seconds:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
         if st.running and st.workers:
