@@ -13,9 +13,19 @@ import numpy as np
 from bdi_ppl.report import mean_std, welch_p
 from paper_figures._common import RunFolder, parser
 
+#: the thesis's robot tables report 10 (or 20) test executions; the studies run 100 and report both
+FIRST = 10
+
 
 def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.0f}"
+
+
+def first_tests(result: dict, n: int = FIRST) -> float | None:
+    """Task performance over the first ``n`` final test episodes (``None`` for a record that kept no
+    per-episode outcomes: runs before ``EvalResult.outcomes``)."""
+    outcomes = (result.get("final_test") or {}).get("outcomes")
+    return float(np.mean(outcomes[:n])) if outcomes else None
 
 
 def main(args) -> dict:
@@ -43,13 +53,14 @@ def main(args) -> dict:
                         f"{np.mean([r['interventions'] for r in rs]):.0f} | {p} |")
             data[label] = {"demo": demo, "auto": auto}
     else:
-        head = ("| method | demo success % (final, 10 attempts) | task performance % | learning failures |"
-                "\n|---|---|---|---|")
+        head = ("| method | demo success % (final, 10 attempts) | task performance % | task performance %, first "
+                f"{FIRST} tests | learning failures |\n|---|---|---|---|---|")
         for label in run.labels:
             rs = run.by_label[label]
             ok = [r for r in rs if not r["learning_failure"]]
             rows.append(f"| {label} | {mean_std([r['final_demo_success'] for r in ok])} | "
                         f"{mean_std([r['test_performance'] for r in ok])} | "
+                        f"{mean_std([first_tests(r) for r in ok])} | "
                         f"{sum(r['learning_failure'] for r in rs)}/{len(rs)} |")
             data[label] = ok
     table = head + "\n" + "\n".join(rows)

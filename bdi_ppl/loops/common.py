@@ -29,13 +29,23 @@ def check_positive_int(name: str, value: Any, minimum: int = 1) -> int:
 
 @dataclass
 class EvalResult:
-    """Robot-autonomous test performance: ``num_success / num_episodes`` from the task's test starts."""
+    """Robot-autonomous test performance: ``num_success / num_episodes`` from the task's test starts;
+    ``outcomes`` keeps each episode's success in order, so a table can also give the rate over the first few
+    (the thesis's robot tables used 10 or 20 executions: :meth:`success_rate_of_first`)."""
 
     success_rate: float
     num_episodes: int
     terminations: dict[str, int] = field(default_factory=dict)
     mean_length: float = 0.0
     trajectories: list[np.ndarray] = field(default_factory=list, repr=False)
+    outcomes: list[bool] = field(default_factory=list, repr=False)
+
+    def success_rate_of_first(self, n: int) -> float:
+        """The success rate over the first ``n`` test episodes (all of them if there are fewer)."""
+        n = check_positive_int("n", n)
+        if not self.outcomes:
+            raise ValueError("this EvalResult keeps no per-episode outcomes")
+        return float(np.mean(self.outcomes[:n]))
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -60,17 +70,17 @@ def evaluate_policy(
     from bdi_ppl.envs.rollout import run_episode
 
     num_episodes = check_positive_int("num_episodes", num_episodes)
-    successes, lengths, term = 0, [], {}
+    lengths, term, outcomes = [], {}, []
     trajs: list[np.ndarray] = []
     for i in range(num_episodes):
         demo, summary = run_episode(env, policy, seed=child_seed(rng), noise=noise)
-        successes += bool(demo.success[0])
+        outcomes.append(bool(demo.success[0]))
         lengths.append(demo.num_transitions)
         key = str(summary.get("termination"))
         term[key] = term.get(key, 0) + 1
         if i < keep_trajectories:
             trajs.append(np.vstack([demo.states, demo.next_states[-1:]]))
-    return EvalResult(successes / num_episodes, num_episodes, term, float(np.mean(lengths)), trajs)
+    return EvalResult(sum(outcomes) / num_episodes, num_episodes, term, float(np.mean(lengths)), trajs, outcomes)
 
 
 @contextmanager

@@ -43,6 +43,21 @@ def test_aggregation_and_metrics(aperture):
     d = res.to_dict()
     assert d["num_trajectories"] == 3 and d["test_performance"] == 1.0
     assert all(it["test"]["num_episodes"] == 3 for it in d["iterations"])
+    # each test episode's outcome is kept in order (Table 4.4's 10-execution rate beside the 100)
+    assert d["final_test"]["outcomes"] == [True, True, True]
+    assert res.final_test.success_rate_of_first(2) == 1.0
+
+
+def test_first_n_success_rate():
+    from bdi_ppl.loops.common import EvalResult
+
+    r = EvalResult(0.5, 4, outcomes=[True, False, False, True])
+    assert r.success_rate_of_first(1) == 1.0 and r.success_rate_of_first(3) == pytest.approx(1 / 3)
+    assert r.success_rate_of_first(10) == 0.5
+    with pytest.raises(ValueError, match="n"):
+        r.success_rate_of_first(0)
+    with pytest.raises(ValueError, match="outcomes"):
+        EvalResult(1.0, 1).success_rate_of_first(1)
 
 
 def test_more_than_five_failures_is_a_learning_failure(aperture):

@@ -71,7 +71,12 @@ def test_compare_table(quick_study, tmp_path, study):
     if study == "ch3_aperture":
         assert "| DP-OnIL_UCB |" in text and "| 96 |" in text  # the thesis's number beside ours
     else:
-        assert "| MHGP-BDI |" in text and "Thesis:" in text
+        assert "| MHGP-BDI |" in text and "Thesis:" in text and "first 10 tests" in text
+        # the quick study's 3 test episodes: the first-10 rate is over all of them, so it equals the rate
+        for ok in data.values():
+            if isinstance(ok, list):
+                for r in ok:
+                    assert compare.first_tests(r) == pytest.approx(r["test_performance"])
     folder = quick_study(study)
     data = compare.main(argparse.Namespace(run_folder=str(folder), out=None))  # default: beside the figures
     assert (folder / "figures" / "compare.md").read_text() == data["table"] + "\n"
