@@ -54,13 +54,13 @@ class MHGPProgram:
         Lf = torch.linalg.cholesky(Kf)[:, None].expand(M, D, N, N)
         f = pyro.sample("f", dist.MultivariateNormal(torch.zeros(M, D, N, dtype=_DT), scale_tril=Lf).to_event(2))
         fz = f.transpose(-1, -2)  # [M, N, D]
-        if self._groups is None:
-            with pyro.plate("data", N):
-                z = pyro.sample("z", dist.Categorical(pi))
-        else:
+        z = None
+        if self._groups is not None:  # one assignment per group, shared by its points
             with pyro.plate("groups", int(self._groups.max()) + 1):
                 z = pyro.sample("z", dist.Categorical(pi))[..., self._groups]
         with pyro.plate("data", N):
+            if z is None:
+                z = pyro.sample("z", dist.Categorical(pi))
             mean = fz[z, torch.arange(N)]
             pyro.sample("a", dist.Normal(mean, var.sqrt()).to_event(1), obs=A)
 
