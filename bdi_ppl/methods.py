@@ -28,7 +28,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.protocols import Expert, Gate, Policy
 
-__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "split_gp_params", "LOOPS"]
+__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "split_gp_params", "fit_groups", "LOOPS"]
 
 LOOPS = ("disturbance", "onpolicy")
 
@@ -131,6 +131,11 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     return p, thesis, assignments
 
 
+def fit_groups(assignments: str, demos: Demonstrations) -> np.ndarray | None:
+    """``MHGP.fit``'s ``groups`` for a GP row's ``assignments``: the demonstration ids, or ``None`` (per transition)."""
+    return demos.episode if assignments == "demonstration" else None
+
+
 class GPMethod:
     """The MHGP model in one of its Table 4.3 configurations (M, heteroscedastic, injecting or not)."""
 
@@ -142,7 +147,7 @@ class GPMethod:
 
         p, thesis, assignments = split_gp_params(self.params)
         model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
-        model.fit(demos.states, demos.actions, groups=demos.episode if assignments == "demonstration" else None)
+        model.fit(demos.states, demos.actions, groups=fit_groups(assignments, demos))
         return model.as_policy()
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
@@ -159,7 +164,6 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # (README, "Fits on all the points"; on 500 thinned points, as measured before, one seed's refits failed 2 of 6).
 # warm_start: EM of the mixtures starts from a uni-modal fit's hyperparameters; select="gated": (4.34) among the
 # components that explain the nearby data (MHGP docstring; both measured in the README's MHGP policy section);
-# thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34) with these settings;
 # thesis_config=True: MHGP.thesis_defaults() (C.2.1: one cold start, selection 4.34, one assignment per transition)
 # with these settings;
 # warm_lengthscales: [1.0, 0.1] starts the warm start's uni-modal fit from C.2.1's lengthscale and from a tenth of it

@@ -23,11 +23,11 @@ import numpy as np
 def main(argv: list[str] | None = None) -> dict:
     import torch
     from mhgp_fit import parse_overrides
+    from mhgp_fit_seeds import run_demonstrations
 
-    from bdi_ppl.data import Demonstrations
     from bdi_ppl.inference import mhgp_em
     from bdi_ppl.inference.mhgp_lowrank import select_pivots
-    from bdi_ppl.methods import get_method, split_gp_params
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -37,13 +37,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
     ap.add_argument("--json", type=Path, help="write the record here")
     args = ap.parse_args(argv)
-    folder = args.run / "results" / args.method / f"seed{args.seed}"
-    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
-    if not files:
-        raise SystemExit(f"no iter*_demos.npz in {folder}")
-    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
+    demos, _ = run_demonstrations(args.run, args.method, args.seed)
     kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
-    groups = demos.episode if assignments == "demonstration" else None
+    groups = fit_groups(assignments, demos)
     kw.update(parse_overrides(args.set))
 
     evals, loops = [0], []

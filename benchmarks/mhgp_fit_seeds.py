@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method, split_gp_params
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, nargs="?", help="a chapter-4 run folder (or use --task)")
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.max_points >= 0:
         kw["max_points"] = args.max_points or None
     kw.update(parse_overrides(args.set))
-    groups = demos.episode if kw.pop("assignments", "transition") == "demonstration" else None
+    groups = fit_groups(kw.pop("assignments", "transition"), demos)
     rows = []
     for s in range(args.fit_seeds):
         t0 = time.perf_counter()

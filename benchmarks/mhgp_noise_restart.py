@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.envs.registry import near_clearance
     from bdi_ppl.inference.mhgp_em import run_em
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method, split_gp_params
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     demos, task = run_demonstrations(args.run, args.label, args.seed, args.iterations)
     env, near = make_task(task), np.asarray(near_clearance(task, demos.states), bool)
     kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
-    groups = demos.episode if assignments == "demonstration" else None
+    groups = fit_groups(assignments, demos)
     m = MHGP(seed=0, **kw).fit(demos.states, demos.actions, groups=groups)
     rows = []
 

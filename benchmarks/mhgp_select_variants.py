@@ -18,10 +18,11 @@ VARIANTS = [("gated", 16, 0.1), ("gated", 16, 0.3), ("gated", 16, 0.5), ("gated"
 
 
 def main(argv: list[str] | None = None) -> dict:
-    from bdi_ppl.data import Demonstrations
+    from mhgp_fit_seeds import run_demonstrations
+
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method, split_gp_params
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -32,14 +33,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    folder = args.run / "results" / args.method / f"seed{args.seed}"
-    files = sorted(folder.glob("iter*_demos.npz"), key=lambda p: int(p.name[4:].split("_")[0]))
-    if not files:
-        raise SystemExit(f"no iter*_demos.npz in {folder}")
-    demos = Demonstrations.concatenate([Demonstrations.load(f) for f in files])
-    env = make_task(json.loads((args.run / "config.json").read_text())["task"])
+    demos, task = run_demonstrations(args.run, args.method, args.seed)
+    env = make_task(task)
     spec, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
-    groups = demos.episode if assignments == "demonstration" else None
+    groups = fit_groups(assignments, demos)
     res: dict[str, list[float]] = {f"{s}/{k}/{r}": [] for s, k, r in VARIANTS}
     for fs in range(args.fit_seeds):
         m = MHGP(**dict(spec, seed=fs)).fit(demos.states, demos.actions, groups=groups)

@@ -264,6 +264,9 @@ def to_inference_data(
         draws["g_new"] = np.empty((C, K, X.shape[0], D))
     loglik, a_rep = np.empty((C, K, N)), np.empty((C, K, N, D))
     f_sd, g_sd = np.sqrt(post.f_var), np.sqrt(post.g_var)
+    grouped = model._groups is not None  # one assignment per group: draw each group's z_e, share it with its points
+    if grouped:
+        first, groups = model._group_rows().numpy(), model._groups.numpy()
     for c, rng in enumerate(post_rngs):
         v, pi = _sticks_q(rng, K, post.beta_a, post.beta_b, M)
         f = rng.standard_normal((K, M, N, D))  # in place: f = f_mean + f_sd · ε, one [K, M, N, D] buffer
@@ -272,11 +275,10 @@ def to_inference_data(
         g = rng.standard_normal((K, N, D))
         g *= g_sd
         g += post.g_mean
-        if model._groups is None:
+        if grouped:
+            draws["z"][c] = sample_categorical(rng, post.resp[first][None], (K, first.size))[:, groups]
+        else:
             draws["z"][c] = sample_categorical(rng, post.resp[None], (K, N))
-        else:  # one assignment per group, drawn from its q(z_e) and shared by its points
-            first = model._group_rows().numpy()
-            draws["z"][c] = sample_categorical(rng, post.resp[first][None], (K, first.size))[:, model._groups.numpy()]
         loglik[c] = _mixture_loglik(A, pi, f, g)
         z_rep = sample_categorical(rng, pi[:, None, :], (K, N))
         f_z = np.take_along_axis(f, z_rep[:, None, :, None].repeat(D, -1), 1)[:, 0]

@@ -72,6 +72,7 @@ from bdi_ppl.inference.thesis_elbo import BoundValue, collapsed_bound
 from bdi_ppl.models.mixture_gp_algebra import _DT, MHGPAlgebra, _local
 from bdi_ppl.models.mixture_gp_init import as_2d as _as_2d
 from bdi_ppl.models.mixture_gp_init import as_groups as _as_groups
+from bdi_ppl.models.mixture_gp_init import evenly_spaced as _evenly_spaced
 from bdi_ppl.models.mixture_gp_init import init_resp as _init_resp
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
 from bdi_ppl.models.mixture_gp_program import MHGPProgram
@@ -345,7 +346,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             raise ValueError(f"S must hold at least 2 points; got N = {S.shape[0]}")
         groups = None if groups is None else _as_groups(groups, S.shape[0])
         if self.max_points is not None and S.shape[0] > self.max_points:
-            keep = np.unique(np.linspace(0, S.shape[0] - 1, int(self.max_points)).round().astype(int))
+            keep = _evenly_spaced(S.shape[0], self.max_points)
             S, A = S[keep], A[keep]
             groups = None if groups is None else _as_groups(groups[keep], len(keep))
         self._uni_cache = None

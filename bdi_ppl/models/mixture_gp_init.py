@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_2d", "as_groups", "init_resp"]
+__all__ = ["as_2d", "as_groups", "evenly_spaced", "init_resp"]
 
 
 def as_2d(name: str, x, n_expected: int | None = None) -> np.ndarray:
@@ -18,6 +18,12 @@ def as_2d(name: str, x, n_expected: int | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf (first at row {int(np.argwhere(~np.isfinite(arr))[0, 0])})")
     return arr
+
+
+def evenly_spaced(n: int, k: int) -> np.ndarray:
+    """Indices of ``k`` evenly spaced rows of ``n`` (fewer if rounding merges some): how a fit thins
+    trajectory data (``max_points``, ``warm_max_points``)."""
+    return np.unique(np.linspace(0, n - 1, int(k)).round().astype(np.int64))
 
 
 def as_groups(groups, n_expected: int) -> np.ndarray:

@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import torch
 from pyro.nn.module import PyroParam
 from torch.distributions import constraints
 
 from bdi_ppl.inference.mhgp_em import mark_parameters
 from bdi_ppl.models.mixture_gp_algebra import _DT
+from bdi_ppl.models.mixture_gp_init import evenly_spaced
 
 __all__ = ["MHGPStarts"]
 
@@ -56,7 +56,7 @@ class MHGPStarts:
         N = self._S.shape[0]
         sub = None
         if self.warm_max_points is not None and N > self.warm_max_points:
-            sub = torch.as_tensor(np.unique(np.linspace(0, N - 1, self.warm_max_points).round().astype(np.int64)))
+            sub = torch.as_tensor(evenly_spaced(N, self.warm_max_points))
         best, self.warm_bounds = None, {}
         for factor in self.warm_lengthscales:
             uni = copy.deepcopy(self)
