@@ -23,7 +23,7 @@ import numpy as np
 def main(argv: list[str] | None = None) -> dict:
     import torch
     from mhgp_fit import parse_overrides
-    from mhgp_fit_seeds import run_demonstrations
+    from mhgp_fit_seeds import method_name, run_demonstrations
 
     from bdi_ppl.inference import mhgp_em
     from bdi_ppl.inference.mhgp_lowrank import select_pivots
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--json", type=Path, help="write the record here")
     args = ap.parse_args(argv)
     demos, _ = run_demonstrations(args.run, args.method, args.seed)
-    kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
     groups = fit_groups(assignments, demos)
     kw.update(parse_overrides(args.set))
 

@@ -77,7 +77,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
             raise SystemExit("pass a run folder or --task")
         demos, task = run_demonstrations(args.run, args.method, args.seed, args.iterations)
     env = make_task(task)
-    spec, _, assignments = split_gp_params(get_method("disturbance", args.fit_model or args.method).resolve())
+    fit_method = get_method("disturbance", method_name(args.fit_model or args.method))
+    spec, _, assignments = split_gp_params(fit_method.resolve())
     spec["assignments"] = assignments
     if args.config == "thesis":
         kw = {k: spec[k] for k in ("num_components", "heteroscedastic")}
@@ -143,6 +144,11 @@ def _noise_report(m, task: str, demos, kappa: float | None) -> dict:
                        if name != "g_kernel")
     print(f"    {levels}  g kernel {({k: round(v, 3) for k, v in out['g_kernel'].items()})}")
     return out
+
+
+def method_name(label: str) -> str:
+    """The registry name of a run folder's method label (``"MHGP-BDI noise_scale=0.4"`` -> ``"MHGP-BDI"``)."""
+    return label.split()[0]
 
 
 def run_demonstrations(run: Path, label: str, seed: int, iterations: list[int] | None = None):

@@ -18,7 +18,7 @@ VARIANTS = [("gated", 16, 0.1), ("gated", 16, 0.3), ("gated", 16, 0.5), ("gated"
 
 
 def main(argv: list[str] | None = None) -> dict:
-    from mhgp_fit_seeds import run_demonstrations
+    from mhgp_fit_seeds import method_name, run_demonstrations
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     demos, task = run_demonstrations(args.run, args.method, args.seed)
     env = make_task(task)
-    spec, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    spec, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
     groups = fit_groups(assignments, demos)
     res: dict[str, list[float]] = {f"{s}/{k}/{r}": [] for s, k, r in VARIANTS}
     for fs in range(args.fit_seeds):

@@ -61,6 +61,8 @@ from dataclasses import dataclass
 
 import torch
 
+from bdi_ppl.inference.mhgp_linalg import woodbury_terms
+
 #: Above this many points :func:`select_pivots` evaluates kernel columns on demand instead of the full Gram.
 DENSE_PIVOT_MAX_N = 4096
 
@@ -119,34 +121,49 @@ def select_pivots(kernel, S: torch.Tensor, tol: float, max_rank: int,
     """
     with torch.no_grad():
         N = S.shape[0]
-        diag = kernel(S, diag=True)
-        d = diag.clone()
         if weights is None:
-            w, target = torch.ones_like(d), tol * float(d.max())
+            d = kernel(S, diag=True)
+            w, target, rows = torch.ones_like(d), tol * float(d.max()), None
         else:
-            w, target = 0.5 * weights.clamp_min(0.0).to(d.dtype), float(tol)
-        cap = min(max_rank, N)
-        L = S.new_zeros(N, cap)
-        piv: list[int] = []
-        dense = kernel(S).to_dense() if N <= DENSE_PIVOT_MAX_N else None
-        while float((w * d.clamp_min(0)).sum()) > target:
-            if len(piv) == cap:
-                return None if dense_fallback and dense is not None else torch.tensor(piv, dtype=torch.long)
-            j = int(torch.argmax(w * d))
-            kj = dense[:, j] if dense is not None else kernel(S, S[j : j + 1]).to_dense()[:, 0]
-            m = len(piv)
-            col = kj - L[:, :m] @ L[j, :m]
-            if float(col[j]) <= 0:  # numerically exhausted
-                break
-            col = col / col[j].sqrt()
-            L[:, m] = col
-            d = d - col * col
-            d[j] = 0.0
-            piv.append(j)
+            w, target = 0.5 * weights.clamp_min(0.0).to(S.dtype), float(tol)
+            rows = torch.nonzero(w > 0).squeeze(-1)
+            # a point of weight 0 is never chosen and never counts towards the stopping rule: the loop
+            # on the weighted points alone returns the same pivots (``O(|rows| r²)``, not ``O(N r²)``)
+            rows = rows if 0 < rows.numel() < N else None
+        sub = S if rows is None else S[rows]
+        piv, full = _pivoted_cholesky(kernel, sub, w if rows is None else w[rows], target, min(max_rank, N))
+        if full and dense_fallback and N <= DENSE_PIVOT_MAX_N:
+            return None
         if not piv:
-            score = w * diag  # the heaviest point; any point if no weight is positive
-            piv = [int(torch.argmax(score if float(score.max()) > 0 else diag))]
-        return torch.tensor(piv, dtype=torch.long)
+            score = w * kernel(S, diag=True)  # the heaviest point; any point if no weight is positive
+            return torch.tensor([int(torch.argmax(score if float(score.max()) > 0 else kernel(S, diag=True)))])
+        piv = torch.tensor(piv, dtype=torch.long)
+        return piv if rows is None else rows[piv]
+
+
+def _pivoted_cholesky(kernel, S: torch.Tensor, w: torch.Tensor, target: float, cap: int) -> tuple[list[int], bool]:
+    """The greedy loop of :func:`select_pivots` on ``S`` with weights ``w``: ``(pivots, stopped at the cap)``."""
+    N = S.shape[0]
+    d = kernel(S, diag=True).clone()
+    cap = min(cap, N)
+    L = S.new_zeros(N, cap)
+    piv: list[int] = []
+    dense = kernel(S).to_dense() if N <= DENSE_PIVOT_MAX_N else None
+    while float((w * d.clamp_min(0)).sum()) > target:
+        if len(piv) == cap:
+            return piv, True
+        j = int(torch.argmax(w * d))
+        kj = dense[:, j] if dense is not None else kernel(S, S[j : j + 1]).to_dense()[:, 0]
+        m = len(piv)
+        col = kj - L[:, :m] @ L[j, :m]
+        if float(col[j]) <= 0:  # numerically exhausted
+            break
+        col = col / col[j].sqrt()
+        L[:, m] = col
+        d = d - col * col
+        d[j] = 0.0
+        piv.append(j)
+    return piv, False
 
 
 def nystrom(kernel, S: torch.Tensor, piv: torch.Tensor, delta: float,
@@ -170,20 +187,17 @@ def nystrom(kernel, S: torch.Tensor, piv: torch.Tensor, delta: float,
     return Nystrom(piv=piv, U=U, Lpp=Lpp, resid=resid, delta=float(delta), rows=rows)
 
 
-def _woodbury(ny: Nystrom, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """``(w [D,N], chol(R) [D,r,r], log|I + B½K̃B½| [D])`` for precisions ``b [D, N]``."""
-    U = ny.U
+def _woodbury(ny: Nystrom, b: torch.Tensor, a: torch.Tensor | None = None, want_h: bool = False):
+    """``(w [D,N], chol(R) [D,r,r], log|I + B½K̃B½| [D], vᵀR⁻¹v, c, h)`` for precisions ``b [D, N]``
+    (``mhgp_linalg.woodbury_terms``: one ``N × r × r`` product per ``d`` forward and one backward)."""
     w = b / (1.0 + ny.delta * b)
-    R = torch.eye(U.shape[1], dtype=U.dtype) + (U.T * w[:, None, :]) @ U  # I + Uᵀ diag(w_d) U
-    LR = torch.linalg.cholesky(R)
-    logdet = torch.log1p(ny.delta * b).sum(-1) + 2.0 * torch.log(LR.diagonal(dim1=-2, dim2=-1)).sum(-1)
-    return w, LR, logdet
+    LR, logdet_R, quad, c, h = woodbury_terms(ny.U, w, a, want_h)
+    return w, LR, torch.log1p(ny.delta * b).sum(-1) + logdet_R, quad, c, h
 
 
 def _h(ny: Nystrom, LR: torch.Tensor) -> torch.Tensor:
-    """:math:`h_n = \\mathbf U_n\\mathbf R^{-1}\\mathbf U_n^\\top`, ``[D, N]``."""
-    V = torch.linalg.solve_triangular(LR, ny.U.T.expand(LR.shape[0], -1, -1), upper=False)
-    return (V * V).sum(-2)
+    """:math:`h_n = \\mathbf U_n\\mathbf R^{-1}\\mathbf U_n^\\top`, ``[D, N]`` (no gradient)."""
+    return (ny.U * (ny.U @ torch.cholesky_inverse(LR))).sum(-1)
 
 
 def _predictive_q(ny: Nystrom, LR: torch.Tensor) -> torch.Tensor:
@@ -265,10 +279,8 @@ def lowrank_f_factor(ny: Nystrom, A: torch.Tensor, b_m: torch.Tensor) -> LowRank
     a, b = A.T, b_m.T
     if ny.rows is not None:
         a, b = a[:, ny.rows], b[:, ny.rows]
-    w, LR, logdet = _woodbury(ny, b)
-    wa = w * a
-    c = torch.linalg.solve_triangular(LR, (wa @ ny.U).unsqueeze(-1), upper=False).squeeze(-1)
-    quad = (wa * a).sum(-1) - (c * c).sum(-1)
+    w, LR, logdet, quad_R, c, _ = _woodbury(ny, b, a)
+    quad = (w * a * a).sum(-1) - quad_R
     trace = (b * ny.resid).sum(-1)
     term = (-0.5 * (quad + logdet + trace)).sum()
     return LowRankFactor(ny=ny, a=a, b=b, w=w, LR=LR, c=c, term=term)
@@ -295,8 +307,7 @@ def lowrank_qg(ny: Nystrom, Lambda: torch.Tensor, mu0: torch.Tensor):
 
     lam = Lambda.T  # [D, N]
     N = lam.shape[1]
-    w, LR, logdet = _woodbury(ny, lam)
-    h = _h(ny, LR)
+    w, LR, logdet, _, _, h = _woodbury(ny, lam, want_h=True)
     s = 1.0 + ny.delta * lam
     var = h / s**2 + ny.delta / s + ny.resid
     u = lam - 0.5

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from bdi_ppl.inference.mhgp_em import e_step, lambda_fixed_point
-from bdi_ppl.inference.mhgp_linalg import gauss_logdet_quad, logdet_and_inv_diag
+from bdi_ppl.inference.mhgp_linalg import gauss_logdet_quad, logdet_and_inv_diag, woodbury_terms
 from bdi_ppl.inference.mhgp_terms import qg_moments
 from bdi_ppl.inference.thesis_elbo import collapsed_bound
 from bdi_ppl.models.mixture_gp import MHGP
@@ -30,6 +31,35 @@ def test_gradcheck_custom_backward():
     )
     assert torch.autograd.gradcheck(f1, (C, y))
     assert torch.autograd.gradcheck(f2, (C,))
+
+
+@pytest.mark.parametrize("with_a, want_h", [(True, True), (True, False), (False, True)])
+def test_woodbury_terms_values_and_gradcheck(with_a, want_h):
+    """``woodbury_terms`` against the plain formulas (log|R|, vᵀR⁻¹v, diag(UR⁻¹Uᵀ)) and its hand-written
+    backward against finite differences, for every combination of outputs the low-rank bound uses."""
+    g = torch.Generator().manual_seed(1)
+    U = torch.randn(9, 4, generator=g, dtype=DT, requires_grad=True)
+    w = (torch.rand(2, 9, generator=g, dtype=DT) + 0.1).requires_grad_()
+    a = torch.randn(2, 9, generator=g, dtype=DT) if with_a else None
+    LR, logdet, quad, c, h = woodbury_terms(U, w, a, want_h)
+    R = torch.eye(4, dtype=DT) + (U.T * w[:, None, :]) @ U
+    assert torch.allclose(LR @ LR.mT, R) and torch.allclose(logdet, torch.logdet(R))
+    if with_a:
+        v = ((w * a) @ U).unsqueeze(-1)
+        assert torch.allclose(quad, (v.mT @ torch.linalg.solve(R, v)).flatten())
+        assert torch.allclose(c, torch.linalg.solve_triangular(LR, v, upper=False).squeeze(-1))
+    if want_h:
+        assert torch.allclose(h, torch.diagonal(U @ torch.linalg.solve(R, U.T.expand(2, -1, -1)), dim1=-2, dim2=-1))
+    weights = torch.arange(18.0, dtype=DT).view(2, 9)
+
+    def f(U, w):
+        _, ld, q, _, hh = woodbury_terms(U, w, a, want_h)
+        out = 1.3 * ld.sum()
+        if q is not None:
+            out = out + (q * torch.tensor([0.7, -1.1], dtype=DT)).sum()
+        return out + ((hh * weights).sum() if hh is not None else 0.0)
+
+    assert torch.autograd.gradcheck(f, (U, w))
 
 
 def test_fast_and_plain_autograd_agree_on_the_bound_gradient():

@@ -283,6 +283,24 @@ def test_weighted_pivots_follow_the_precisions():
             assert 0.5 * float((wt * resid).sum()) <= 1e-6
 
 
+def test_weighted_pivots_on_the_support_equal_the_loop_on_every_point():
+    """``select_pivots`` runs the greedy loop on the points of positive weight only; the pivots (and the
+    cap) are those of the same loop over all points, where a zero-weight point is never chosen."""
+    import bdi_ppl.inference.mhgp_lowrank as lr
+
+    S = torch.as_tensor(branches(300)[0], dtype=DT)
+    m = MHGP(2).setup(S.numpy(), np.zeros((300, 1)))
+    k = m.kernel_f[0]
+    with torch.no_grad():
+        k.base_kernel.lengthscale, k.outputscale = 1.0, 1.0
+        w = torch.where(S[:, 1] > 0, torch.linspace(1.0, 1e3, 300, dtype=DT), torch.zeros(300, dtype=DT))
+        for max_rank in (300, 4):
+            every, capped = lr._pivoted_cholesky(k, S, 0.5 * w, 1e-6, max_rank)
+            support = select_pivots(k, S, 1e-6, max_rank, weights=w, dense_fallback=False)
+            assert support.tolist() == every and capped == (max_rank == 4)
+            assert every and all(float(w[j]) > 0 for j in every)
+
+
 def test_no_dense_fallback_above_the_dense_limit(monkeypatch):
     """Above ``DENSE_PIVOT_MAX_N`` a failing pivot block raises (an M-step trial point is undone) instead of
     allocating an ``N × N`` Gram; below it the exact dense path takes over."""

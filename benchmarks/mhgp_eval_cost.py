@@ -1,0 +1,96 @@
+"""What one M-step objective evaluation and one E-step pivot refresh cost at full N (issue 10, item 2).
+
+Sets up the method's registry model on all the demonstrations one (method, seed) pair of a chapter-4 run folder
+collected, sets every kernel's lengthscale to ``--lengthscale`` (the fitted ones are ≈ 0.5 on the wall tasks, so
+every factor needs the full rank budget), runs one E-step (which prunes the responsibilities to each component's
+support), then times the objective's forward and backward pass (``mhgp_em._loss``) and ``refresh_pivots``,
+``--repeat`` times each, and prints the medians. The E-step cost of a fit is one refresh per EM loop; the M-step
+cost is about 14 evaluations per loop (L-BFGS, ``m_steps = 10``, strong-Wolfe line search).
+
+    .venv/bin/python benchmarks/mhgp_eval_cost.py studies/ch4_demonstrator_calibration_v2 \\
+        --method "MHGP-BDI noise_scale=0.4" --seed 0
+    .venv/bin/python benchmarks/mhgp_eval_cost.py RUN --components 1      # a warm start's uni-modal fit
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _median_time(fn, repeat: int) -> float:
+    fn()  # warm up
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def main(argv: list[str] | None = None) -> dict:
+    import torch
+    from mhgp_fit import parse_overrides
+    from mhgp_fit_seeds import method_name, run_demonstrations
+
+    from bdi_ppl.inference import mhgp_em
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
+    ap.add_argument("--method", default="MHGP-BDI", help="the run folder's method label")
+    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
+    ap.add_argument("--components", type=int, help="override num_components (1: a warm start's uni-modal fit)")
+    ap.add_argument("--lengthscale", type=float, default=0.3, help="every kernel's lengthscale")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
+    ap.add_argument("--json", type=Path, help="write the record here")
+    args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"--repeat must be >= 1; got {args.repeat}")
+    if args.lengthscale <= 0:
+        ap.error(f"--lengthscale must be > 0; got {args.lengthscale}")
+    demos, _ = run_demonstrations(args.run, args.method, args.seed)
+    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
+    kw.update(parse_overrides(args.set))
+    if args.components is not None:
+        kw["num_components"] = args.components
+    kw.setdefault("num_threads", 1)
+    m = MHGP(seed=0, **kw).setup(demos.states, demos.actions, groups=fit_groups(assignments, demos))
+    with torch.no_grad():
+        for k in [*m.kernel_f, *([m.kernel_g] if m.heteroscedastic else [])]:
+            k.base_kernel.lengthscale = args.lengthscale
+    mhgp_em.e_step(m)
+    params = mhgp_em.m_step_parameters(m)
+    parts: dict[str, float] = {}
+
+    def evaluation():
+        for p in params:
+            p.grad = None
+        t = time.perf_counter()
+        loss = mhgp_em._loss(m)
+        parts["forward"] = time.perf_counter() - t
+        loss.backward()
+
+    with mhgp_em.torch_threads(m.num_threads):
+        total = _median_time(evaluation, args.repeat)
+        refresh = _median_time(m.refresh_pivots, args.repeat)
+    rec = {"N": demos.num_transitions, "M": m.num_components, "ranks": m.ranks,
+           "support": (m.r > 0).sum(0).tolist(), "threads": m.num_threads, "evaluation_s": total,
+           "forward_s": parts["forward"], "refresh_pivots_s": refresh}
+    print(f"N = {rec['N']}, M = {rec['M']}, ranks {rec['ranks']}, support {rec['support']}, "
+          f"{rec['threads']} thread(s)")
+    print(f"objective forward + backward {total:.3f} s (forward {parts['forward']:.3f} s), "
+          f"pivot refresh {refresh:.3f} s")
+    if args.json is not None:
+        args.json.write_text(json.dumps(rec, indent=1))
+    return rec
+
+
+if __name__ == "__main__":
+    main()
