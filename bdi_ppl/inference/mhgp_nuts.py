@@ -95,12 +95,12 @@ from bdi_ppl.inference.mhgp_nuts_problem import (
     MAX_LATENT_DIM,
     _check_size,
     _Problem,
-    _stick_pi,
     _sticks_of,
     component_loglik,
     mixture_loglik,
     nuts_latent_dim,
 )
+from bdi_ppl.inference.mhgp_terms import stick_weights
 
 __all__ = ["MAX_LATENT_DIM", "nuts_inference_data", "nuts_latent_dim", "mixture_loglik", "INFERENCE_LIBRARY"]
 
@@ -202,7 +202,7 @@ def _derived(problem: _Problem, samples: dict, rng: np.random.Generator) -> dict
             out["g"][k] = np.log(noise)[None, :]
             out["g_new"][k] = np.log(noise)[None, :]
     v = samples.get("v")
-    pi = np.ones((K, 1)) if v is None else _stick_pi(torch.as_tensor(v), M).numpy()
+    pi = np.ones((K, 1)) if v is None else stick_weights(torch.as_tensor(v)).numpy()
     out["pi"] = pi
     comp = component_loglik(torch.as_tensor(A), torch.as_tensor(out["f"]).transpose(0, 1),
                             torch.as_tensor(out["g"])).numpy()  # [M, K, N]

@@ -11,7 +11,7 @@ import pyro
 import pyro.distributions as dist
 import torch
 
-from bdi_ppl.inference.mhgp_terms import JITTER
+from bdi_ppl.inference.mhgp_terms import JITTER, stick_weights
 
 __all__ = ["MAX_LATENT_DIM", "INFERENCE_LIBRARY", "nuts_latent_dim", "mixture_loglik", "component_loglik"]
 
@@ -30,13 +30,6 @@ def mixture_loglik(A: torch.Tensor, log_pi: torch.Tensor, f: torch.Tensor, g: to
 def component_loglik(A: torch.Tensor, f: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
     r"""``[M, N]`` :math:`\sum_d\log\mathcal N(a_{nd}\mid f_{mnd}, e^{g_{nd}})`."""
     return -0.5 * (math.log(2 * math.pi) + g + (A - f) ** 2 * torch.exp(-g)).sum(-1)
-
-
-def _stick_pi(v: torch.Tensor | None, M: int) -> torch.Tensor:
-    if v is None:
-        return torch.ones(1, dtype=_DT)
-    ones = torch.ones(v.shape[:-1] + (1,), dtype=_DT)
-    return torch.cat([v, ones], -1) * torch.cat([ones, torch.cumprod(1 - v, -1)], -1)
 
 
 def _sticks_of(pi: np.ndarray) -> np.ndarray:
@@ -218,7 +211,7 @@ class _Problem:
             raise ValueError("hyper_priors=True needs all action kernels scaled or all unscaled")
         fs, gs = self.factors(hyp)
         v = pyro.sample("v", dist.Beta(torch.ones(M - 1, dtype=_DT), self.beta).to_event(1)) if M > 1 else None
-        log_pi = torch.log(_stick_pi(v, M).clamp_min(1e-300))
+        log_pi = torch.log(stick_weights(v).clamp_min(1e-300))
         eps_f = pyro.sample("eps_f", dist.Normal(torch.zeros(M, D, N, dtype=_DT), 1.0).to_event(3))
         u_f = eps_f if self.pre_f is None else torch.stack(
             [self.whitened(f"u_f{m}", eps_f[m], self.pre_f[m]) for m in range(M)])

@@ -50,6 +50,7 @@ __all__ = [
     "LOG_2PI",
     "kl_beta",
     "expected_log_pi",
+    "stick_weights",
     "QG",
     "qg_moments",
     "qg_homoscedastic",
@@ -104,6 +105,15 @@ def expected_log_pi(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     e_log_1mv = torch.digamma(b) - dig_ab
     cum = torch.cat([a.new_zeros(1), torch.cumsum(e_log_1mv, 0)])
     return e_log_v + cum
+
+
+def stick_weights(v: torch.Tensor | None) -> torch.Tensor:
+    r"""Mixture weights from the ``M − 1`` free sticks (4.15): :math:`\pi_m = v_m\prod_{j<m}(1 - v_j)` with
+    :math:`v_M = 1`, batched over leading dimensions; ``None`` (one component) gives ``[1]``."""
+    if v is None:
+        return torch.ones(1, dtype=torch.float64)
+    ones = torch.ones(v.shape[:-1] + (1,), dtype=v.dtype)
+    return torch.cat([v, ones], -1) * torch.cat([ones, torch.cumprod(1 - v, -1)], -1)
 
 
 def _scaled_inverse(L: torch.Tensor, s: torch.Tensor) -> torch.Tensor:

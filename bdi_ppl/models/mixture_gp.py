@@ -73,6 +73,7 @@ from bdi_ppl.models.mixture_gp_algebra import _DT, MHGPAlgebra, _local
 from bdi_ppl.models.mixture_gp_init import as_2d as _as_2d
 from bdi_ppl.models.mixture_gp_init import as_groups as _as_groups
 from bdi_ppl.models.mixture_gp_init import evenly_spaced as _evenly_spaced
+from bdi_ppl.models.mixture_gp_init import fit_settings
 from bdi_ppl.models.mixture_gp_init import init_resp as _init_resp
 from bdi_ppl.models.mixture_gp_predict import MHGPPosterior, MHGPPrediction, MHGPPredictor
 from bdi_ppl.models.mixture_gp_program import MHGPProgram
@@ -209,54 +210,22 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         with pyro.settings.context(module_local_params=True):  # no global param store
             self._init(num_components, heteroscedastic, kernel, noise_kernel, beta)
         self.seed = seed
-        self.max_iter, self.tol, self.e_tol, self.max_e_sweeps = int(max_iter), tol, e_tol, int(max_e_sweeps)
-        if optimizer not in ("lbfgs", "adam"):
-            raise ValueError(f"optimizer must be 'lbfgs' or 'adam'; got {optimizer!r}")
-        self.m_steps, self.optimizer, self.lr, self.prune_tol = int(m_steps), optimizer, lr, prune_tol
-        self.max_points, self.progress, self.init = max_points, progress, init
-        if rank_tol < 0:
-            raise ValueError(f"rank_tol must be >= 0; got {rank_tol}")
-        self.rank_tol, self.lowrank_min_points = float(rank_tol), int(lowrank_min_points)
-        if max_rank is not None and (not isinstance(max_rank, (int, np.integer)) or max_rank < 1):
-            raise ValueError(f"max_rank must be None or an integer >= 1; got {max_rank!r}")
-        self.max_rank = None if max_rank is None else int(max_rank)
-        if not isinstance(restarts, (int, np.integer)) or restarts < 1:
-            raise ValueError(f"restarts must be an integer >= 1; got {restarts!r}")
-        self.restarts = int(restarts)
+        settings = fit_settings(
+            max_iter=max_iter, tol=tol, e_tol=e_tol, max_e_sweeps=max_e_sweeps, m_steps=m_steps, optimizer=optimizer,
+            lr=lr, prune_tol=prune_tol, max_points=max_points, rank_tol=rank_tol, max_rank=max_rank,
+            lowrank_min_points=lowrank_min_points, restarts=restarts, init=init, num_threads=num_threads,
+            lambda_fixed_point=lambda_fixed_point, select=select, select_k=select_k, select_min_resp=select_min_resp,
+            min_component_mass=min_component_mass, init_lengthscales=init_lengthscales,
+            lengthscale_init=lengthscale_init, mu0_init=mu0_init, warm_start=warm_start,
+            warm_lengthscales=warm_lengthscales, warm_max_points=warm_max_points, progress=progress)
+        for name, value in settings.items():
+            setattr(self, name, value)
         self.restart_bounds: list[float] = []
         self.start_names: list[str] = []
         self.n_iter = 0
         self._piv_f: list[torch.Tensor | None] | None = None
         self._piv_g: torch.Tensor | None = None
-        self.num_threads = num_threads
-        self.lambda_fixed_point = bool(lambda_fixed_point)
-        if select not in ("variance", "local", "gated"):
-            raise ValueError(f"select must be 'variance', 'local' or 'gated'; got {select!r}")
-        if not 0.0 <= select_min_resp <= 1.0:
-            raise ValueError(f"select_min_resp must lie in [0, 1]; got {select_min_resp!r}")
-        self.select_min_resp = float(select_min_resp)
-        if int(select_k) < 1:
-            raise ValueError(f"select_k must be >= 1; got {select_k!r}")
-        if min_component_mass < 0:
-            raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
-        self.select, self.select_k, self.min_component_mass = select, int(select_k), float(min_component_mass)
-        self.init_lengthscales = bool(init_lengthscales)
-        for name, value in (("lengthscale_init", lengthscale_init), ("mu0_init", mu0_init)):
-            if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
-        self.lengthscale_init, self.mu0_init = float(lengthscale_init), float(mu0_init)
-        factors = tuple(warm_lengthscales) if isinstance(warm_lengthscales, (list, tuple)) else None
-        if not factors or not all(isinstance(c, (int, float)) and np.isfinite(c) and c > 0 for c in factors):
-            raise ValueError("warm_lengthscales must be a non-empty sequence of numbers > 0; "
-                             f"got {warm_lengthscales!r}")
-        self.warm_lengthscales = tuple(float(c) for c in factors)
         self.warm_bounds: dict[float, float] = {}
-        if warm_max_points is not None and (not isinstance(warm_max_points, (int, np.integer)) or warm_max_points < 2):
-            raise ValueError(f"warm_max_points must be None or an integer >= 2; got {warm_max_points!r}")
-        self.warm_max_points = None if warm_max_points is None else int(warm_max_points)
-        if warm_start not in (False, True, "best"):
-            raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
-        self.warm_start = warm_start
         self._uni_cache: dict | None = None
         self._S: torch.Tensor | None = None
         self._A: torch.Tensor | None = None

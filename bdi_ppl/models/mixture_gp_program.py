@@ -12,6 +12,7 @@ import pyro
 import pyro.distributions as dist
 import torch
 
+from bdi_ppl.inference.mhgp_terms import stick_weights
 from bdi_ppl.models.mixture_gp_algebra import _DT, _local
 
 __all__ = ["MHGPProgram"]
@@ -19,13 +20,6 @@ __all__ = ["MHGPProgram"]
 
 class MHGPProgram:
     """``model`` and ``guide`` of an MHGP (a mixin; see the module docstring)."""
-
-    def _stick_pi(self, v: torch.Tensor | None) -> torch.Tensor:
-        if v is None:
-            return torch.ones(1, dtype=_DT)
-        v_full = torch.cat([v, torch.ones(v.shape[:-1] + (1,), dtype=_DT)], -1)
-        one_minus = torch.cat([torch.ones(v.shape[:-1] + (1,), dtype=_DT), torch.cumprod(1 - v, -1)], -1)
-        return v_full * one_minus
 
     @_local
     def model(self) -> None:
@@ -44,7 +38,7 @@ class MHGPProgram:
         M = self.num_components
         Kf = self._gram_f()
         v = pyro.sample("v", dist.Beta(torch.ones(M - 1, dtype=_DT), self.beta).to_event(1)) if M > 1 else None
-        pi = self._stick_pi(v)
+        pi = stick_weights(v)
         if self.heteroscedastic:
             Lg = torch.linalg.cholesky(self._gram_g())
             g = pyro.sample("g", dist.MultivariateNormal(self.mu0[:, None].expand(D, N), scale_tril=Lg).to_event(1))
@@ -56,7 +50,7 @@ class MHGPProgram:
         fz = f.transpose(-1, -2)  # [M, N, D]
         z = None
         if self._groups is not None:  # one assignment per group, shared by its points
-            with pyro.plate("groups", int(self._groups.max()) + 1):
+            with pyro.plate("groups", self.num_groups):
                 z = pyro.sample("z", dist.Categorical(pi))[..., self._groups]
         with pyro.plate("data", N):
             if z is None:
@@ -90,8 +84,13 @@ class MHGPProgram:
             with pyro.plate("groups", first.numel()):
                 pyro.sample("z", dist.Categorical(self.r[first]))
 
+    @property
+    def num_groups(self) -> int | None:
+        """The number of assignment groups of the fitted data (``None``: one assignment per point, (4.16));
+        :meth:`MHGP.setup` labels the groups ``0 … G − 1``."""
+        return None if self._groups is None else int(self._groups.max()) + 1
+
     def _group_rows(self) -> torch.Tensor:
         """``[G]`` the first row of each group (its responsibilities are the group's)."""
-        G = int(self._groups.max()) + 1
-        N = self._groups.numel()
+        G, N = self.num_groups, self._groups.numel()
         return torch.full((G,), N, dtype=torch.long).scatter_reduce(0, self._groups, torch.arange(N), "amin")
