@@ -31,6 +31,18 @@ def test_thesis_study_sizes():
     assert ap["loop_config"]["pairs_per_iteration"] == 100 and len(ap["seeds"]) == 10 and len(ap["runs"]) == 7
 
 
+@pytest.mark.parametrize("task", ["complex", "wide"])
+def test_calibrated_demonstrator_studies_differ_from_the_thesis_ones_only_in_the_expert(task):
+    """Issue 11's full studies are the chapter-4 ones with κ* = 0.4 (the calibration study's swept value)."""
+    by_stem = dict(zip([p.stem for p in CONFIGS], CONFIGS, strict=True))
+    base, kappa = (load_config(by_stem[f"ch4_wall_{task}{s}"]) for s in ("", "_kappa"))
+    sweep = load_config(by_stem["ch4_demonstrator_calibration"])
+    assert kappa["expert"] == {"noise_scale": 0.4} and base.get("expert", {}) == {}
+    assert 0.4 in {run["overrides"]["expert"]["noise_scale"] for run in sweep["runs"]}
+    for key in ("task", "loop", "seeds", "runs", "loop_config", "task_options"):
+        assert kappa[key] == base[key], key
+
+
 def test_quick_merges_nested_tables():
     raw = {**BASE, "loop_config": {"num_iterations": 6, "test_episodes": 100},
            "quick": {"seeds": [0], "loop_config": {"num_iterations": 2}}}
