@@ -119,6 +119,24 @@ def _selects(name: str, label: str) -> bool:
     return label == name or label.startswith(name + " ")
 
 
+def _check_registry_unchanged(cfg: dict[str, Any], folder: Path) -> None:
+    """A run folder stores the study config, not the registry's defaults: before resuming, every run with a
+    finished pair must still resolve to the hyperparameters that pair recorded, or the folder would mix two
+    versions of a method. Raises ``ValueError`` naming the run and the keys that changed."""
+    for run in cfg["runs"]:
+        done = [result_path(folder, run["label"], s) for s in cfg["seeds"]]
+        done = [p for p in done if p.exists()]
+        if not done:
+            continue
+        recorded = json.loads(done[0].read_text()).get("hyperparameters")
+        spec = get_method(cfg["loop"], run["method"])
+        now = json.loads(json.dumps(spec.resolve(run["hyperparameters"]), default=float))
+        if recorded is not None and recorded != now:
+            keys = sorted(k for k in set(recorded) | set(now) if recorded.get(k) != now.get(k))
+            raise ValueError(f"out folder {folder}: run {run['label']!r} was run with other registry "
+                             f"hyperparameters (changed: {keys}); use another --out or delete it")
+
+
 def plan_study(
     config: str | Path,
     *,
@@ -149,6 +167,7 @@ def plan_study(
     comparable = json.loads(json.dumps(cfg, default=float))
     if stored is not None and stored != comparable:
         raise ValueError(f"out folder {folder} holds a different config; use another --out or delete it")
+    _check_registry_unchanged(cfg, folder)
     folder.mkdir(parents=True, exist_ok=True)
     if stored is None:
         write_json(cfg_path, cfg)

@@ -83,6 +83,23 @@ def test_bad_arguments_are_named(config, tmp_path):
         run_study(config, out=tmp_path / "r2", progress=False)
 
 
+def test_resume_refuses_a_folder_whose_registry_hyperparameters_changed(config, tmp_path, monkeypatch):
+    """The folder stores the study config, not the registry's defaults: a changed default of a method with
+    finished pairs would mix two versions of it in one folder, so resuming is refused, naming run and key."""
+    import dataclasses
+
+    from bdi_ppl import methods
+
+    out = run_study(config, out=tmp_path / "run", seeds=[0], progress=False)
+    spec = methods.get_method("onpolicy", "DAgger")
+    changed = dataclasses.replace(spec, defaults={**spec.defaults, "delta0": 0.25})
+    monkeypatch.setitem(methods._REGISTRY["onpolicy"], "DAgger", changed)
+    with pytest.raises(ValueError, match=r"run 'DAgger' was run with other registry hyperparameters .*delta0"):
+        study.plan_study(config, out=out)
+    monkeypatch.setitem(methods._REGISTRY["onpolicy"], "DAgger", spec)
+    assert study.plan_study(config, out=out).todo  # unchanged: seed 1 still to run
+
+
 def test_methods_picks_every_sweep_point_of_a_method(config, tmp_path):
     swept = tmp_path / "swept.toml"
     swept.write_text(CONFIG + '[sweep]\nexpert = { speed_ratio = [2.0, 4.0] }\n')
