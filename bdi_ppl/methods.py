@@ -119,7 +119,7 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     >>> thesis, assignments, "inject" in kw
     (False, 'demonstration', False)
     """
-    p = {k: v for k, v in params.items() if k != "inject"}  # `inject` is the loop's, not the model's
+    p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
     assignments = p.pop("assignments", "transition")
     if assignments not in ("transition", "demonstration"):
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
@@ -141,13 +141,16 @@ class GPMethod:
 
     def __init__(self, params: dict[str, Any]) -> None:
         self.params = params
+        self.model = None  # the last fit (``continue_fits``: the next fit starts from it)
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p, thesis, assignments = split_gp_params(self.params)
         model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
-        model.fit(demos.states, demos.actions, groups=fit_groups(assignments, demos))
+        previous = self.model if self.params.get("continue_fits", False) else None
+        model.fit(demos.states, demos.actions, groups=fit_groups(assignments, demos), init_from=previous)
+        self.model = model
         return model.as_policy()
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
@@ -171,9 +174,17 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # assignments="demonstration": one mixture assignment per demonstration (MHGP.fit(groups=demos.episode)): a
 # demonstrator follows one route throughout, so the spread within a component is the noise's to explain; "transition"
 # is the thesis's (4.16), one per point (README, "One assignment per demonstration").
+# continue_fits: each iteration's fit starts from the previous iteration's (MHGP.fit(init_from=...)), not from the
+# warm start; off until measured on the policy (README, "MHGP speed").
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
-           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration")
+           lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration",
+           continue_fits=False)
+
+#: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
+#: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
+#: that a folder's methods still resolve to what its pairs recorded).
+ADDED_LATER = {"continue_fits": False}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

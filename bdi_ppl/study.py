@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 
 import bdi_ppl
 from bdi_ppl.config import load_config, run_sections
-from bdi_ppl.methods import get_method
+from bdi_ppl.methods import ADDED_LATER, get_method
 from bdi_ppl.run_folder import clear_marker, record_outcome, result_path, write_json
 
 __all__ = ["run_study", "plan_study", "execute_plan", "summarise", "StudyPlan", "run_one", "result_path",
@@ -131,6 +131,8 @@ def _check_registry_unchanged(cfg: dict[str, Any], folder: Path) -> None:
         recorded = json.loads(done[0].read_text()).get("hyperparameters")
         spec = get_method(cfg["loop"], run["method"])
         now = json.loads(json.dumps(spec.resolve(run["hyperparameters"]), default=float))
+        if recorded is not None:  # a key the registry gained later ran at its behaviour-keeping value
+            recorded = {**{k: v for k, v in ADDED_LATER.items() if k in now}, **recorded}
         if recorded is not None and recorded != now:
             keys = sorted(k for k in set(recorded) | set(now) if recorded.get(k) != now.get(k))
             raise ValueError(f"out folder {folder}: run {run['label']!r} was run with other registry "

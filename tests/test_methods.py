@@ -106,6 +106,27 @@ def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_dem
         build_method("disturbance", "MGP-BC", {"assignments": "episode"}).fit(wide_demos, np.random.default_rng(0))
 
 
+def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeypatch):
+    """``continue_fits`` (off by default): the second iteration's fit is ``MHGP.fit(init_from=<first fit>)``."""
+    import numpy as np
+
+    from bdi_ppl.methods import build_method
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    assert get_method("disturbance", "MHGP-BDI").defaults["continue_fits"] is False
+    seen, fit = [], MHGP.fit
+    monkeypatch.setattr(MHGP, "fit", lambda self, *a, **k: (seen.append(k.get("init_from")), fit(self, *a, **k))[1])
+    first = wide_demos.select(wide_demos.episode == wide_demos.episode[0])
+    for cont in (False, True):
+        seen.clear()
+        method = build_method("disturbance", "MHGP-BDI", {"max_iter": 2, "max_points": None, "continue_fits": cont})
+        method.fit(first, np.random.default_rng(0))
+        earlier = method.model
+        method.fit(wide_demos, np.random.default_rng(1))
+        assert seen[0] is None and (seen[1] is earlier if cont else seen[1] is None)
+        assert method.model.start_names == (["continued"] if cont else ["warm0"])
+
+
 @pytest.mark.parametrize("name", list_methods("onpolicy"))
 def test_every_chapter3_method_fits_and_gates(name):
     import numpy as np

@@ -256,13 +256,13 @@ def default_threads(N: int) -> int | None:
     return 1
 
 
-def run_em(model) -> list[float]:
-    """Run variational EM on a model after :meth:`MHGP.setup` from each of its starts (:func:`starts`:
-    ``model.restarts`` initial q(Z), cold and/or warm), keeping the best bound; fills ``model.history``
-    with the bound after each loop's E-step and returns it."""
+def run_em(model, todo: list[tuple[str, Callable[[], None] | None]] | None = None) -> list[float]:
+    """Run variational EM on a model after :meth:`MHGP.setup` from each of its starts (``todo``, by default
+    :func:`starts`: ``model.restarts`` initial q(Z), cold and/or warm), keeping the best bound; fills
+    ``model.history`` with the bound after each loop's E-step and returns it."""
     n = model.num_threads if model.num_threads is not None else default_threads(model._S.shape[0])
     with torch_threads(n):
-        todo = starts(model)
+        todo = starts(model) if todo is None else todo
         if len(todo) == 1:
             name, init = todo[0]
             if init is not None:

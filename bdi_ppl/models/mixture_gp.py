@@ -408,7 +408,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         return MHGPPosterior.from_tensors(t)
 
     def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None,
-            groups: np.ndarray | None = None) -> MHGP:
+            groups: np.ndarray | None = None, init_from: MHGP | None = None) -> MHGP:
         """Algorithm 4's inner loops: closed-form sweeps to convergence (E-step), then ``m_steps``
         gradient iterations of :class:`~bdi_ppl.inference.ThesisELBO` on Ω' (M-step, L-BFGS by default,
         or Adam via ``pyro.infer.SVI``), until the bound's relative change is below ``tol`` or ``max_iter`` loops.
@@ -422,6 +422,9 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             demonstration). The spread *within* a component is then the noise's to explain, not the
             assignments' (README, "One assignment per demonstration"). Each group's rows must be in their path order
             (they are, in ``Demonstrations``) for the k-means start to compare paths.
+        :param init_from: ``None``, or a fitted MHGP whose data are the first rows of ``S`` (the previous
+            iteration's fit in Algorithm 4): EM then starts from it (:meth:`continue_from`) instead of from
+            ``warm_start`` / ``restarts``; the same objective, another start.
 
         >>> import numpy as np
         >>> S = np.linspace(0, 6, 40)[:, None]
@@ -434,7 +437,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         if seed is not None:
             self.seed = seed
         self.setup(S, A, groups)
-        run_em(self)
+        run_em(self, None if init_from is None else [("continued", lambda: self.continue_from(init_from))])
         self._predictor = None
         return self
 

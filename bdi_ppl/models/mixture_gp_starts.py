@@ -1,4 +1,5 @@
-"""Where :class:`~bdi_ppl.models.MHGP`'s EM starts: the *warm* start from a uni-modal fit.
+"""Where :class:`~bdi_ppl.models.MHGP`'s EM starts: the *warm* start from a uni-modal fit, and the *continued*
+start from an earlier fit on the first rows of the data (:meth:`MHGPStarts.continue_from`).
 
 :class:`MHGPStarts` is a mixin of :class:`~bdi_ppl.models.MHGP`. :meth:`MHGPStarts.warm_init` is the
 ``init`` of a ``warm<k>`` start in :func:`bdi_ppl.inference.mhgp_em.starts` (``warm_start=True`` or
@@ -105,4 +106,52 @@ class MHGPStarts:
                     setattr(self, name, PyroParam(values[name].clone(),
                                                   constraints.real if name == "mu0" else constraints.positive))
         self._init_factors(self.seed if seed is None else seed)
+        mark_parameters(self)
+
+    def continue_from(self, prev) -> None:
+        """The *continued* start (``MHGP.fit(init_from=prev)``): ``prev`` is a fitted MHGP whose data are the first
+        ``N₀`` rows of this model's (Algorithm 4 adds demonstrations to ``D`` each iteration). Every kernel, ``μ0``,
+        the noise and the hyper-guide take ``prev``'s values, the first ``N₀`` rows its ``Λ`` and q(Z); the new rows
+        start at ``λ = ½`` (so ``μ_g`` there is ``prev``'s prediction, (4.24)) and a uniform q(Z), which the first
+        E-step replaces (one closed-form q(Z) update per group). The objective is unchanged; only EM's start is.
+
+        :raises ValueError: ``prev`` is not a fitted MHGP of the same shape, or its data (and groups) are not
+            the first rows of this model's.
+        """
+        from bdi_ppl.inference.mhgp_cavi import update_sticks
+
+        if not isinstance(prev, type(self)) or prev._S is None:
+            raise ValueError(f"init_from must be a fitted MHGP; got {type(prev).__name__}")
+        same = (prev.num_components, prev.heteroscedastic) == (self.num_components, self.heteroscedastic)
+        if not same or len(prev.kernel_f) != len(self.kernel_f):
+            raise ValueError("init_from must have the same num_components and heteroscedastic as this model; got "
+                             f"{prev.num_components} and {prev.heteroscedastic}")
+        N0, N = prev._S.shape[0], self._S.shape[0]
+        if N0 > N or not (torch.equal(prev._S, self._S[:N0]) and torch.equal(prev._A, self._A[:N0])):
+            raise ValueError(f"init_from's {N0} training rows must be the first rows of S and A (and neither fit "
+                             "may thin them: max_points)")
+        if (prev._groups is None) != (self._groups is None) or (
+                prev._groups is not None and not torch.equal(prev._groups, self._groups[:N0])):
+            raise ValueError("init_from's groups must be the groups of the first rows (both None, or the same labels)")
+        with torch.no_grad():
+            for mine, theirs in zip(self.kernel_f, prev.kernel_f, strict=True):
+                mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)
+            self.kernel_g.load_state_dict(copy.deepcopy(prev.kernel_g.state_dict()), strict=False)
+            lam = torch.full_like(self.Lambda.detach(), 0.5)
+            lam[:N0] = prev.Lambda.detach()
+            values = {"mu0": prev.mu0.detach().clone(), "Lambda": lam, "noise": prev.noise.detach().clone()}
+            for name, value in values.items():
+                if name not in self._pyro_samples:
+                    setattr(self, name, PyroParam(value, constraints.real if name == "mu0" else constraints.positive))
+        guide, prev_guide = self.hyper_guide(), prev.hyper_guide()
+        if guide is not None and prev_guide is not None:
+            guide.load_state_dict(copy.deepcopy(prev_guide.state_dict()))
+        M = self.num_components
+        self.r = torch.full((N, M), 1.0 / M, dtype=_DT)
+        self.r[:N0] = prev.r
+        with torch.no_grad(), self._hyper_values():
+            self.beta_a, self.beta_b = update_sticks(self.r, self.beta.detach(), self._z_weights)
+        self._predictor = None
+        self.history = []
+        self.refresh_pivots()
         mark_parameters(self)

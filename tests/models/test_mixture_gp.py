@@ -353,3 +353,46 @@ def test_grouped_inference_data_draws_one_z_per_group():
     z = idata.posterior["z"].values  # [chain, draw, obs]
     for g in range(4):
         assert (z[..., groups == g] == z[..., groups == g][..., :1]).all()
+
+
+def _interleaved_two_routes():
+    """The two-route demonstrations in the order an iteration adds them: one per route, then the next pair."""
+    from bdi_ppl.envs.two_routes import two_routes_demos
+
+    S, A, E = two_routes_demos(3, seed=0, episodes=True)
+    order = np.concatenate([np.flatnonzero(E == e) for e in [0, 3, 1, 4, 2, 5]])
+    return S[order], A[order], E[order], int(np.isin(E, [0, 3]).sum())
+
+
+def test_continued_fit_starts_from_the_earlier_fit_on_the_first_rows():
+    """``fit(init_from=prev)``: kernels, μ0, Λ and q(Z) of the first rows are ``prev``'s, the new rows start at
+    λ = ½ with a uniform q(Z); EM then runs from there and the policy takes both routes."""
+    from bdi_ppl.envs.two_routes import two_routes_outcome
+
+    S, A, E, n0 = _interleaved_two_routes()
+    kw = dict(num_components=3, warm_start=True, warm_lengthscales=(1.0, 0.1), max_iter=6, seed=0)
+    prev = MHGP(**kw).fit(S[:n0], A[:n0], groups=E[:n0])
+    m = MHGP(**kw).setup(S, A, groups=E)
+    m.continue_from(prev)
+    for mine, theirs in zip(m.kernel_f, prev.kernel_f, strict=True):
+        assert torch.equal(mine.base_kernel.raw_lengthscale, theirs.base_kernel.raw_lengthscale)
+    assert torch.equal(m.Lambda.detach()[:n0], prev.Lambda.detach()) and bool((m.Lambda.detach()[n0:] == 0.5).all())
+    assert torch.equal(m.r[:n0], prev.r) and torch.allclose(m.r[n0:], torch.full_like(m.r[n0:], 1 / 3))
+    assert torch.equal(m.mu0.detach(), prev.mu0.detach())
+    cont = MHGP(**kw).fit(S, A, groups=E, init_from=prev)
+    assert cont.start_names == ["continued"] and np.isfinite(cont.elbo())
+    policy = cont.as_policy()
+    assert {two_routes_outcome(policy.act, start=(0.0, y)) for y in (-0.3, 0.0, 0.3)} == {"goal"}
+
+
+def test_continued_fit_refuses_a_model_that_is_not_its_prefix():
+    S, A, E, n0 = _interleaved_two_routes()
+    prev = MHGP(num_components=2, max_iter=2, seed=0).fit(S[:n0], A[:n0], groups=E[:n0])
+    with pytest.raises(ValueError, match="first rows of S and A"):
+        MHGP(num_components=2, max_iter=2).fit(S[1:], A[1:], groups=E[1:], init_from=prev)
+    with pytest.raises(ValueError, match="same num_components"):
+        MHGP(num_components=3, max_iter=2).fit(S, A, groups=E, init_from=prev)
+    with pytest.raises(ValueError, match="groups"):
+        MHGP(num_components=2, max_iter=2).fit(S, A, init_from=prev)
+    with pytest.raises(ValueError, match="fitted MHGP"):
+        MHGP(num_components=2, max_iter=2).fit(S, A, groups=E, init_from=MHGP(num_components=2))
