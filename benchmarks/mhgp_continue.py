@@ -17,14 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
     from mhgp_fit import parse_overrides
-    from mhgp_fit_seeds import method_name, run_demonstrations
+    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
@@ -33,14 +32,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
-    ap.add_argument("--method", default="MHGP-BDI", help="the run folder's method label")
-    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
+    add_run_folder_arguments(ap)
     ap.add_argument("--fresh", action="store_true", help="also refit every iteration from the registry's start")
     ap.add_argument("--test-at", type=int, nargs="*", default=[], help="iterations whose policies are tested")
     ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
-    ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1; got {args.episodes}")

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -35,21 +34,17 @@ def _median_time(fn, repeat: int) -> float:
 def main(argv: list[str] | None = None) -> dict:
     import torch
     from mhgp_fit import parse_overrides
-    from mhgp_fit_seeds import method_name, run_demonstrations
+    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
 
     from bdi_ppl.inference import mhgp_em
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
-    ap.add_argument("--method", default="MHGP-BDI", help="the run folder's method label")
-    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
+    add_run_folder_arguments(ap)
     ap.add_argument("--components", type=int, help="override num_components (1: a warm start's uni-modal fit)")
     ap.add_argument("--lengthscale", type=float, default=0.3, help="every kernel's lengthscale")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
-    ap.add_argument("--json", type=Path, help="write the record here")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1; got {args.repeat}")

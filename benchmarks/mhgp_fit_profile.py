@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -23,7 +22,7 @@ import numpy as np
 def main(argv: list[str] | None = None) -> dict:
     import torch
     from mhgp_fit import parse_overrides
-    from mhgp_fit_seeds import method_name, run_demonstrations
+    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
 
     from bdi_ppl.inference import mhgp_em
     from bdi_ppl.inference.mhgp_lowrank import select_pivots
@@ -31,11 +30,7 @@ def main(argv: list[str] | None = None) -> dict:
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
-    ap.add_argument("--method", default="MHGP-BDI")
-    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
-    ap.add_argument("--json", type=Path, help="write the record here")
+    add_run_folder_arguments(ap)
     args = ap.parse_args(argv)
     demos, _ = run_demonstrations(args.run, args.method, args.seed)
     kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())

@@ -146,6 +146,17 @@ def _noise_report(m, task: str, demos, kappa: float | None) -> dict:
     return out
 
 
+def add_run_folder_arguments(ap, overrides: bool = True) -> None:
+    """The arguments of the benchmarks that replay one (method, seed) pair of a chapter-4 run folder: ``run``,
+    ``--method`` (the folder's label), ``--seed``, ``--set KEY=VALUE`` (MHGP keywords) and ``--json``."""
+    ap.add_argument("run", type=Path, help="a chapter-4 run folder")
+    ap.add_argument("--method", default="MHGP-BDI", help="the run folder's method label")
+    ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
+    if overrides:
+        ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
+    ap.add_argument("--json", type=Path, help="write the record here")
+
+
 def method_name(label: str) -> str:
     """The registry name of a run folder's method label (``"MHGP-BDI noise_scale=0.4"`` -> ``"MHGP-BDI"``)."""
     return label.split()[0]

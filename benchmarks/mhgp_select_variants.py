@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -18,7 +17,7 @@ VARIANTS = [("gated", 16, 0.1), ("gated", 16, 0.3), ("gated", 16, 0.5), ("gated"
 
 
 def main(argv: list[str] | None = None) -> dict:
-    from mhgp_fit_seeds import method_name, run_demonstrations
+    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
@@ -26,12 +25,9 @@ def main(argv: list[str] | None = None) -> dict:
     from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", type=Path)
-    ap.add_argument("--method", default="MHGP-BDI")
-    ap.add_argument("--seed", type=int, default=0)
+    add_run_folder_arguments(ap, overrides=False)
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     demos, task = run_demonstrations(args.run, args.method, args.seed)
     env = make_task(task)
