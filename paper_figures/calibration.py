@@ -46,21 +46,25 @@ def expert_success(cfg: dict[str, Any], run: dict[str, Any], episodes: int, seed
 def test_distance(run: RunFolder, label: str, seed: int) -> float | None:
     """Median over the kept final test episodes of the largest distance (cm) from a test position to the
     nearest demonstrated position (the initial demonstrations and every expert-mode step), or None when
-    the artifacts are missing."""
+    the artifacts are missing. The position is the task's ``pos_dims`` (the registry row: ``(0, 1)`` on the
+    2-D tasks, in cm; the tcp ``(6, 7, 8)`` of the 12-D UR5e chapter-3 states, in m, reported in cm)."""
     from scipy.spatial import cKDTree
 
     from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs.registry import get_task
     from paper_figures._common import npz_list
 
     init, tests = run.artifact(label, seed, "iter0_demos.npz"), run.artifact(label, seed, "test_trajectories.npz")
     if not (init.exists() and tests.exists()):
         return None
-    states = [Demonstrations.load(init).states[:, :2]]
+    spec = get_task(run.cfg["task"])
+    dims, to_cm = list(spec.pos_dims), (100.0 if spec.units == "m" else 1.0)
+    states = [Demonstrations.load(init).states[:, dims]]
     for p in init.parent.glob("iter*_episodes.npz"):
         d = Demonstrations.load(p)
-        states.append(d.states[d.expert_mode, :2])
+        states.append(d.states[d.expert_mode][:, dims])
     tree = cKDTree(np.vstack(states))
-    return float(np.median([tree.query(t[:, :2])[0].max() for t in npz_list(tests)]))
+    return float(to_cm * np.median([tree.query(t[:, dims])[0].max() for t in npz_list(tests)]))
 
 
 def main(args) -> list[dict[str, Any]]:

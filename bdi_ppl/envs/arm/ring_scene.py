@@ -53,9 +53,11 @@ THREAD_DEPTH = 0.03
 GOAL_RING = np.array([TARGET_XY[0], TARGET_XY[1], TARGET_TOP - THREAD_DEPTH - 0.005])
 
 
-def ring_clearance(ring: np.ndarray, pegs: tuple[tuple[str, np.ndarray, float], ...] | None = None) -> np.ndarray:
-    """Distance (m) from the ring (a solid annulus centred at ``ring [..., 3]``, axis vertical) to the nearest
-    peg of ``pegs`` (default the 3.6 scene's ``PEGS``); 0 where they overlap. Horizontally the gap is
+def ring_clearance(ring: np.ndarray, pegs: tuple[tuple[str, np.ndarray, float], ...] | None = None,
+                   inner: float = RING_INNER) -> np.ndarray:
+    """Distance (m) from the ring (a solid annulus of inner radius ``inner``, default ``RING_INNER``, centred at
+    ``ring [..., 3]``, axis vertical) to the nearest peg of ``pegs`` (default the 3.6 scene's ``PEGS``); 0 where
+    they overlap. Horizontally the gap is
     ``RING_INNER − PEG_RADIUS − d`` with the peg in the hole (``d`` the axis distance), ``d − RING_OUTER −
     PEG_RADIUS`` outside, 0 in between; vertically the gap from the ring's bottom to the peg's top; the two
     combine as a Euclidean distance."""
@@ -63,9 +65,9 @@ def ring_clearance(ring: np.ndarray, pegs: tuple[tuple[str, np.ndarray, float], 
     out = np.full(c.shape[:-1], np.inf)
     for _, xy, top in PEGS if pegs is None else pegs:
         d = np.linalg.norm(c[..., :2] - xy, axis=-1)
-        inside = np.maximum(RING_INNER - PEG_RADIUS - d, 0.0)
+        inside = np.maximum(inner - PEG_RADIUS - d, 0.0)
         outside = np.maximum(d - RING_OUTER - PEG_RADIUS, 0.0)
-        g = np.where(d < RING_INNER - PEG_RADIUS, inside, outside)
+        g = np.where(d < inner - PEG_RADIUS, inside, outside)
         dz = np.maximum(c[..., 2] - RING_HEIGHT / 2 - top, 0.0)
         out = np.minimum(out, np.hypot(g, dz))
     return out

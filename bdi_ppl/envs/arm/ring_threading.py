@@ -91,14 +91,22 @@ class RingThreadingEnv(ArmEnv):
 
     :param max_steps: time limit (default 200).
     :param start_noise: half-width (m) of the uniform start noise in train and test (default 0.02).
+    :param clearance: the ring's radial clearance to the peg (m; default 0.002: the ring's inner radius is
+        ``PEG_RADIUS + clearance``). The thesis's "only 2 mm" does not say radial or diametral; 0.001 reads it
+        as diametral (docs/envs.md, "Calibrating the chapter-3 robot tasks on BC"). In (0, 0.005] m.
     :param kwargs: further :class:`~bdi_ppl.envs.arm.env.ArmEnv` options (``render_mode``, ``controller``, …).
     """
 
     task_name = "ur5e_ring_threading"
 
-    def __init__(self, max_steps: int = 200, start_noise: float = 0.02, **kwargs: Any) -> None:
+    def __init__(self, max_steps: int = 200, start_noise: float = 0.02, clearance: float = RING_INNER - PEG_RADIUS,
+                 **kwargs: Any) -> None:
         if not (np.isfinite(start_noise) and 0 <= start_noise <= 0.02):
             raise ValueError(f"start_noise must be a half-width in [0, 0.02] m; got {start_noise!r}")
+        if isinstance(clearance, bool) or not (np.isfinite(clearance) and 0 < clearance <= 0.005):
+            raise ValueError(f"clearance must be the ring's radial clearance in (0, 0.005] m; got {clearance!r}")
+        self.radial_clearance = float(clearance)
+        self.ring_inner = PEG_RADIUS + self.radial_clearance
         for key in ("rot_axes", "gripper", "start_tcp", "translation_axes"):
             if key in kwargs:
                 raise ValueError(f"{key} is fixed by the ring-threading task (xyz action, ring held from the start)")
@@ -122,7 +130,7 @@ class RingThreadingEnv(ArmEnv):
         ring.pos = list(START_RING)
         ring.gravcomp = 1.0  # held rigidly: the soft weld does not sag
         ring.add_freejoint()
-        mid, half_r = (RING_INNER + RING_OUTER) / 2, (RING_OUTER - RING_INNER) / 2
+        mid, half_r = (self.ring_inner + RING_OUTER) / 2, (RING_OUTER - self.ring_inner) / 2
         half_t = RING_OUTER * np.tan(np.pi / RING_SEGMENTS)  # tangential half-length: the segments close the ring
         for k in range(RING_SEGMENTS):
             th = 2 * np.pi * k / RING_SEGMENTS
@@ -165,7 +173,7 @@ class RingThreadingEnv(ArmEnv):
 
     def clearance(self) -> float:
         """The ring's distance (m) to the nearest peg (:func:`~bdi_ppl.envs.arm.ring_scene.ring_clearance`)."""
-        return float(ring_clearance(self.ring_position()))
+        return float(ring_clearance(self.ring_position(), inner=self.ring_inner))
 
 
 # ------------------------------------------------------------------------------------------------ 3.5.2's version

@@ -52,6 +52,8 @@ from bdi_ppl.envs.arm.expert_common import (
 )
 from bdi_ppl.envs.arm.ring_scene import (
     GOAL_RING,
+    PEG_RADIUS,
+    RING_INNER,
     RING_OFFSET,
     SAFE_Z,
     SIM_GOAL_RING,
@@ -68,6 +70,8 @@ __all__ = ["RingThreadingExpert", "RingThreadingExpertConfig", "RingThreadingSim
            "make_ring_threading_expert", "make_ring_threading_sim_expert"]
 
 APPROACH = np.array([TARGET_XY[0], TARGET_XY[1], SAFE_Z])
+#: the default ``align_tol`` per metre of radial clearance (1.5 mm at the default 2 mm)
+ALIGN_TOL_RATIO = 0.75
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,8 @@ class RingThreadingExpert:
     :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.ring_threading.RingThreadingEnv`.
     :param rng: the expert's own generator (motor noise).
     :param config: a :class:`RingThreadingExpertConfig`; ``overrides`` change its fields (``noise_scale=0.0``).
+        Without ``config`` and an ``align_tol`` override, ``align_tol`` is ``ALIGN_TOL_RATIO`` (0.75) × the env's
+        radial ``clearance`` (the default 1.5 mm at 2 mm), so a narrower ring is threaded as carefully.
     """
 
     def __init__(self, env: Any, rng: np.random.Generator, *, config: RingThreadingExpertConfig | None = None,
@@ -110,6 +116,9 @@ class RingThreadingExpert:
             raise TypeError(f"config must be a RingThreadingExpertConfig; got {type(config).__name__}")
         if bad := sorted(set(overrides) - {f.name for f in fields(RingThreadingExpertConfig)}):
             raise ValueError(f"unknown expert option(s) {bad}")
+        self.ring_inner = float(getattr(inner, "ring_inner", RING_INNER))
+        if config is None and "align_tol" not in overrides:  # the default's ratio to the clearance: 1.5 mm at 2 mm
+            overrides["align_tol"] = ALIGN_TOL_RATIO * (self.ring_inner - PEG_RADIUS)
         cfg = config or RingThreadingExpertConfig()
         self.config = replace(cfg, **overrides) if overrides else cfg
         self.max_speed = float(inner.max_speed)
@@ -144,7 +153,8 @@ class RingThreadingExpert:
             return self._intervening
 
         def bumping(x: np.ndarray) -> bool:
-            return float(ring_clearance(x)) < cfg.min_clearance and float(np.linalg.norm(x[:2] - TARGET_XY)) > 0.001
+            return (float(ring_clearance(x, inner=self.ring_inner)) < cfg.min_clearance
+                    and float(np.linalg.norm(x[:2] - TARGET_XY)) > 0.001)
 
         risky = dev > cfg.max_deviation or bumping(c)
         if not risky and prev is not None:
@@ -171,7 +181,8 @@ class RingThreadingExpert:
     def _speed(self, c: np.ndarray) -> float:
         cfg = self.config
         return cfg.slow_speed + (cfg.fast_speed - cfg.slow_speed) * smoothstep(
-            (float(ring_clearance(c)) - cfg.slow_clearance) / (cfg.fast_clearance - cfg.slow_clearance))
+            (float(ring_clearance(c, inner=self.ring_inner)) - cfg.slow_clearance)
+            / (cfg.fast_clearance - cfg.slow_clearance))
 
     @property
     def nominal_path(self) -> np.ndarray:

@@ -93,6 +93,42 @@ def test_bad_options_raise() -> None:
         env.grasp.engage(env.data, 0)
     with pytest.raises(ValueError, match="object index"):
         WeldGrasp(env.model).engage(env.data, 3)
+    for bad in (0.0, -0.001, 0.006, float("nan"), True):
+        with pytest.raises(ValueError, match="clearance"):
+            RingThreadingEnv(clearance=bad)
+
+
+def test_clearance_option_narrows_the_ring_and_the_expert_follows() -> None:
+    """``clearance=0.001`` (the thesis's 2 mm read as diametral): the threaded ring is 1 mm from the peg and
+    contact-free, 1.5 mm off-axis it touches the target peg; the expert's align_tol follows the clearance
+    (0.75 ×: 1.5 mm at the default 2 mm, 0.75 mm at 1 mm) unless given; the default env is unchanged."""
+    import mujoco
+
+    from bdi_ppl.envs.arm.model import set_arm_pose
+
+    env = RingThreadingEnv(clearance=0.001)
+    env.reset(seed=0, options={"noise": "none"})
+    assert env.ring_inner == pytest.approx(PEG_RADIUS + 0.001)
+    assert env.observation_space.shape == (12,)
+    threaded = GOAL_RING.copy()
+    assert float(ring_clearance(threaded, inner=env.ring_inner)) == pytest.approx(0.001)
+
+    def place(ring: np.ndarray) -> tuple | None:
+        set_arm_pose(env.model, env.data, env.arm_ik(ring - RING_OFFSET), opening=0.005)
+        adr = env.model.jnt_qposadr[env.model.body_jntadr[env.ring_body]]
+        env.data.qpos[adr:adr + 3] = ring
+        mujoco.mj_forward(env.model, env.data)
+        return env.current_collision()
+
+    assert place(threaded) is None
+    hit = place(threaded + np.array([0.0, 0.0015, 0.0]))
+    assert hit is not None and hit[1] == "obstacle_target_peg"
+    rng = np.random.default_rng(0)
+    assert make_expert(env, rng).config.align_tol == pytest.approx(0.00075)
+    assert make_expert(env, rng, subject="subject_d").config.align_tol == pytest.approx(0.00075)
+    assert make_expert(env, rng, align_tol=0.0009).config.align_tol == 0.0009
+    assert make_expert(make_task(NAME), rng).config.align_tol == pytest.approx(0.0015)
+    assert make_task(NAME, clearance=0.001).unwrapped.radial_clearance == 0.001  # a study's task_options
 
 
 def test_ring_clearance_geometry() -> None:
