@@ -84,6 +84,8 @@ __all__ = ["ArmEnv", "NOISE_MODES", "TERMINATIONS", "solve_ik"]
 NOISE_MODES = ("train", "test", "none")
 TERMINATIONS = ("success", "collision", "timeout")
 COLLISION_RESPONSES = ("terminate", "reverse")
+#: How often :meth:`ArmEnv.reset` draws a start again when the drawn one is in collision.
+MAX_START_DRAWS = 100
 _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
@@ -256,7 +258,10 @@ class ArmEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode; ``options["noise"]`` ∈ {"train", "test", "none"} (default "train")."""
+        """Start an episode; ``options["noise"]`` ∈ {"train", "test", "none"} (default "train"). A start whose
+        arm or held object touches the scene is drawn again, up to ``MAX_START_DRAWS`` times (e.g. the ring
+        threading's ±2 cm start box reaches the neighbouring peg); the first draw of every start that was free
+        before is unchanged."""
         super().reset(seed=seed)
         options = dict(options or {})
         if unknown := sorted(set(options) - {"noise"}):
@@ -265,16 +270,20 @@ class ArmEnv(gym.Env):
         if noise not in NOISE_MODES:
             raise ValueError(f"options['noise'] must be one of {NOISE_MODES}; got {noise!r}")
         m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = self.qpos0
-        self.grasp.reset(d)
-        tcp = np.asarray(self.sample_start(noise), dtype=np.float64)
-        q = self.arm_ik(tcp)
-        set_arm_pose(m, d, q)
-        self.reset_scene(noise)
-        mujoco.mj_forward(m, d)
-        if (hit := self.current_collision()) is not None:
-            raise ValueError(f"the start (tcp {tcp.tolist()}) is in collision: {hit[0]} touches {hit[1]}")
+        for _ in range(MAX_START_DRAWS):  # a start in collision is drawn again (seeded: the env's own generator)
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = self.qpos0
+            self.grasp.reset(d)
+            tcp = np.asarray(self.sample_start(noise), dtype=np.float64)
+            q = self.arm_ik(tcp)
+            set_arm_pose(m, d, q)
+            self.reset_scene(noise)
+            mujoco.mj_forward(m, d)
+            if (hit := self.current_collision()) is None:
+                break
+        else:
+            raise ValueError(f"no start free of collision in {MAX_START_DRAWS} draws (the last, tcp {tcp.tolist()}: "
+                             f"{hit[0]} touches {hit[1]})")
         self.controller.reset(d)
         self._steps, self._termination, self._started = 0, None, True
         self._contact_normal = None

@@ -173,6 +173,17 @@ def test_inverse_kinematics() -> None:
         env.arm_ik(np.array([2.0, 0.0, 0.5]))
 
 
+def test_a_start_in_collision_is_drawn_again(monkeypatch) -> None:
+    """``reset`` draws the start again while it is in collision (the ring task's start box reaches a peg)."""
+    env = ReachTask()
+    inside, free = BOX_POS + np.array([0.0, 0.0, 0.15]), env.home_tcp.copy()
+    draws = iter([inside, inside, free])
+    monkeypatch.setattr(env, "sample_start", lambda noise: next(draws))
+    env.reset(seed=0)
+    np.testing.assert_allclose(env.tcp_position(), free, atol=1e-4)
+    assert env.current_collision() is None
+
+
 def test_bad_arguments_and_states_raise() -> None:
     with pytest.raises(ValueError, match="rot_axes"):
         ArmEnv(rot_axes=(3,))
@@ -184,7 +195,7 @@ def test_bad_arguments_and_states_raise() -> None:
         from bdi_ppl.envs.arm import ControllerConfig
 
         ArmEnv(controller=ControllerConfig(control_dt=0.0511))
-    with pytest.raises(ValueError, match="in collision"):  # a start inside the box
+    with pytest.raises(ValueError, match="no start free of collision in 100 draws"):  # always inside the box
         ReachTask(start_tcp=BOX_POS + np.array([0.0, 0.0, 0.15])).reset(seed=0, options={"noise": "none"})
     env = ReachTask()
     with pytest.raises(RuntimeError, match="reset"):
