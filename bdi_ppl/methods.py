@@ -141,17 +141,29 @@ class GPMethod:
 
     def __init__(self, params: dict[str, Any]) -> None:
         self.params = params
-        self.model = None  # the last fit (``continue_fits``: the next fit starts from it)
+        self.model = None  # the last fit (``continue_fits``: the next fit on more of the same data starts from it)
+        self._demos: Demonstrations | None = None
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p, thesis, assignments = split_gp_params(self.params)
         model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
-        previous = self.model if self.params.get("continue_fits", False) else None
+        previous = self.model if self._continues(demos) else None
         model.fit(demos.states, demos.actions, groups=fit_groups(assignments, demos), init_from=previous)
-        self.model = model
+        self.model, self._demos = model, demos
         return model.as_policy()
+
+    def _continues(self, demos: Demonstrations) -> bool:
+        """``continue_fits`` and the last fit's demonstrations are the first rows of ``demos`` (Algorithm 4 adds to
+        ``D``), unthinned; otherwise (other data, ``max_points``) the fit starts afresh."""
+        prev = getattr(self, "_demos", None)
+        if not self.params.get("continue_fits", False) or self.model is None or prev is None:
+            return False
+        n = prev.num_transitions
+        return (self.params.get("max_points") is None and demos.num_transitions >= n
+                and np.array_equal(demos.states[:n], prev.states) and np.array_equal(demos.actions[:n], prev.actions)
+                and np.array_equal(demos.episode[:n], prev.episode))
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
         if not self.params["inject"]:
@@ -174,12 +186,14 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # assignments="demonstration": one mixture assignment per demonstration (MHGP.fit(groups=demos.episode)): a
 # demonstrator follows one route throughout, so the spread within a component is the noise's to explain; "transition"
 # is the thesis's (4.16), one per point (README, "One assignment per demonstration").
-# continue_fits: each iteration's fit starts from the previous iteration's (MHGP.fit(init_from=...)), not from the
-# warm start; off until measured on the policy (README, "MHGP speed").
+# continue_fits: each iteration's fit starts from the previous iteration's (MHGP.fit(init_from=...)) instead of the
+# warm start: the same objective, 4-5x less fit time per pair; MHGP-BDI at kappa = 0.4, 3 seeds, in the loop: the same
+# demonstration success, task performance and near-aperture disturbance as fresh fits (README, "Continuing each
+# iteration's fit").
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
            lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration",
-           continue_fits=False)
+           continue_fits=True)
 
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,

@@ -107,13 +107,14 @@ def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_dem
 
 
 def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeypatch):
-    """``continue_fits`` (off by default): the second iteration's fit is ``MHGP.fit(init_from=<first fit>)``."""
+    """``continue_fits`` (the default): the second iteration's fit is ``MHGP.fit(init_from=<first fit>)``; a fit on
+    data that do not extend the last fit's starts afresh."""
     import numpy as np
 
     from bdi_ppl.methods import build_method
     from bdi_ppl.models.mixture_gp import MHGP
 
-    assert get_method("disturbance", "MHGP-BDI").defaults["continue_fits"] is False
+    assert get_method("disturbance", "MHGP-BDI").defaults["continue_fits"] is True
     seen, fit = [], MHGP.fit
     monkeypatch.setattr(MHGP, "fit", lambda self, *a, **k: (seen.append(k.get("init_from")), fit(self, *a, **k))[1])
     first = wide_demos.select(wide_demos.episode == wide_demos.episode[0])
@@ -125,6 +126,8 @@ def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeyp
         method.fit(wide_demos, np.random.default_rng(1))
         assert seen[0] is None and (seen[1] is earlier if cont else seen[1] is None)
         assert method.model.start_names == (["continued"] if cont else ["warm0"])
+    method.fit(first, np.random.default_rng(2))  # not an extension of the last fit's data: a fresh fit
+    assert seen[2] is None and method.model.start_names == ["warm0"]
 
 
 @pytest.mark.parametrize("name", list_methods("onpolicy"))
