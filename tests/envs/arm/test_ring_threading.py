@@ -98,13 +98,24 @@ def test_bad_options_raise() -> None:
             RingThreadingEnv(clearance=bad)
 
 
+def _place_ring(env: RingThreadingEnv, ring: np.ndarray) -> tuple | None:
+    """Put the arm (gripper open 5 mm) and the held ring at ``ring``; the contact, if any."""
+    import mujoco
+
+    from bdi_ppl.envs.arm.model import set_arm_pose
+
+    set_arm_pose(env.model, env.data, env.arm_ik(ring - RING_OFFSET), opening=0.005)
+    adr = env.model.jnt_qposadr[env.model.body_jntadr[env.ring_body]]
+    env.data.qpos[adr:adr + 3] = ring
+    mujoco.mj_forward(env.model, env.data)
+    return env.current_collision()
+
+
 def test_clearance_option_narrows_the_ring_and_the_expert_follows() -> None:
     """``clearance=0.001`` (the thesis's 2 mm read as diametral): the threaded ring is 1 mm from the peg and
     contact-free, 1.5 mm off-axis it touches the target peg; the expert's align_tol follows the clearance
     (0.75 ×: 1.5 mm at the default 2 mm, 0.75 mm at 1 mm) unless given; the default env is unchanged."""
-    import mujoco
 
-    from bdi_ppl.envs.arm.model import set_arm_pose
 
     env = RingThreadingEnv(clearance=0.001)
     env.reset(seed=0, options={"noise": "none"})
@@ -114,11 +125,7 @@ def test_clearance_option_narrows_the_ring_and_the_expert_follows() -> None:
     assert float(ring_clearance(threaded, inner=env.ring_inner)) == pytest.approx(0.001)
 
     def place(ring: np.ndarray) -> tuple | None:
-        set_arm_pose(env.model, env.data, env.arm_ik(ring - RING_OFFSET), opening=0.005)
-        adr = env.model.jnt_qposadr[env.model.body_jntadr[env.ring_body]]
-        env.data.qpos[adr:adr + 3] = ring
-        mujoco.mj_forward(env.model, env.data)
-        return env.current_collision()
+        return _place_ring(env, ring)
 
     assert place(threaded) is None
     hit = place(threaded + np.array([0.0, 0.0015, 0.0]))
@@ -140,17 +147,8 @@ def test_ring_clearance_geometry() -> None:
     threaded = GOAL_RING.copy()
     assert float(ring_clearance(threaded)) == pytest.approx(0.002)
     assert float(ring_clearance(threaded + [0.0025, 0.0, 0.0])) == 0.0
-    from bdi_ppl.envs.arm.model import set_arm_pose
-
     def place(ring: np.ndarray) -> tuple | None:
-        q = env.arm_ik(ring - RING_OFFSET)
-        set_arm_pose(env.model, env.data, q, opening=0.005)
-        adr = env.model.jnt_qposadr[env.model.body_jntadr[env.ring_body]]
-        env.data.qpos[adr:adr + 3] = ring
-        import mujoco
-
-        mujoco.mj_forward(env.model, env.data)
-        return env.current_collision()
+        return _place_ring(env, ring)
 
     assert place(threaded) is None
     hit = place(threaded + np.array([0.0, 0.0025, 0.0]))
