@@ -115,8 +115,6 @@ def test_clearance_option_narrows_the_ring_and_the_expert_follows() -> None:
     """``clearance=0.001`` (the thesis's 2 mm read as diametral): the threaded ring is 1 mm from the peg and
     contact-free, 1.5 mm off-axis it touches the target peg; the expert's align_tol follows the clearance
     (0.75 ×: 1.5 mm at the default 2 mm, 0.75 mm at 1 mm) unless given; the default env is unchanged."""
-
-
     env = RingThreadingEnv(clearance=0.001)
     env.reset(seed=0, options={"noise": "none"})
     assert env.ring_inner == pytest.approx(PEG_RADIUS + 0.001)
