@@ -142,7 +142,7 @@ class GPMethod:
     def __init__(self, params: dict[str, Any]) -> None:
         self.params = params
         self.model = None  # the last fit (``continue_fits``: the next fit on more of the same data starts from it)
-        self._demos: Demonstrations | None = None
+        self._demos: Demonstrations | None = None  # its demonstrations (set with ``model``)
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
@@ -157,8 +157,8 @@ class GPMethod:
     def _continues(self, demos: Demonstrations) -> bool:
         """``continue_fits`` and the last fit's demonstrations are the first rows of ``demos`` (Algorithm 4 adds to
         ``D``), unthinned; otherwise (other data, ``max_points``) the fit starts afresh."""
-        prev = getattr(self, "_demos", None)
-        if not self.params.get("continue_fits", False) or self.model is None or prev is None:
+        prev = self._demos
+        if not self.params.get("continue_fits", False) or prev is None:
             return False
         n = prev.num_transitions
         return (self.params.get("max_points") is None and demos.num_transitions >= n

@@ -135,8 +135,9 @@ def select_pivots(kernel, S: torch.Tensor, tol: float, max_rank: int,
         if full and dense_fallback and N <= DENSE_PIVOT_MAX_N:
             return None
         if not piv:
-            score = w * kernel(S, diag=True)  # the heaviest point; any point if no weight is positive
-            return torch.tensor([int(torch.argmax(score if float(score.max()) > 0 else kernel(S, diag=True)))])
+            diag = kernel(S, diag=True)
+            score = w * diag  # the heaviest point; any point if no weight is positive
+            return torch.tensor([int(torch.argmax(score if float(score.max()) > 0 else diag))])
         piv = torch.tensor(piv, dtype=torch.long)
         return piv if rows is None else rows[piv]
 

@@ -76,7 +76,7 @@ from bdi_ppl.envs.arm.kinematics import (
 
 __all__ = ["ARM_JOINT_NAMES", "BODY_NAMES", "FINGER_SPEED", "FINGER_STROKE", "HOME_Q", "JOINT_DAMPING", "JOINT_LIMITS",
            "OBSTACLE_PREFIX", "SERVO_GAINS", "TOOL_OFFSET", "TORQUE_LIMITS", "VELOCITY_LIMITS", "ArmModelConfig",
-           "add_box_obstacle", "build_arm_spec", "link_geoms", "set_arm_pose"]
+           "add_box_obstacle", "build_arm_spec", "link_geoms", "set_arm_pose", "solve_ik"]
 
 ARM_JOINT_NAMES = JOINT_NAMES
 #: bodies of the arm, base first; link{i} carries joint i.
@@ -382,3 +382,37 @@ def add_box_obstacle(spec: mujoco.MjSpec, name: str, pos: np.ndarray, half_size:
     g.type = mujoco.mjtGeom.mjGEOM_BOX
     g.pos, g.size, g.rgba = pos, half, rgba
     return g
+
+
+def solve_ik(model: mujoco.MjModel, data: mujoco.MjData, site_id: int, target_pos: np.ndarray,
+             target_R: np.ndarray, q0: np.ndarray, tol: float = 1e-7, max_iter: int = 200) -> tuple[np.ndarray, float]:
+    """Damped Newton inverse kinematics of the arm joints for a site pose; ``data`` is a scratch MjData.
+
+    Iterates ``q ← clip(q + J^⊤(JJ^⊤ + λ²I)^{-1} e)`` (λ = 0.01) with ``e`` the position and rotation-vector
+    error (m, rad), steps capped at 0.2 rad, inside the joint limits. Returns ``(q, error norm)``; the
+    caller decides whether the error is acceptable (an unreachable target ends at the nearest reachable
+    pose, never NaN).
+    """
+    from bdi_ppl.envs.arm.controller import rotvec_error
+
+    qadr = np.array([model.joint(n).qposadr[0] for n in JOINT_NAMES])
+    dof = np.array([model.joint(n).dofadr[0] for n in JOINT_NAMES])
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    q = np.array(q0, dtype=np.float64)
+    err = np.inf
+    for _ in range(max_iter):
+        data.qpos[qadr] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        e = np.r_[target_pos - data.site_xpos[site_id], rotvec_error(target_R, data.site_xmat[site_id].reshape(3, 3))]
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            break
+        mujoco.mj_jacSite(model, data, jacp, jacr, site_id)
+        J = np.vstack([jacp[:, dof], jacr[:, dof]])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e)
+        n = float(np.max(np.abs(dq)))
+        if n > 0.2:
+            dq *= 0.2 / n
+        q = np.clip(q + dq, JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
+    return q, err
