@@ -119,7 +119,7 @@ def _diagnose(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from bdi_ppl.inference.mhgp_compare import compare_vi_nuts, two_branch_data, write_report
+    from bdi_ppl.inference.mhgp_compare import compare_vi_nuts, two_branch_data, two_branch_groups, write_report
     from bdi_ppl.models import MHGP
 
     if args.data:
@@ -127,12 +127,16 @@ def _diagnose(args: argparse.Namespace) -> int:
             if "S" not in z or "A" not in z:
                 raise UserError(f"{args.data} must hold arrays S [N, Q] and A [N, D]")
             S, A = z["S"], z["A"]
+            groups = z["groups"] if "groups" in z else None
+        if args.groups:
+            raise UserError("--groups labels the toy data; put the groups of --data in its npz as groups [N]")
     else:
         S, A = two_branch_data(args.n, seed=args.seed)
+        groups = _user_errors(two_branch_groups, args.n, args.groups) if args.groups else None
     S = S.reshape(S.shape[0], -1)
     points = np.asarray(args.points, dtype=np.float64).reshape(-1, S.shape[1])
     t0 = time.perf_counter()
-    model = _user_errors(MHGP(num_components=args.components, seed=args.seed).fit, S, A)
+    model = _user_errors(MHGP(num_components=args.components, seed=args.seed).fit, S, A, groups=groups)
     fit_s = time.perf_counter() - t0
     cmp = _user_errors(compare_vi_nuts, model, points, num_samples=args.samples, warmup_steps=args.warmup,
                        num_chains=args.chains, seed=args.seed, hyper_priors=args.hyper_priors,
@@ -253,7 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     dg = sub.add_parser("diagnose", help="fit MHGP on small data, run NUTS on the same model, write a VI-vs-NUTS "
                                          "ArviZ report (markdown + PNGs)")
-    dg.add_argument("--data", default=None, help="an .npz with S [N, Q] and A [N, D] (default: two-branch toy data)")
+    dg.add_argument("--data", default=None, help="an .npz with S [N, Q], A [N, D] and optionally groups [N] (one "
+                    "assignment per group) (default: two-branch toy data)")
+    dg.add_argument("--groups", type=int, default=0,
+                    help="toy data only: G (even) groups, row mod G, each on one branch, fitted with one assignment "
+                         "per group as the registry fits one per demonstration (default: 0, one per point)")
     dg.add_argument("--n", type=int, default=60, help="points of the toy data (default: 60)")
     dg.add_argument("--components", type=int, default=2, help="M (default: 2)")
     dg.add_argument("--points", type=float, nargs="+", default=[0.5, 1.5, 2.5],

@@ -41,8 +41,10 @@ def _cli(*args, cwd=None):
     (["bench", "no_such_benchmark"], "no benchmark named 'no_such_benchmark'"),
     (["sbc", "--draws", "98", "--out", "{tmp}/o"], "draws + 1 must be divisible by bins = 10"),
     (["sbc", "--replications", "0", "--out", "{tmp}/o"], "replications must be an integer ≥ 1"),
+    (["diagnose", "--n", "12", "--groups", "3", "--out", "{tmp}/o"], "num_groups must be an even integer"),
 ], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "status-not-a-run",
-        "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications"])
+        "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications",
+        "diagnose-odd-groups"])
 def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):
     from pathlib import Path
 
@@ -93,3 +95,12 @@ def test_a_closed_pipe_is_not_a_traceback(monkeypatch, tmp_path):
         finally:
             os.dup2(saved, 1)
             os.close(saved)
+
+
+def test_diagnose_with_one_assignment_per_group(tmp_path):
+    """``bdi-ppl diagnose --groups``: the NUTS reference and the report for a grouped fit, end to end (tiny)."""
+    out = _cli("diagnose", "--n", "16", "--groups", "4", "--samples", "10", "--warmup", "10", "--chains", "2",
+               "--no-progress", "--out", str(tmp_path / "d"))
+    assert out.returncode == 0, out.stderr
+    text = (tmp_path / "d" / "report.md").read_text()
+    assert "## VI against NUTS" in text and "elpd_loo" in text

@@ -46,12 +46,16 @@ Groups and variables (``[...]`` after ``chain, draw``):
 * ``log_likelihood``: ``a [obs]``, per draw
   :math:`\log\sum_m\pi_m\prod_d\mathcal N(a_{nd}\mid f^{(m,d)}_n, e^{g_{nd}})` (4.18 with :math:`z_n`
   summed out), so ``az.loo`` / ``az.waic`` work. Because every point has its own latent ``f_n`` and
-  ``g_n``, PSIS-LOO's Pareto-k can be high: read ``loo.pareto_k``.
+  ``g_n``, PSIS-LOO's Pareto-k can be high: read ``loo.pareto_k``. A model fitted with one assignment per
+  group (``fit(..., groups=)``, e.g. per demonstration) has ``a [group]`` instead,
+  :math:`\log\sum_m\pi_m\prod_{n\in e}\prod_d\mathcal N(a_{nd}\mid f^{(m,d)}_n, e^{g_{nd}})` with
+  :math:`z_e` summed out: the group is that model's exchangeable unit, so ``az.loo`` leaves one group out.
 * ``posterior_predictive``: ``a [obs, action_dim]``, replicated actions from the distribution the
   likelihood evaluates: :math:`\tilde z_n\sim\mathrm{Cat}(\boldsymbol\pi)`,
-  :math:`\tilde a_{nd}\sim\mathcal N(f^{(\tilde z_n,d)}_n, e^{g_{nd}})`.
-* ``observed_data``: ``a [obs, action_dim]``; ``constant_data``: ``S [obs, state_dim]`` and, with
-  ``points``, ``points [point, state_dim]``.
+  :math:`\tilde a_{nd}\sim\mathcal N(f^{(\tilde z_n,d)}_n, e^{g_{nd}})` (grouped: one :math:`\tilde z_e`
+  per group, shared by its points; so are ``z`` and the prior's ``z``).
+* ``observed_data``: ``a [obs, action_dim]``; ``constant_data``: ``S [obs, state_dim]``, with
+  ``points``, ``points [point, state_dim]``, and for a grouped fit ``groups [obs]`` (labels ``0 … G − 1``).
 * ``prior`` (``pi``, ``v``, ``f``, ``g``, ``z``) and ``prior_predictive`` (``a``): the generative model
   (4.14)–(4.18) at the training inputs **with the fitted hyperparameters**
   (:mod:`~bdi_ppl.inference.mhgp_arviz_prior`); drawn at ``min(N, max_prior_points)`` evenly spaced
@@ -91,7 +95,7 @@ import numpy as np
 
 import bdi_ppl
 from bdi_ppl.inference.arviz_common import chain_rngs, check_draws, check_points, dataset, varying_var_names
-from bdi_ppl.inference.mhgp_arviz_prior import DEFAULT_MAX_PRIOR_POINTS, sample_categorical, sample_prior
+from bdi_ppl.inference.mhgp_arviz_prior import DEFAULT_MAX_PRIOR_POINTS, sample_assignments, sample_prior
 
 __all__ = ["to_inference_data", "hyper_variables", "varying_var_names"]
 
@@ -177,10 +181,39 @@ def _sticks_q(rng: np.random.Generator, K: int, beta_a: np.ndarray, beta_b: np.n
     return v, np.concatenate([v, ones], 1) * np.concatenate([ones, np.cumprod(1 - v, 1)], 1)
 
 
-def _mixture_loglik(A: np.ndarray, pi: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """``[K, N]`` :math:`\\log\\sum_m\\pi_m\\prod_d\\mathcal N(a_{nd}\\mid f_{mnd}, e^{g_{nd}})` (log-sum-exp)."""
+def group_sum(x: np.ndarray, groups: np.ndarray, num_groups: int) -> np.ndarray:
+    """``[..., G]`` sums of ``x [..., N]`` over the points of each group (``groups [N]`` labels ``0 … G − 1``)."""
+    return np.stack([x[..., groups == e].sum(-1) for e in range(num_groups)], -1)
+
+
+def model_groups(model) -> np.ndarray | None:
+    """``[N]`` the assignment group of each training point (``MHGP.fit(..., groups=)``, labels ``0 … G − 1``),
+    or ``None`` (one assignment per point)."""
+    return None if model._groups is None else model._groups.numpy().copy()
+
+
+def loglik_attr(groups: np.ndarray | None) -> str:
+    """The ``log_likelihood`` attribute: what the pointwise (or groupwise) log-likelihood is."""
+    if groups is None:
+        return "log sum_m pi_m prod_d N(a_nd | f_mnd, exp(g_nd)) per draw and point (z_n summed out)"
+    return "log sum_m pi_m prod_{n in e} prod_d N(a_nd | f_mnd, exp(g_nd)) per draw and group e (z_e summed out)"
+
+
+def constant_data(S: np.ndarray, X: np.ndarray | None, groups: np.ndarray | None) -> dict[str, np.ndarray]:
+    """``constant_data``'s variables: the training states, the user's ``points`` and the assignment groups."""
+    return {"S": S.copy(), **({} if X is None else {"points": X}), **({} if groups is None else {"groups": groups})}
+
+
+def _mixture_loglik(A: np.ndarray, pi: np.ndarray, f: np.ndarray, g: np.ndarray,
+                    groups: np.ndarray | None = None) -> np.ndarray:
+    """``[K, N]`` :math:`\\log\\sum_m\\pi_m\\prod_d\\mathcal N(a_{nd}\\mid f_{mnd}, e^{g_{nd}})` (log-sum-exp; 4.18
+    with :math:`z_n` summed out), or, with ``groups [N]`` (one assignment per group, ``fit(..., groups=)``),
+    ``[K, G]`` :math:`\\log\\sum_m\\pi_m\\prod_{n\\in e}\\prod_d\\mathcal N(a_{nd}\\mid f_{mnd}, e^{g_{nd}})`
+    (:math:`z_e` summed out)."""
     prec, log_norm = np.exp(-g), (np.log(2 * np.pi) + g).sum(-1)  # [K, N, D], [K, N]
     comp = np.stack([-0.5 * (log_norm + ((A[None] - f[:, m]) ** 2 * prec).sum(-1)) for m in range(f.shape[1])], 1)
+    if groups is not None:
+        comp = group_sum(comp, groups, int(groups.max()) + 1)  # [K, M, G]
     with np.errstate(divide="ignore"):
         logits = np.log(pi)[:, :, None] + comp  # [K, M, N] (one component at a time: no [K, M, N, D] temporaries)
     mx = logits.max(1, keepdims=True)
@@ -195,11 +228,14 @@ def _check_settings(points, max_prior_points, Q: int) -> np.ndarray | None:
     return X
 
 
-def schema(M: int, N: int, D: int, Q: int, X: np.ndarray | None, hyper_vals: dict, hyper_dims: dict
-           ) -> tuple[dict[str, list[str]], dict[str, np.ndarray]]:
+def schema(M: int, N: int, D: int, Q: int, X: np.ndarray | None, hyper_vals: dict, hyper_dims: dict,
+           groups: np.ndarray | None = None) -> tuple[dict[str, list[str]], dict[str, np.ndarray]]:
     """The dims and coords of an MHGP InferenceData (this export's and the NUTS reference's,
-    :mod:`~bdi_ppl.inference.mhgp_nuts`, so the two line up variable by variable)."""
+    :mod:`~bdi_ppl.inference.mhgp_nuts`, so the two line up variable by variable). With ``groups [N]`` (one
+    assignment per group) there is a ``group`` coordinate ``0 … G − 1``: ``log_likelihood`` is per group
+    (``dims["loglik"]``) and ``constant_data`` holds ``groups [obs]``."""
     dims = {
+        "loglik": ["obs" if groups is None else "group"], "groups": ["obs"],
         "pi": ["component"], "v": ["stick"], "f": ["component", "obs", "action_dim"],
         "g": ["obs", "action_dim"], "z": ["obs"], "f_new": ["component", "point", "action_dim"],
         "g_new": ["point", "action_dim"], "z_prob": ["obs", "component"], "S": ["obs", "state_dim"],
@@ -209,6 +245,7 @@ def schema(M: int, N: int, D: int, Q: int, X: np.ndarray | None, hyper_vals: dic
         "component": np.arange(M), "stick": np.arange(max(M - 1, 0)), "obs": np.arange(N),
         "action_dim": np.arange(D), "state_dim": np.arange(Q),
         "point": np.arange(0 if X is None else X.shape[0]),
+        **({} if groups is None else {"group": np.arange(int(groups.max()) + 1)}),
     }
     for name, d in hyper_dims.items():
         for dim in d:
@@ -262,11 +299,10 @@ def to_inference_data(
     if X is not None:
         draws["f_new"] = np.empty((C, K, M, X.shape[0], D))
         draws["g_new"] = np.empty((C, K, X.shape[0], D))
-    loglik, a_rep = np.empty((C, K, N)), np.empty((C, K, N, D))
+    groups = model_groups(model)  # one assignment per group: each group's z_e, shared by its points
+    loglik = np.empty((C, K, N if groups is None else int(groups.max()) + 1))
+    a_rep = np.empty((C, K, N, D))
     f_sd, g_sd = np.sqrt(post.f_var), np.sqrt(post.g_var)
-    grouped = model._groups is not None  # one assignment per group: draw each group's z_e, share it with its points
-    if grouped:
-        first, groups = model._group_rows().numpy(), model._groups.numpy()
     for c, rng in enumerate(post_rngs):
         v, pi = _sticks_q(rng, K, post.beta_a, post.beta_b, M)
         f = rng.standard_normal((K, M, N, D))  # in place: f = f_mean + f_sd · ε, one [K, M, N, D] buffer
@@ -275,12 +311,9 @@ def to_inference_data(
         g = rng.standard_normal((K, N, D))
         g *= g_sd
         g += post.g_mean
-        if grouped:
-            draws["z"][c] = sample_categorical(rng, post.resp[first][None], (K, first.size))[:, groups]
-        else:
-            draws["z"][c] = sample_categorical(rng, post.resp[None], (K, N))
-        loglik[c] = _mixture_loglik(A, pi, f, g)
-        z_rep = sample_categorical(rng, pi[:, None, :], (K, N))
+        draws["z"][c] = sample_assignments(rng, post.resp[None], (K, N), groups)
+        loglik[c] = _mixture_loglik(A, pi, f, g, groups)
+        z_rep = sample_assignments(rng, pi[:, None, :], (K, N), groups)
         f_z = np.take_along_axis(f, z_rep[:, None, :, None].repeat(D, -1), 1)[:, 0]
         a_rep[c] = f_z + np.exp(0.5 * g) * rng.standard_normal((K, N, D))
         draws["pi"][c], draws["g"][c] = pi, g
@@ -297,7 +330,7 @@ def to_inference_data(
         draws[name] = np.broadcast_to(val, (C, K) + val.shape)
     prior_draws, prior_info = sample_prior(model, prior_rngs, K, int(max_prior_points))
 
-    dims, coords = schema(M, N, D, Q, X, hyper_vals, hyper_dims)
+    dims, coords = schema(M, N, D, Q, X, hyper_vals, hyper_dims, groups)
     homo_g = [] if model.heteroscedastic else ["g"]
     prior_keys = _prior_keys(model)
     ranks = model.ranks
@@ -319,7 +352,7 @@ def to_inference_data(
                                  "hyper-guide's MAP where a PyroSample prior is placed",
         "hyper_priors": [hyper_names.get(k, k) for k in prior_keys],
         "point_valued": list(hyper_vals) + homo_g + (["pi"] if M == 1 else []),
-        "log_likelihood": "log sum_m pi_m prod_d N(a_nd | f_mnd, exp(g_nd)) per draw (z_n summed out)",
+        "log_likelihood": loglik_attr(groups),
         "prior": f"generative model at the fitted hyperparameters, at {prior_info['idx'].shape[0]} of {N} "
                  f"training inputs (obs coordinate = their indices; max_prior_points={int(max_prior_points)})",
         "prior_jitter": prior_info["jitter"],
@@ -329,11 +362,10 @@ def to_inference_data(
     groups = {
         "posterior": dataset(post_vars, dims, coords, attrs),
         "sample_stats": dataset({"z_prob": np.broadcast_to(post.resp, (C, K, N, M))}, dims, coords, attrs),
-        "log_likelihood": dataset({"a": loglik}, {"a": ["obs"]}, coords, attrs),
+        "log_likelihood": dataset({"a": loglik}, {"a": dims["loglik"]}, coords, attrs),
         "posterior_predictive": dataset({"a": a_rep}, {"a": ["obs", "action_dim"]}, coords, attrs),
         "observed_data": dataset({"a": A.copy()}, {"a": ["obs", "action_dim"]}, coords, attrs, chained=False),
-        "constant_data": dataset({"S": S.copy(), **({} if X is None else {"points": X})}, dims, coords, attrs,
-                                 chained=False),
+        "constant_data": dataset(constant_data(S, X, groups), dims, coords, attrs, chained=False),
         "prior": dataset({k: v for k, v in prior_draws.items() if k != "a"}, dims, prior_coords, attrs),
         "prior_predictive": dataset({"a": prior_draws["a"]}, {"a": ["obs", "action_dim"]}, prior_coords, attrs),
     }

@@ -32,7 +32,8 @@ import torch
 
 from bdi_ppl.inference.mhgp_terms import JITTER
 
-__all__ = ["DEFAULT_MAX_PRIOR_POINTS", "prior_indices", "prior_cholesky", "sample_categorical", "sample_prior"]
+__all__ = ["DEFAULT_MAX_PRIOR_POINTS", "prior_indices", "prior_cholesky", "sample_categorical", "sample_assignments",
+           "first_rows", "sample_prior"]
 
 #: Default cap on the number of training inputs the GP priors are drawn at.
 DEFAULT_MAX_PRIOR_POINTS = 1000
@@ -76,6 +77,25 @@ def sample_categorical(rng: np.random.Generator, probs: np.ndarray, shape: tuple
     return np.minimum((u > cum).sum(-1), probs.shape[-1] - 1)
 
 
+def first_rows(groups: np.ndarray) -> np.ndarray:
+    """``[G]`` the first row of each group of ``groups [N]`` (labels ``0 … G − 1``)."""
+    first = np.full(int(groups.max()) + 1, groups.size)
+    np.minimum.at(first, groups, np.arange(groups.size))
+    return first
+
+
+def sample_assignments(rng: np.random.Generator, probs: np.ndarray, shape: tuple[int, int],
+                       groups: np.ndarray | None = None) -> np.ndarray:
+    """``[K, N]`` assignments from ``probs [K or 1, N or 1, M]``: one per point, or, with ``groups [N]`` (one
+    assignment per group, ``MHGP.fit(..., groups=)``, (4.16) per demonstration), one per group, drawn from the
+    probabilities of the group's first point and shared by all its points."""
+    if groups is None:
+        return sample_categorical(rng, probs, shape)
+    first = first_rows(groups)
+    p = probs if probs.shape[1] == 1 else probs[:, first]
+    return sample_categorical(rng, p, (shape[0], first.size))[:, groups]
+
+
 def _gp_draws(rng: np.random.Generator, L: np.ndarray, K: int, D: int) -> np.ndarray:
     """``[K, P, D]`` draws ``L ε`` (one matrix product for all ``K·D`` draws, not ``K`` small ones)."""
     P = L.shape[0]
@@ -87,7 +107,8 @@ def sample_prior(model, rngs: list[np.random.Generator], num_samples: int, max_p
     """Prior and prior-predictive draws, ``([chain, draw, ...] arrays, info)``.
 
     :returns: ``prior`` ``{"v" [C,K,M-1] (M > 1), "pi" [C,K,M], "f" [C,K,M,P,D], "g" [C,K,P,D],
-        "z" [C,K,P]}`` and ``prior_predictive`` ``{"a" [C,K,P,D]}`` merged in one dict, and
+        "z" [C,K,P]}`` (with groups, ``fit(..., groups=)``: one ``z`` per group, shared by its points) and
+        ``prior_predictive`` ``{"a" [C,K,P,D]}`` merged in one dict, and
         ``info = {"idx": [P] training indices, "jitter": largest δ used}``.
     """
     S, N = model._S, model._S.shape[0]
@@ -95,6 +116,7 @@ def sample_prior(model, rngs: list[np.random.Generator], num_samples: int, max_p
     idx = prior_indices(N, max_points)
     S_p = S[torch.as_tensor(idx)]
     P = idx.shape[0]
+    groups = None if model._groups is None else np.unique(model._groups.numpy()[idx], return_inverse=True)[1]
     with torch.no_grad(), model._hyper_values():
         chol_f = [prior_cholesky(k, S_p) for k in model.kernel_f]
         chol_g = prior_cholesky(model.kernel_g, S_p) if model.heteroscedastic else None
@@ -111,7 +133,7 @@ def sample_prior(model, rngs: list[np.random.Generator], num_samples: int, max_p
             g = mu0[None, None, :] + _gp_draws(rng, chol_g[0], K, D)
         else:
             g = np.broadcast_to(np.log(noise)[None, None, :], (K, P, D)).copy()
-        z = sample_categorical(rng, pi[:, None, :], (K, P))
+        z = sample_assignments(rng, pi[:, None, :], (K, P), groups)
         f_z = np.take_along_axis(f, z[:, None, :, None].repeat(D, -1), 1)[:, 0]
         a = f_z + np.exp(0.5 * g) * rng.standard_normal((K, P, D))
         draws = {"pi": pi, "f": f, "g": g, "z": z, "a": a}

@@ -30,7 +30,7 @@ import numpy as np
 from bdi_ppl.inference.arviz_common import varying_var_names
 from bdi_ppl.inference.mhgp_nuts import nuts_inference_data
 
-__all__ = ["VINUTSComparison", "compare_vi_nuts", "write_report", "two_branch_data"]
+__all__ = ["VINUTSComparison", "compare_vi_nuts", "write_report", "two_branch_data", "two_branch_groups"]
 
 MEAN_SD_FRAC, MEAN_MCSE, RATIO_LO, RATIO_HI = 0.5, 3.0, 0.8, 1.25
 
@@ -41,6 +41,16 @@ def two_branch_data(n: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     S = rng.uniform(0, 3, (n, 1))
     sign = np.where(np.arange(n)[:, None] % 2 == 0, 1.0, -1.0)
     return S, sign * np.sin(S) + 0.05 * rng.normal(size=(n, 1))
+
+
+def two_branch_groups(n: int, num_groups: int) -> np.ndarray:
+    """``[n]`` labels ``row mod num_groups`` for :func:`two_branch_data`: with ``num_groups`` even, each group lies
+    on one branch (like a demonstration that takes one route), for one assignment per group
+    (``MHGP.fit(..., groups=)``)."""
+    if isinstance(num_groups, bool) or not isinstance(num_groups, (int, np.integer)) or num_groups < 2 \
+            or num_groups % 2 or num_groups > n:
+        raise ValueError(f"num_groups must be an even integer in [2, n = {n}]; got {num_groups!r}")
+    return np.arange(n) % num_groups
 
 
 @dataclass

@@ -86,8 +86,16 @@ from scipy.optimize import linear_sum_assignment
 
 import bdi_ppl
 from bdi_ppl.inference.arviz_common import chain_rngs, check_draws, check_points, dataset
-from bdi_ppl.inference.mhgp_arviz import _mixture_loglik, hyper_variables, schema
-from bdi_ppl.inference.mhgp_arviz_prior import DEFAULT_MAX_PRIOR_POINTS, sample_categorical, sample_prior
+from bdi_ppl.inference.mhgp_arviz import (
+    _mixture_loglik,
+    constant_data,
+    group_sum,
+    hyper_variables,
+    loglik_attr,
+    model_groups,
+    schema,
+)
+from bdi_ppl.inference.mhgp_arviz_prior import DEFAULT_MAX_PRIOR_POINTS, sample_assignments, sample_prior
 from bdi_ppl.inference.mhgp_em import torch_threads
 from bdi_ppl.inference.mhgp_nuts_problem import (
     _DT,
@@ -206,21 +214,25 @@ def _derived(problem: _Problem, samples: dict, rng: np.random.Generator) -> dict
     out["pi"] = pi
     comp = component_loglik(torch.as_tensor(A), torch.as_tensor(out["f"]).transpose(0, 1),
                             torch.as_tensor(out["g"])).numpy()  # [M, K, N]
+    groups = None if problem.groups is None else problem.groups.numpy()
+    if groups is not None:  # one z per group: p(z_e | π, f, g, a_e) from the group's summed log-likelihood
+        comp = group_sum(comp, groups, int(groups.max()) + 1)  # [M, K, G]
     with np.errstate(divide="ignore"):
-        logits = np.log(pi).T[:, :, None] + comp  # [M, K, N]
+        logits = np.log(pi).T[:, :, None] + comp  # [M, K, N or G]
     logits -= logits.max(0, keepdims=True)
     prob = np.exp(logits)
     prob /= prob.sum(0, keepdims=True)
-    out["z_prob"] = prob.transpose(1, 2, 0)  # [K, N, M]
+    out["z_prob"] = prob.transpose(1, 2, 0) if groups is None else prob.transpose(1, 2, 0)[:, groups]  # [K, N, M]
     return out
 
 
-def _finish_draws(out: dict, A: np.ndarray, rng: np.random.Generator) -> None:
-    """Sample ``z`` from ``z_prob``, the log-likelihood and replicated actions (after relabelling)."""
+def _finish_draws(out: dict, A: np.ndarray, rng: np.random.Generator, groups: np.ndarray | None) -> None:
+    """Sample ``z`` from ``z_prob``, the log-likelihood and replicated actions (after relabelling; with
+    ``groups``, one assignment per group)."""
     K, M, N, D = out["f"].shape
-    out["z"] = sample_categorical(rng, out["z_prob"], (K, N))
-    out["loglik"] = _mixture_loglik(A, out["pi"], out["f"], out["g"])
-    z_rep = sample_categorical(rng, out["pi"][:, None, :], (K, N))
+    out["z"] = sample_assignments(rng, out["z_prob"], (K, N), groups)
+    out["loglik"] = _mixture_loglik(A, out["pi"], out["f"], out["g"], groups)
+    z_rep = sample_assignments(rng, out["pi"][:, None, :], (K, N), groups)
     f_z = np.take_along_axis(out["f"], z_rep[:, None, :, None].repeat(D, -1), 1)[:, 0]
     out["a_rep"] = f_z + np.exp(0.5 * out["g"]) * rng.standard_normal((K, N, D))
 
@@ -291,6 +303,7 @@ def nuts_inference_data(
     Q, M = S.shape[1], model.num_components
     X = check_points(points, Q, "points")
     post = model.posterior()
+    groups = model_groups(model)
     problem = _Problem(model, X, hyper_priors, hyper_prior_scale, precondition)
     run_rngs, init_rngs, draw_rngs = chain_rngs(seed, C, streams=3)
     seeds = [int(r.integers(2**31 - 1)) for r in run_rngs]
@@ -304,7 +317,7 @@ def nuts_inference_data(
                                                 target_accept_prob, max_tree_depth, disable_progbar)
             out = _derived(problem, samples, draw_rngs[c])
             perms.append(_relabel(out, samples, post.f_mean) if align and M > 1 else list(range(M)))
-            _finish_draws(out, A, draw_rngs[c])
+            _finish_draws(out, A, draw_rngs[c], groups)
             chains.append((out, samples))
             divs.append(diverging)
     wall = time.perf_counter() - t0
@@ -327,7 +340,7 @@ def nuts_inference_data(
     prior_rngs = chain_rngs(None if seed is None else seed + 1, C)
     prior_draws, prior_info = sample_prior(model, prior_rngs, K, int(max_prior_points))
 
-    dims, coords = schema(M, N, D, Q, X, hyper_vals, hyper_dims)
+    dims, coords = schema(M, N, D, Q, X, hyper_vals, hyper_dims, groups)
     fixed_hyper = [n for n in hyper_vals if n not in sampled]
     attrs = {
         "inference_library": INFERENCE_LIBRARY,
@@ -351,7 +364,7 @@ def nuts_inference_data(
         "relabel": [" ".join(map(str, p)) for p in perms],
         "relabel_rule": "chain components mapped to VI components by the Hungarian assignment on mean f",
         "f_new_g_new": "exact GP conditionals p(f*|f), p(g*|g) per draw, marginal per point",
-        "log_likelihood": "log sum_m pi_m prod_d N(a_nd | f_mnd, exp(g_nd)) per draw (z_n summed out)",
+        "log_likelihood": loglik_attr(groups),
         "prior": f"generative model at the fitted hyperparameters, at {prior_info['idx'].shape[0]} of {N} "
                  "training inputs",
     }
@@ -360,13 +373,12 @@ def nuts_inference_data(
     groups = {
         "posterior": dataset(draws, dims, coords, attrs),
         "sample_stats": dataset({"z_prob": z_prob, "diverging": np.stack(divs)}, dims, coords, attrs),
-        "log_likelihood": dataset({"a": np.stack([o["loglik"] for o, _ in chains])}, {"a": ["obs"]}, coords,
-                                  attrs),
+        "log_likelihood": dataset({"a": np.stack([o["loglik"] for o, _ in chains])}, {"a": dims["loglik"]},
+                                  coords, attrs),
         "posterior_predictive": dataset({"a": np.stack([o["a_rep"] for o, _ in chains])},
                                         {"a": ["obs", "action_dim"]}, coords, attrs),
         "observed_data": dataset({"a": A}, {"a": ["obs", "action_dim"]}, coords, attrs, chained=False),
-        "constant_data": dataset({"S": S, **({} if X is None else {"points": X})}, dims, coords, attrs,
-                                 chained=False),
+        "constant_data": dataset(constant_data(S, X, groups), dims, coords, attrs, chained=False),
         "prior": dataset({k: v for k, v in prior_draws.items() if k != "a"}, dims, prior_coords, attrs),
         "prior_predictive": dataset({"a": prior_draws["a"]}, {"a": ["obs", "action_dim"]}, prior_coords, attrs),
     }

@@ -21,10 +21,17 @@ _DT = torch.float64
 
 
 # ---------------------------------------------------------------------------------------------- pieces
-def mixture_loglik(A: torch.Tensor, log_pi: torch.Tensor, f: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+def mixture_loglik(A: torch.Tensor, log_pi: torch.Tensor, f: torch.Tensor, g: torch.Tensor,
+                   groups: torch.Tensor | None = None) -> torch.Tensor:
     r"""``[N]`` :math:`\log\sum_m\pi_m\prod_d\mathcal N(a_{nd}\mid f_{mnd}, e^{g_{nd}})` (4.18, :math:`z_n`
-    summed out) for ``A [N, D]``, ``log_pi [M]``, ``f [M, N, D]``, ``g [N, D]``."""
-    return torch.logsumexp(log_pi[:, None] + component_loglik(A, f, g), 0)
+    summed out) for ``A [N, D]``, ``log_pi [M]``, ``f [M, N, D]``, ``g [N, D]``; with ``groups [N]`` (labels
+    ``0 … G − 1``, one assignment per group) ``[G]``
+    :math:`\log\sum_m\pi_m\prod_{n\in e}\prod_d\mathcal N(a_{nd}\mid f_{mnd}, e^{g_{nd}})` (:math:`z_e`
+    summed out)."""
+    comp = component_loglik(A, f, g)  # [M, N]
+    if groups is not None:
+        comp = comp.new_zeros(comp.shape[0], int(groups.max()) + 1).index_add(1, groups, comp)  # [M, G]
+    return torch.logsumexp(log_pi[:, None] + comp, 0)
 
 
 def component_loglik(A: torch.Tensor, f: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
@@ -92,9 +99,6 @@ def nuts_latent_dim(model, hyper_priors: bool = False) -> int:
 
 
 def _check_size(model, hyper_priors: bool) -> int:
-    if getattr(model, "_groups", None) is not None:
-        raise ValueError("the NUTS reference marginalises one assignment per point (4.16); this model was fitted "
-                         "with groups= (one assignment per group), which it does not support yet")
     dim = nuts_latent_dim(model, hyper_priors)
     if dim > MAX_LATENT_DIM:
         N, D = model._A.shape
@@ -113,6 +117,7 @@ class _Problem:
                  precondition: bool = True):
         self.S, self.A = model._S.clone(), model._A.clone()
         self.N, self.D = self.A.shape
+        self.groups = None if model._groups is None else model._groups.clone()  # one z per group, summed out
         self.M, self.het = model.num_components, model.heteroscedastic
         self.X = None if X is None else torch.as_tensor(X, dtype=_DT)
         self.hyper_priors, self.scale = hyper_priors, float(hyper_prior_scale)
@@ -223,7 +228,7 @@ class _Problem:
         else:
             noise = hyp["noise"] if hyp is not None else self.noise
             g = torch.log(noise)[None, :].expand(N, D)
-        pyro.factor("a", mixture_loglik(self.A, log_pi, f, g).sum())
+        pyro.factor("a", mixture_loglik(self.A, log_pi, f, g, self.groups).sum())
 
 
 # ---------------------------------------------------------------------------------------------- the run

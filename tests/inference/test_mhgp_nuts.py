@@ -1,6 +1,7 @@
 """NUTS as the reference for MHGP's variational posterior (issue 15, item 2): the NUTS record has the VI export's
 names, dims and coords; seeds reproduce it; data too large is refused with the size supported; the marginalised
-likelihood equals a brute-force sum over the assignments; on a one-component homoscedastic GP with fixed
+likelihood equals a brute-force sum over the assignments (one per point, and one per group); a model fitted with one
+assignment per group gets one per group in its record too; on a one-component homoscedastic GP with fixed
 hyperparameters NUTS recovers the closed-form Gaussian posterior within Monte-Carlo error computed from its ESS;
 the comparison report is written."""
 
@@ -15,7 +16,8 @@ import numpy as np
 import pytest
 import torch
 
-from bdi_ppl.inference.mhgp_compare import compare_vi_nuts, two_branch_data, write_report
+from bdi_ppl.inference.mhgp_arviz import _mixture_loglik
+from bdi_ppl.inference.mhgp_compare import compare_vi_nuts, two_branch_data, two_branch_groups, write_report
 from bdi_ppl.inference.mhgp_nuts import INFERENCE_LIBRARY, MAX_LATENT_DIM, mixture_loglik, nuts_inference_data
 from bdi_ppl.inference.mhgp_terms import JITTER
 from bdi_ppl.models.mixture_gp import MHGP
@@ -80,11 +82,80 @@ def test_too_large_is_refused_with_the_size_supported():
         nuts_inference_data(m, num_samples=5, warmup_steps=5, num_chains=1, disable_progbar=True)
 
 
-def test_grouped_assignments_are_refused_by_name():
-    S = np.linspace(0, 3, 12)[:, None]
-    m = MHGP(2, seed=0).setup(S, np.sin(S), groups=np.repeat([0, 1], 6))
-    with pytest.raises(ValueError, match="groups="):
-        nuts_inference_data(m, num_samples=5, warmup_steps=5, num_chains=1, disable_progbar=True)
+@pytest.fixture(scope="module")
+def grouped():
+    """Four groups of four points (one assignment per group, as the registry fits one per demonstration);
+    groups 0 and 2 on the + branch, 1 and 3 on the − branch (VI separates them here; with 12 points it puts
+    all four groups in one component)."""
+    S, A = two_branch_data(16, seed=0)
+    groups = two_branch_groups(16, 4)
+    m = MHGP(2, seed=0, max_iter=10).fit(S, A, groups=groups)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        idata = nuts_inference_data(m, num_samples=30, warmup_steps=30, num_chains=2, seed=3, points=POINTS,
+                                    disable_progbar=True)
+    return m, idata, groups
+
+
+def test_grouped_record_has_one_assignment_and_one_likelihood_term_per_group(grouped):
+    m, nuts, groups = grouped
+    vi = m.to_inference_data(num_samples=30, chains=2, points=POINTS)
+    for idata in (vi, nuts):
+        assert idata.log_likelihood["a"].dims == ("chain", "draw", "group")
+        np.testing.assert_array_equal(idata.log_likelihood["group"].values, np.arange(4))
+        np.testing.assert_array_equal(idata.constant_data["groups"].values, groups)
+        z = idata.posterior["z"].values  # [C, K, N]: every point of a group shares its group's draw
+        for e in range(4):
+            assert np.all(z[..., groups == e] == z[..., groups == e][..., :1])
+        zp = idata.sample_stats["z_prob"].values
+        for e in range(4):
+            np.testing.assert_array_equal(zp[:, :, groups == e], np.repeat(zp[:, :, groups == e][:, :, :1], 4, 2))
+        rep = idata.posterior_predictive["a"].values  # replicated: one z per group, so each group on one branch
+        assert rep.shape == (2, 30, 16, 1)
+        S = idata.constant_data["S"].values[:, 0]
+        for e in range(4):
+            clear = (groups == e) & (np.sin(S) > 0.3)  # points whose branches are far apart
+            side = np.sign(rep[..., clear, 0])  # [C, K, points]: the branch each replicated point lies on
+            assert np.all(side == side[..., :1])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            assert np.isfinite(az.loo(idata).elpd_loo)
+    for group in vi.groups():  # same variables, dims and coords as the VI export
+        extra = {"diverging"} if group == "sample_stats" else set()
+        assert set(nuts[group].data_vars) == set(vi[group].data_vars) | extra, group
+        for name in vi[group].data_vars:
+            assert nuts[group][name].dims == vi[group][name].dims, (group, name)
+    # the NUTS assignment probabilities are p(z_e | π, f, g, a_e) with the group's points together: the + and −
+    # branch groups go to different components in (nearly) every draw
+    zp = nuts.sample_stats["z_prob"].values.mean((0, 1))  # [N, M]
+    first = [int(np.flatnonzero(groups == e)[0]) for e in range(4)]
+    assert np.argmax(zp[first[0]]) == np.argmax(zp[first[2]]) != np.argmax(zp[first[1]]) == np.argmax(zp[first[3]])
+
+
+def test_grouped_likelihood_equals_brute_force_enumeration():
+    """(4.18) with one z per group: Σ over all M^G assignments of Π_e π_{z_e} Π_{n∈e} N(a_n | f_{z_e n}, e^{g_n});
+    the torch (NUTS) and numpy (ArviZ export) versions both equal it."""
+    g = torch.Generator().manual_seed(1)
+    N, M, D = 6, 3, 2
+    groups = torch.tensor([0, 1, 0, 2, 1, 2])
+    A = torch.randn(N, D, generator=g, dtype=torch.float64)
+    f = torch.randn(M, N, D, generator=g, dtype=torch.float64)
+    lg = 0.5 * torch.randn(N, D, generator=g, dtype=torch.float64)
+    pi = torch.tensor([0.5, 0.3, 0.2], dtype=torch.float64)
+    total = 0.0
+    for z in itertools.product(range(M), repeat=3):  # all M^G assignments of the three groups
+        p = float(np.prod([float(pi[ze]) for ze in z]))
+        for n in range(N):
+            zn = z[int(groups[n])]
+            for d in range(D):
+                var = math.exp(lg[n, d])
+                p *= math.exp(-0.5 * (A[n, d] - f[zn, n, d]) ** 2 / var) / math.sqrt(2 * math.pi * var)
+        total += p
+    torch_value = mixture_loglik(A, torch.log(pi), f, lg, groups)
+    assert torch_value.shape == (3,)
+    assert float(torch_value.sum()) == pytest.approx(math.log(total), rel=1e-12)
+    numpy_value = _mixture_loglik(A.numpy(), pi.numpy()[None], f.numpy()[None], lg.numpy()[None], groups.numpy())
+    np.testing.assert_allclose(numpy_value[0], torch_value.numpy(), rtol=1e-12)
 
 
 def test_marginalised_likelihood_equals_brute_force_enumeration():
