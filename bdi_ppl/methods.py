@@ -142,28 +142,25 @@ class GPMethod:
     def __init__(self, params: dict[str, Any]) -> None:
         self.params = params
         self.model = None  # the last fit (``continue_fits``: the next fit on more of the same data starts from it)
-        self._demos: Demonstrations | None = None  # its demonstrations (set with ``model``)
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p, thesis, assignments = split_gp_params(self.params)
         model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
-        previous = self.model if self._continues(demos) else None
-        model.fit(demos.states, demos.actions, groups=fit_groups(assignments, demos), init_from=previous)
-        self.model, self._demos = model, demos
+        groups = fit_groups(assignments, demos)
+        previous = self.model if self._continues(demos, groups) else None
+        model.fit(demos.states, demos.actions, groups=groups, init_from=previous)
+        self.model = model
         return model.as_policy()
 
-    def _continues(self, demos: Demonstrations) -> bool:
-        """``continue_fits`` and the last fit's demonstrations are the first rows of ``demos`` (Algorithm 4 adds to
-        ``D``), unthinned; otherwise (other data, ``max_points``) the fit starts afresh."""
-        prev = self._demos
-        if not self.params.get("continue_fits", False) or prev is None:
+    def _continues(self, demos: Demonstrations, groups: np.ndarray | None) -> bool:
+        """``continue_fits``, and the last fit's data are the first rows of ``demos`` (Algorithm 4 adds to ``D``;
+        :meth:`MHGP.prefix_mismatch`), unthinned; otherwise (other data, ``max_points``) the fit starts afresh."""
+        p = self.params
+        if not p.get("continue_fits", False) or self.model is None or p.get("max_points") is not None:
             return False
-        n = prev.num_transitions
-        return (self.params.get("max_points") is None and demos.num_transitions >= n
-                and np.array_equal(demos.states[:n], prev.states) and np.array_equal(demos.actions[:n], prev.actions)
-                and np.array_equal(demos.episode[:n], prev.episode))
+        return self.model.prefix_mismatch(demos.states, demos.actions, groups) is None
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
         if not self.params["inject"]:

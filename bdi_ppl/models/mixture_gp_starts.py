@@ -126,13 +126,11 @@ class MHGPStarts:
         if not same or len(prev.kernel_f) != len(self.kernel_f):
             raise ValueError("init_from must have the same num_components and heteroscedastic as this model; got "
                              f"{prev.num_components} and {prev.heteroscedastic}")
+        reason = prev.prefix_mismatch(self._S.numpy(), self._A.numpy(),
+                                      None if self._groups is None else self._groups.numpy())
+        if reason is not None:
+            raise ValueError(reason)
         N0, N = prev._S.shape[0], self._S.shape[0]
-        if N0 > N or not (torch.equal(prev._S, self._S[:N0]) and torch.equal(prev._A, self._A[:N0])):
-            raise ValueError(f"init_from's {N0} training rows must be the first rows of S and A (and neither fit "
-                             "may thin them: max_points)")
-        if (prev._groups is None) != (self._groups is None) or (
-                prev._groups is not None and not torch.equal(prev._groups, self._groups[:N0])):
-            raise ValueError("init_from's groups must be the groups of the first rows (both None, or the same labels)")
         with torch.no_grad():
             for mine, theirs in zip(self.kernel_f, prev.kernel_f, strict=True):
                 mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)

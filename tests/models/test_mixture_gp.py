@@ -396,3 +396,11 @@ def test_continued_fit_refuses_a_model_that_is_not_its_prefix():
         MHGP(num_components=2, max_iter=2).fit(S, A, init_from=prev)
     with pytest.raises(ValueError, match="fitted MHGP"):
         MHGP(num_components=2, max_iter=2).fit(S, A, groups=E, init_from=MHGP(num_components=2))
+    # the predicate GPMethod asks before fitting: the same answers, without raising
+    assert prev.prefix_mismatch(S, A, E) is None
+    assert "first rows of S and A" in prev.prefix_mismatch(S[1:], A[1:], E[1:])
+    assert "first rows of S and A" in prev.prefix_mismatch(S[:, :1], A, E)  # another state dimension
+    assert "groups" in prev.prefix_mismatch(S, A)
+    shifted = E.copy()
+    shifted[0] = E.max() + 1  # the first row in a group of its own
+    assert "groups" in prev.prefix_mismatch(S, A, shifted)
