@@ -66,7 +66,7 @@ def _rbf_spec(kernel, what: str) -> tuple[np.ndarray, float | None]:
     scale = None
     k = kernel
     if isinstance(k, gpytorch.kernels.ScaleKernel):
-        scale = float(k.outputscale)
+        scale = float(k.outputscale.detach())
         k = k.base_kernel
     if not isinstance(k, gpytorch.kernels.RBFKernel) or k.active_dims is not None or getattr(
             kernel, "active_dims", None) is not None:
