@@ -92,6 +92,7 @@ from __future__ import annotations
 
 import arviz as az
 import numpy as np
+from scipy.special import logsumexp
 
 import bdi_ppl
 from bdi_ppl.inference.arviz_common import chain_rngs, check_draws, check_points, dataset, varying_var_names
@@ -215,9 +216,7 @@ def _mixture_loglik(A: np.ndarray, pi: np.ndarray, f: np.ndarray, g: np.ndarray,
     if groups is not None:
         comp = group_sum(comp, groups, int(groups.max()) + 1)  # [K, M, G]
     with np.errstate(divide="ignore"):
-        logits = np.log(pi)[:, :, None] + comp  # [K, M, N] (one component at a time: no [K, M, N, D] temporaries)
-    mx = logits.max(1, keepdims=True)
-    return (mx + np.log(np.exp(logits - mx).sum(1, keepdims=True)))[:, 0]
+        return logsumexp(np.log(pi)[:, :, None] + comp, axis=1)  # over m of [K, M, N]: no [K, M, N, D] temporaries
 
 
 def _check_settings(points, max_prior_points, Q: int) -> np.ndarray | None:

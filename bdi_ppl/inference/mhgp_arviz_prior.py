@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from bdi_ppl.inference.mhgp_terms import JITTER
+from bdi_ppl.models.mixture_gp_init import first_rows
 
 __all__ = ["DEFAULT_MAX_PRIOR_POINTS", "prior_indices", "prior_cholesky", "sample_categorical", "sample_assignments",
            "first_rows", "sample_prior"]
@@ -75,13 +76,6 @@ def sample_categorical(rng: np.random.Generator, probs: np.ndarray, shape: tuple
     cum = np.cumsum(probs, -1)
     u = rng.uniform(size=shape + (1,))
     return np.minimum((u > cum).sum(-1), probs.shape[-1] - 1)
-
-
-def first_rows(groups: np.ndarray) -> np.ndarray:
-    """``[G]`` the first row of each group of ``groups [N]`` (labels ``0 … G − 1``)."""
-    first = np.full(int(groups.max()) + 1, groups.size)
-    np.minimum.at(first, groups, np.arange(groups.size))
-    return first
 
 
 def sample_assignments(rng: np.random.Generator, probs: np.ndarray, shape: tuple[int, int],

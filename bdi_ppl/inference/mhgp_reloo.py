@@ -40,6 +40,9 @@ import copy
 import arviz as az
 import numpy as np
 import xarray as xr
+from scipy.special import logsumexp
+
+from bdi_ppl.inference.mhgp_arviz import model_groups
 
 __all__ = ["MHGPSamplingWrapper", "heldout_loglik"]
 
@@ -53,9 +56,7 @@ def heldout_loglik(model, S: np.ndarray, A: np.ndarray, pi: np.ndarray, grouped:
     if grouped:
         comp = comp.sum(-1, keepdims=True)  # [M, 1]
     with np.errstate(divide="ignore"):
-        logits = np.log(pi)[:, :, None] + comp[None]  # [K, M, P or 1]
-    mx = logits.max(1, keepdims=True)
-    out = (mx + np.log(np.exp(logits - mx).sum(1, keepdims=True)))[:, 0]
+        out = logsumexp(np.log(pi)[:, :, None] + comp[None], axis=1)  # over m of [K, M, P or 1]
     return out[:, 0] if grouped else out
 
 
@@ -78,7 +79,8 @@ class MHGPSamplingWrapper(az.SamplingWrapper):
         super().__init__(model, idata_orig=idata_orig)
         self.num_samples, self.chains, self.seed = num_samples, chains, seed
         self._S, self._A = model._S.numpy().copy(), model._A.numpy().copy()
-        self._groups = None if model._groups is None else model._groups.numpy().copy()
+        self._groups = model_groups(model)
+        self._refits: dict[int, object] = {}  # id of a refit's record -> the refit (for its held-out predictive)
 
     def sel_observations(self, idx):
         """``((S, A, groups) without observation idx, (S, A) of it)``; ``idx``: a point, or a group."""
@@ -97,17 +99,21 @@ class MHGPSamplingWrapper(az.SamplingWrapper):
         return copy.deepcopy(self.model).fit(S, A, groups=groups)
 
     def get_inference_data(self, fitted_model):
-        """The refit's record (``store_f=False``); the refit itself rides along for the held-out predictive."""
+        """The refit's record (``store_f=False``), remembered with the refit itself for its held-out predictive
+        (:meth:`log_likelihood__i` takes it back by the record it is given)."""
         idata = fitted_model.to_inference_data(num_samples=self.num_samples, chains=self.chains, seed=self.seed,
                                                store_f=False)
-        self._refit = fitted_model
+        self._refits[id(idata)] = fitted_model
         return idata
 
     def log_likelihood__i(self, excluded_obs, idata__i):
         """Per draw of the refit's ``π``: the left-out observation's log predictive density (module docstring)."""
+        refit = self._refits.pop(id(idata__i), None)
+        if refit is None:
+            raise ValueError("idata__i must be a record made by this wrapper's get_inference_data (each is used once)")
         S, A = excluded_obs
         pi = idata__i.posterior["pi"].values  # [C, K, M]
         C, K, M = pi.shape
-        ll = heldout_loglik(self._refit, S, A, pi.reshape(C * K, M), grouped=self._groups is not None)
+        ll = heldout_loglik(refit, S, A, pi.reshape(C * K, M), grouped=self._groups is not None)
         ll = ll if ll.ndim == 1 else ll[:, 0]
         return xr.DataArray(ll.reshape(C, K), dims=("chain", "draw"))

@@ -407,25 +407,6 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             t = self._posterior_tensors(full_cov)
         return MHGPPosterior.from_tensors(t)
 
-    def prefix_mismatch(self, S, A, groups=None) -> str | None:
-        """Why this fit cannot start a fit on ``(S, A, groups)`` (``fit(..., init_from=self)``, Algorithm 4's next
-        iteration), or ``None`` when it can: its training rows (and groups, relabelled as :meth:`setup` does) are
-        the first rows of ``S`` and ``A``. The one check :class:`~bdi_ppl.methods.GPMethod` (before fitting) and
-        :meth:`continue_from` (after ``setup``) both use."""
-        self._check_fitted()
-        S, A = np.asarray(S, dtype=np.float64), np.asarray(A, dtype=np.float64)
-        S, A = S.reshape(S.shape[0], -1), A.reshape(A.shape[0], -1)
-        N0, N = self._S.shape[0], S.shape[0]
-        same = N0 <= N and S.shape[1] == self._S.shape[1] and A.shape[1] == self._A.shape[1]
-        if not (same and torch.equal(self._S, torch.as_tensor(S[:N0]))
-                and torch.equal(self._A, torch.as_tensor(A[:N0]))):
-            return (f"init_from's {N0} training rows must be the first rows of S and A (and neither fit may thin "
-                    "them: max_points)")
-        g = None if groups is None else torch.as_tensor(_as_groups(np.asarray(groups), N)[:N0])
-        if (self._groups is None) != (g is None) or (g is not None and not torch.equal(self._groups, g)):
-            return "init_from's groups must be the groups of the first rows (both None, or the same labels)"
-        return None
-
     def fit(self, S: np.ndarray, A: np.ndarray, seed: int | None = None,
             groups: np.ndarray | None = None, init_from: MHGP | None = None) -> MHGP:
         """Algorithm 4's inner loops: closed-form sweeps to convergence (E-step), then ``m_steps``

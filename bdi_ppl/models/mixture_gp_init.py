@@ -89,6 +89,14 @@ def as_groups(groups, n_expected: int) -> np.ndarray:
     return order[inverse].astype(np.int64)
 
 
+def first_rows(groups: np.ndarray) -> np.ndarray:
+    """``[G]`` the first row of each group of ``groups [N]`` (labels ``0 … G − 1``, as :func:`as_groups` makes
+    them): the row whose responsibilities are the group's."""
+    first = np.full(int(groups.max()) + 1, groups.size)
+    np.minimum.at(first, groups, np.arange(groups.size))
+    return first
+
+
 def _kmeans(X: np.ndarray, M: int, rng: np.random.Generator) -> np.ndarray:
     """k-means++ then 10 Lloyd steps on z-scored rows of ``X``; the labels ``[len(X)]``."""
     X = (X - X.mean(0)) / np.maximum(X.std(0), 1e-12)

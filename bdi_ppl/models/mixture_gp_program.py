@@ -14,6 +14,7 @@ import torch
 
 from bdi_ppl.inference.mhgp_terms import stick_weights
 from bdi_ppl.models.mixture_gp_algebra import _DT, _local
+from bdi_ppl.models.mixture_gp_init import first_rows
 
 __all__ = ["MHGPProgram"]
 
@@ -92,5 +93,4 @@ class MHGPProgram:
 
     def _group_rows(self) -> torch.Tensor:
         """``[G]`` the first row of each group (its responsibilities are the group's)."""
-        G, N = self.num_groups, self._groups.numel()
-        return torch.full((G,), N, dtype=torch.long).scatter_reduce(0, self._groups, torch.arange(N), "amin")
+        return torch.as_tensor(first_rows(self._groups.numpy()))

@@ -1,5 +1,6 @@
 """Where :class:`~bdi_ppl.models.MHGP`'s EM starts: the *warm* start from a uni-modal fit, and the *continued*
-start from an earlier fit on the first rows of the data (:meth:`MHGPStarts.continue_from`).
+start from an earlier fit on the first rows of the data (:meth:`MHGPStarts.continue_from`, and
+:meth:`MHGPStarts.prefix_mismatch`, the check of whether a fit can continue another).
 
 :class:`MHGPStarts` is a mixin of :class:`~bdi_ppl.models.MHGP`. :meth:`MHGPStarts.warm_init` is the
 ``init`` of a ``warm<k>`` start in :func:`bdi_ppl.inference.mhgp_em.starts` (``warm_start=True`` or
@@ -22,13 +23,14 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 from pyro.nn.module import PyroParam
 from torch.distributions import constraints
 
 from bdi_ppl.inference.mhgp_em import mark_parameters
 from bdi_ppl.models.mixture_gp_algebra import _DT
-from bdi_ppl.models.mixture_gp_init import evenly_spaced
+from bdi_ppl.models.mixture_gp_init import as_groups, evenly_spaced
 
 __all__ = ["MHGPStarts"]
 
@@ -107,6 +109,25 @@ class MHGPStarts:
                                                   constraints.real if name == "mu0" else constraints.positive))
         self._init_factors(self.seed if seed is None else seed)
         mark_parameters(self)
+
+    def prefix_mismatch(self, S, A, groups=None) -> str | None:
+        """Why this fit cannot start a fit on ``(S, A, groups)`` (``fit(..., init_from=self)``, Algorithm 4's next
+        iteration), or ``None`` when it can: its training rows (and groups, relabelled as :meth:`setup` does) are
+        the first rows of ``S`` and ``A``. The one check :class:`~bdi_ppl.methods.GPMethod` (before fitting) and
+        :meth:`continue_from` (after ``setup``) both use."""
+        self._check_fitted()
+        S, A = np.asarray(S, dtype=np.float64), np.asarray(A, dtype=np.float64)
+        S, A = S.reshape(S.shape[0], -1), A.reshape(A.shape[0], -1)
+        N0, N = self._S.shape[0], S.shape[0]
+        same = N0 <= N and S.shape[1] == self._S.shape[1] and A.shape[1] == self._A.shape[1]
+        if not (same and torch.equal(self._S, torch.as_tensor(S[:N0]))
+                and torch.equal(self._A, torch.as_tensor(A[:N0]))):
+            return (f"init_from's {N0} training rows must be the first rows of S and A (and neither fit may thin "
+                    "them: max_points)")
+        g = None if groups is None else torch.as_tensor(as_groups(np.asarray(groups), N)[:N0])
+        if (self._groups is None) != (g is None) or (g is not None and not torch.equal(self._groups, g)):
+            return "init_from's groups must be the groups of the first rows (both None, or the same labels)"
+        return None
 
     def continue_from(self, prev) -> None:
         """The *continued* start (``MHGP.fit(init_from=prev)``): ``prev`` is a fitted MHGP whose data are the first

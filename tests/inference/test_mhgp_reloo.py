@@ -3,6 +3,7 @@ refits, and scores the left-out actions by the refit's predictive (4.31, 4.32)."
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import arviz as az
@@ -64,3 +65,23 @@ def test_exact_loo_of_every_group_is_below_the_in_sample_density(grouped):
         in_sample = np.log(np.mean(np.exp(ll - ll.max()))) + ll.max()
         assert np.isfinite(loo.loo_i.values[e]) and loo.loo_i.values[e] < in_sample, e
     assert loo.elpd_loo == pytest.approx(loo.loo_i.values.sum())
+
+
+def test_each_record_is_scored_by_its_own_refit(grouped):
+    """Two refits' records used out of order are each scored by the refit that made them; a record the wrapper
+    did not make (or one used twice) is refused, named."""
+    S, A, groups, m = grouped
+    w = MHGPSamplingWrapper(m, num_samples=5, chains=2)
+    kept, out = {}, {}
+    for e in (1, 3):
+        kept[e], out[e] = w.sel_observations(e)
+    idata = {e: w.get_inference_data(w.sample(kept[e])) for e in (1, 3)}
+    refit3 = copy.deepcopy(m).fit(*kept[3][:2], groups=kept[3][2])
+    pi3 = idata[3].posterior["pi"].values.reshape(-1, 2)
+    ll3 = w.log_likelihood__i(out[3], idata[3])  # the later refit's record first
+    np.testing.assert_allclose(ll3.values.ravel(), heldout_loglik(refit3, *out[3], pi3, grouped=True), rtol=1e-8)
+    assert np.isfinite(w.log_likelihood__i(out[1], idata[1]).values).all()
+    with pytest.raises(ValueError, match="idata__i must be a record made by this wrapper"):
+        w.log_likelihood__i(out[1], idata[1])
+    with pytest.raises(ValueError, match="idata__i must be a record made by this wrapper"):
+        w.log_likelihood__i(out[1], m.to_inference_data(num_samples=5, chains=2, store_f=False))
