@@ -120,12 +120,11 @@ class MHGPStarts:
         S, A = S.reshape(S.shape[0], -1), A.reshape(A.shape[0], -1)
         N0, N = self._S.shape[0], S.shape[0]
         same = N0 <= N and S.shape[1] == self._S.shape[1] and A.shape[1] == self._A.shape[1]
-        if not (same and torch.equal(self._S, torch.as_tensor(S[:N0]))
-                and torch.equal(self._A, torch.as_tensor(A[:N0]))):
+        if not (same and np.array_equal(self._S.numpy(), S[:N0]) and np.array_equal(self._A.numpy(), A[:N0])):
             return (f"init_from's {N0} training rows must be the first rows of S and A (and neither fit may thin "
                     "them: max_points)")
-        g = None if groups is None else torch.as_tensor(as_groups(np.asarray(groups), N)[:N0])
-        if (self._groups is None) != (g is None) or (g is not None and not torch.equal(self._groups, g)):
+        g = None if groups is None else as_groups(np.asarray(groups), N)[:N0]
+        if (self._groups is None) != (g is None) or (g is not None and not np.array_equal(self._groups.numpy(), g)):
             return "init_from's groups must be the groups of the first rows (both None, or the same labels)"
         return None
 
