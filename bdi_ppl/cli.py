@@ -45,30 +45,63 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from bdi_ppl.executors import default_workers
-    from bdi_ppl.study import execute_plan, plan_study, summarise
+    from bdi_ppl.study import execute_plans, plan_study, summarise
 
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be at least 1; got {workers}")
     if args.backend == "ray" and importlib.util.find_spec("ray") is None:
         raise UserError("--backend ray needs Ray: pip install 'bdi_ppl[ray]'")
-    plan = _user_errors(plan_study, args.config, out=args.out, methods=args.methods, seeds=args.seeds,
-                        quick=args.quick, overrides=args.set)
-    print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, "
-          f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}", file=sys.stderr)
+    if args.out is not None and (len(args.config) > 1 or args.out_dir is not None):
+        raise UserError("--out names one run folder: give one config, or --out-dir for several")
+    plans = []
+    for config in args.config:
+        out = args.out
+        try:
+            if args.out_dir is not None:  # DIR/<config name>, as the default runs/<config name>
+                out = Path(args.out_dir) / (_user_errors(_config_name, config, args.quick)
+                                            + ("-quick" if args.quick else ""))
+            plans.append(_user_errors(plan_study, config, out=out, methods=args.methods, seeds=args.seeds,
+                                      quick=args.quick, overrides=args.set))
+        except UserError as e:
+            if len(args.config) == 1:
+                raise
+            raise UserError(f"{config}: {e}") from e
+    _user_errors(_distinct_folders, plans)
+    where = f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}"
+    for plan in plans:
+        print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, {where}"
+              + (" (one pool for all the configs)" if len(plans) > 1 else ""), file=sys.stderr)
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` is handled like Ctrl-C: finished pairs kept, markers cleared
     try:
-        failures = execute_plan(plan, workers=workers, backend=args.backend, address=args.address)
+        failures = execute_plans(plans, workers=workers, backend=args.backend, address=args.address)
     except KeyboardInterrupt:
-        print(f"bdi-ppl: interrupted; finished pairs are kept in {plan.folder}, rerun to resume", file=sys.stderr)
+        folders = ", ".join(str(p.folder) for p in plans)
+        print(f"bdi-ppl: interrupted; finished pairs are kept in {folders}, rerun to resume", file=sys.stderr)
         return 130
-    summarise(plan, failures)
-    if failures:
-        print(f"bdi-ppl: {len(failures)} pair(s) failed; `bdi-ppl status {plan.folder}` shows their tracebacks",
-              file=sys.stderr)
-        return 1
-    return 0
+    for plan, failed in zip(plans, failures, strict=True):
+        summarise(plan, failed)
+        if failed:
+            print(f"bdi-ppl: {len(failed)} pair(s) failed; `bdi-ppl status {plan.folder}` shows their tracebacks",
+                  file=sys.stderr)
+    return 1 if any(failures) else 0
+
+
+def _config_name(config, quick: bool) -> str:
+    """The ``name`` of a study config (its default run folder's name)."""
+    from bdi_ppl.config import load_config
+
+    return load_config(config, quick=quick)["name"]
+
+
+def _distinct_folders(plans) -> None:
+    folders = [p.folder.resolve() for p in plans]
+    dup = sorted({str(f) for f in folders if folders.count(f) > 1})
+    if dup:
+        raise ValueError(f"config: two configs write the same run folder {dup}; give them different names")
 
 
 def _interrupt(signum, frame) -> None:
@@ -225,11 +258,14 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--full", action="store_true", help="larger episode counts (slower)")
     d.set_defaults(func=_demo)
 
-    r = sub.add_parser("run", help="run a study config (TOML) into a run folder; resumes if interrupted")
-    r.add_argument("config", help="path to a study config, e.g. experiments/ch4_wall_wide.toml")
-    r.add_argument("--out", default=None, help="run folder (default: runs/<config name>)")
-    r.add_argument("--methods", nargs="+", default=None, help="subset of the config's methods")
-    r.add_argument("--seeds", type=int, nargs="+", default=None, help="subset of the config's seeds")
+    r = sub.add_parser("run", help="run study configs (TOML) into run folders; resumes if interrupted")
+    r.add_argument("config", nargs="+",
+                   help="path to a study config, e.g. experiments/ch4_wall_wide.toml; several run as one suite "
+                        "through one worker pool, each into its own folder")
+    r.add_argument("--out", default=None, help="run folder of a single config (default: runs/<config name>)")
+    r.add_argument("--out-dir", default=None, help="parent of the run folders: DIR/<config name> for each config")
+    r.add_argument("--methods", nargs="+", default=None, help="subset of the config's methods (of every config)")
+    r.add_argument("--seeds", type=int, nargs="+", default=None, help="subset of the config's seeds (of every config)")
     r.add_argument("--quick", action="store_true", help="use the config's [quick] overrides")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (TOML literal), e.g. --set loop_config.test_episodes=20")

@@ -3,7 +3,10 @@
 Every pair is independent and seeded by its own seed, so the pairs of a study are embarrassingly
 parallel. A backend runs :func:`execute_pair` and hands its *outcome* back to the driver, which alone
 writes the run folder (:func:`bdi_ppl.run_folder.record_outcome`); an outcome carries the metrics and the
-artifact files as bytes, so Ray workers need no shared file system.
+artifact files as bytes, so Ray workers need no shared file system. A backend is not tied to one run folder:
+each submitted :data:`Job` names its own, so the pairs of several studies can share one pool
+(:func:`bdi_ppl.study.execute_plans`, ``bdi-ppl run A.toml B.toml …``) and no core idles while one study's last
+pairs finish.
 
 Each pair runs single-threaded (torch intra-op threads and every BLAS/OpenMP pool limited to one), in
 every backend, so a pair's numbers do not depend on the backend, the number of workers or the order.
@@ -34,12 +37,14 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-__all__ = ["BACKENDS", "execute_pair", "single_threaded", "make_backend", "run_pairs", "default_workers"]
+__all__ = ["BACKENDS", "Job", "execute_pair", "single_threaded", "make_backend", "run_pairs", "default_workers"]
 
 BACKENDS = ("process", "ray")
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 Pair = tuple[dict[str, Any], int]  # (run, seed)
+#: one pair to run: (its run folder, the study config, the run, the seed)
+Job = tuple[Path, dict[str, Any], dict[str, Any], int]
 Outcome = dict[str, Any]
 
 
@@ -97,19 +102,28 @@ def _failed(run: dict[str, Any], seed: int, backend: str, message: str) -> Outco
             "worker": {"host": None, "pid": None, "backend": backend}}
 
 
+class _Done:
+    """The handle of a pair that already ran (in this process): its outcome (hashable by identity)."""
+
+    __slots__ = ("outcome",)
+
+    def __init__(self, outcome: Outcome) -> None:
+        self.outcome = outcome
+
+
 class InProcess:
     """Pairs one after another in this process (``workers=1``)."""
 
     name = "inprocess"
 
-    def __init__(self, folder: Path) -> None:
-        self.folder, self.capacity = folder, 1
+    def __init__(self) -> None:
+        self.capacity = 1
 
-    def submit(self, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> Any:
-        return execute_pair(cfg, run, seed, str(self.folder), self.name)
+    def submit(self, folder: Path, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> _Done:
+        return _Done(execute_pair(cfg, run, seed, str(folder), self.name))
 
-    def wait(self, handles: Iterable[Any]) -> list[tuple[Any, Outcome]]:
-        return [(h, h) for h in handles]
+    def wait(self, handles: Iterable[_Done]) -> list[tuple[_Done, Outcome]]:
+        return [(h, h.outcome) for h in handles]
 
     def close(self, cancel: bool = False) -> None:
         pass
@@ -131,10 +145,10 @@ class ProcessPool:
 
     name = "process"
 
-    def __init__(self, folder: Path, workers: int) -> None:
+    def __init__(self, workers: int) -> None:
         import multiprocessing as mp
 
-        self.folder, self.capacity = folder, workers
+        self.capacity = workers
         self._mp = mp.get_context("spawn")
         self._pool = self._new_pool()
         self._pairs: dict[Future, Pair] = {}
@@ -143,9 +157,9 @@ class ProcessPool:
         with _child_env():
             return ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._mp, initializer=_init_worker)
 
-    def submit(self, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> Future:
+    def submit(self, folder: Path, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> Future:
         with _child_env():  # workers are spawned lazily, on submit
-            fut = self._pool.submit(execute_pair, cfg, run, seed, str(self.folder), self.name)
+            fut = self._pool.submit(execute_pair, cfg, run, seed, str(folder), self.name)
         self._pairs[fut] = (run, seed)
         return fut
 
@@ -178,12 +192,12 @@ class Ray:
 
     name = "ray"
 
-    def __init__(self, folder: Path, workers: int | None, address: str | None) -> None:
+    def __init__(self, workers: int | None, address: str | None) -> None:
         try:
             import ray
         except ImportError as e:
             raise ValueError("backend 'ray' needs Ray: pip install 'bdi_ppl[ray]'") from e
-        self.folder, self._ray = folder, ray
+        self._ray = ray
         self._owns = not ray.is_initialized()
         if self._owns:
             kw: dict[str, Any] = {"address": address} if address else {"num_cpus": workers}
@@ -193,10 +207,10 @@ class Ray:
         self._task = ray.remote(num_cpus=1, max_retries=0)(execute_pair)
         self._pairs: dict[Any, Pair] = {}
 
-    def submit(self, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> Any:
+    def submit(self, folder: Path, cfg: dict[str, Any], run: dict[str, Any], seed: int) -> Any:
         from bdi_ppl.run_folder import mark_running
 
-        mark_running(self.folder, run["label"], seed, os.getpid(), backend=self.name)
+        mark_running(folder, run["label"], seed, os.getpid(), backend=self.name)
         ref = self._task.remote(cfg, run, seed, None, self.name)
         self._pairs[ref] = (run, seed)
         return ref
@@ -236,32 +250,31 @@ def _child_env() -> Iterator[None]:
                 os.environ[k] = v
 
 
-def make_backend(folder: Path, workers: int, backend: str = "process", address: str | None = None) -> Any:
+def make_backend(workers: int, backend: str = "process", address: str | None = None) -> Any:
     """The backend for ``workers`` and ``backend`` (``workers == 1`` with ``"process"``: in this process)."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive int; got {workers!r}")
     if backend == "ray":
-        return Ray(folder, workers, address)
-    return InProcess(folder) if workers == 1 else ProcessPool(folder, workers)
+        return Ray(workers, address)
+    return InProcess() if workers == 1 else ProcessPool(workers)
 
 
-def run_pairs(backend: Any, cfg: dict[str, Any], todo: list[Pair], on_outcome: Callable[[Outcome], None]) -> None:
-    """Run ``todo`` on ``backend`` with at most ``backend.capacity`` pairs in flight, calling
-    ``on_outcome`` in the driver as each finishes. On Ctrl-C the running pairs are cancelled (their
-    results are lost; finished ones were already recorded) and ``KeyboardInterrupt`` propagates."""
-    queue = list(todo)
-    inflight: list[Any] = []
+def run_pairs(backend: Any, jobs: list[Job], on_outcome: Callable[[Job, Outcome], None]) -> None:
+    """Run ``jobs`` (in order; they may belong to several run folders) on ``backend`` with at most
+    ``backend.capacity`` pairs in flight, calling ``on_outcome(job, outcome)`` in the driver as each finishes.
+    On Ctrl-C the running pairs are cancelled (their results are lost; finished ones were already recorded)
+    and ``KeyboardInterrupt`` propagates."""
+    queue = list(jobs)
+    inflight: dict[Any, Job] = {}
     try:
         while queue or inflight:
             while queue and len(inflight) < backend.capacity:
-                run, seed = queue.pop(0)
-                handle = backend.submit(cfg, run, seed)
-                inflight.append(handle)
-            for handle, outcome in backend.wait(inflight):
-                inflight.remove(handle)
-                on_outcome(outcome)
+                job = queue.pop(0)
+                inflight[backend.submit(*job)] = job
+            for handle, outcome in backend.wait(list(inflight)):
+                on_outcome(inflight.pop(handle), outcome)
     except BaseException:
         backend.close(cancel=True)
         raise

@@ -29,8 +29,8 @@ from bdi_ppl.config import load_config, run_sections
 from bdi_ppl.methods import ADDED_LATER, get_method
 from bdi_ppl.run_folder import clear_marker, record_outcome, result_path, write_json
 
-__all__ = ["run_study", "plan_study", "execute_plan", "summarise", "StudyPlan", "run_one", "result_path",
-           "load_results"]
+__all__ = ["run_study", "plan_study", "execute_plan", "execute_plans", "summarise", "StudyPlan", "run_one",
+           "result_path", "load_results"]
 
 
 def _git_commit() -> str | None:
@@ -184,35 +184,57 @@ def execute_plan(plan: StudyPlan, *, workers: int = 1, backend: str = "process",
                  progress: bool = True) -> list[dict[str, Any]]:
     """Run the plan's pairs on a backend (:mod:`bdi_ppl.executors`), recording each outcome as it
     arrives; returns the failed outcomes. Ctrl-C leaves finished results in place (rerun to resume)."""
+    return execute_plans([plan], workers=workers, backend=backend, address=address, progress=progress)[0]
+
+
+def execute_plans(plans: Sequence[StudyPlan], *, workers: int = 1, backend: str = "process",
+                  address: str | None = None, progress: bool = True) -> list[list[dict[str, Any]]]:
+    """Run the pairs of several studies through **one** backend (a suite: ``bdi-ppl run A.toml B.toml …``),
+    in plan order, each outcome recorded in its own run folder as it arrives, so every core stays busy
+    until the last pair of the last study; returns each plan's failed outcomes. A pair's numbers do not
+    depend on which studies share the pool (each pair is seeded by its own seed and runs single-threaded).
+    Ctrl-C leaves finished results in place (rerun to resume).
+
+    :raises ValueError: two plans write the same run folder."""
     from bdi_ppl.executors import make_backend, run_pairs
 
-    failures: list[dict[str, Any]] = []
-    if not plan.todo:
+    folders = [p.folder.resolve() for p in plans]
+    if len(set(folders)) != len(folders):
+        raise ValueError(f"plans must write distinct run folders; got {[str(p.folder) for p in plans]}")
+    failures: list[list[dict[str, Any]]] = [[] for _ in plans]
+    jobs = [(plan.folder, plan.cfg, run, seed) for plan in plans for run, seed in plan.todo]
+    if not jobs:
         return failures
-    runner = make_backend(plan.folder, workers, backend, address)
-    write_json(plan.folder / "runner.json", {"backend": runner.name, "workers": runner.capacity,
-                                             "address": address, "started": time.time(), "pid": os.getpid(),
-                                             "pairs": len(plan.todo),
-                                             "todo": [[run["label"], seed] for run, seed in plan.todo]})
-    bar = tqdm(total=len(plan.todo), desc=plan.cfg["name"], disable=not progress, unit="pair")
+    runner = make_backend(workers, backend, address)
+    for plan in plans:
+        write_json(plan.folder / "runner.json", {"backend": runner.name, "workers": runner.capacity,
+                                                 "address": address, "started": time.time(), "pid": os.getpid(),
+                                                 "pairs": len(plan.todo),
+                                                 "todo": [[run["label"], seed] for run, seed in plan.todo]})
+    index = {plan.folder: k for k, plan in enumerate(plans)}
+    desc = plans[0].cfg["name"] if len(plans) == 1 else f"{len(plans)} studies"
+    bar = tqdm(total=len(jobs), desc=desc, disable=not progress, unit="pair")
 
-    def on_outcome(outcome: dict[str, Any]) -> None:
-        record_outcome(plan.folder, outcome)
+    def on_outcome(job, outcome: dict[str, Any]) -> None:
+        folder = job[0]
+        record_outcome(folder, outcome)
+        name = "" if len(plans) == 1 else f"{plans[index[folder]].cfg['name']}: "
         if not outcome["ok"]:
-            failures.append(outcome)
-            tqdm.write(f"failed: {outcome['label']} seed {outcome['seed']}: "
+            failures[index[folder]].append(outcome)
+            tqdm.write(f"failed: {name}{outcome['label']} seed {outcome['seed']}: "
                        f"{outcome['traceback'].strip().splitlines()[-1]}")
-        bar.set_postfix_str(f"{outcome['label']} seed {outcome['seed']}"
-                            + (f", {len(failures)} failed" if failures else ""))
+        n_failed = sum(map(len, failures))
+        bar.set_postfix_str(f"{name}{outcome['label']} seed {outcome['seed']}"
+                            + (f", {n_failed} failed" if n_failed else ""))
         bar.update()
 
     try:
-        run_pairs(runner, plan.cfg, plan.todo, on_outcome)
+        run_pairs(runner, jobs, on_outcome)
     finally:
         bar.close()
-        for run, seed in plan.todo:  # pairs cut short by Ctrl-C are not running any more
-            if not result_path(plan.folder, run["label"], seed).exists():
-                clear_marker(plan.folder, run["label"], seed)
+        for folder, _, run, seed in jobs:  # pairs cut short by Ctrl-C are not running any more
+            if not result_path(folder, run["label"], seed).exists():
+                clear_marker(folder, run["label"], seed)
     return failures
 
 

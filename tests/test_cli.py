@@ -36,13 +36,15 @@ def _cli(*args, cwd=None):
     (["run", "{cfg}", "--set", "nonsense=1"], "config has unknown keys ['nonsense']"),
     (["run", "{bad}"], "malformed TOML"),
     (["run", "{cfg}", "--workers", "0"], "--workers must be at least 1"),
+    (["run", "{cfg}", "{bad}"], "--out names one run folder: give one config, or --out-dir for several"),
     (["status", "{tmp}"], "is not a run folder"),
     (["figures", "{tmp}"], "is not a run folder"),
     (["bench", "no_such_benchmark"], "no benchmark named 'no_such_benchmark'"),
     (["sbc", "--draws", "98", "--out", "{tmp}/o"], "draws + 1 must be divisible by bins = 10"),
     (["sbc", "--replications", "0", "--out", "{tmp}/o"], "replications must be an integer ≥ 1"),
     (["diagnose", "--n", "12", "--groups", "3", "--out", "{tmp}/o"], "num_groups must be an even integer"),
-], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "status-not-a-run",
+], ids=["missing-config", "unknown-method", "unknown-key", "malformed-toml", "zero-workers", "two-configs-one-out",
+        "status-not-a-run",
         "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications",
         "diagnose-odd-groups"])
 def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):

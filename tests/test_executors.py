@@ -202,9 +202,9 @@ def test_status_reports_running_pairs_by_whom_and_an_eta(config, clean, tmp_path
 
 def test_bad_backend_arguments_are_named(tmp_path):
     with pytest.raises(ValueError, match="backend must be one of"):
-        make_backend(tmp_path, 2, "threads")
+        make_backend(2, "threads")
     with pytest.raises(ValueError, match="workers must be a positive int"):
-        make_backend(tmp_path, 0)
+        make_backend(0)
 
 
 def test_status_eta_counts_only_the_pairs_the_current_run_was_asked_for(config, clean, tmp_path):
@@ -243,3 +243,42 @@ def test_status_eta_of_a_method_with_no_finished_pair_is_a_lower_bound(config, c
     assert st.eta_unknown == ["HG-DAgger"]
     assert st.eta_seconds == pytest.approx(3 * dagger, rel=0.05, abs=0.5)  # 2 pending + 1 running, at DAgger's mean
     assert "ETA at least" in st.format() and "no finished pair of HG-DAgger" in st.format()
+
+
+def test_a_suite_shares_one_pool_and_each_study_gets_its_own_numbers(config, clean, tmp_path):
+    """``bdi-ppl run A.toml B.toml --out-dir D``: every pair of both studies through one two-worker pool, each
+    study in ``D/<name>``, each pair's numbers those of the study run alone."""
+    from bdi_ppl.cli import main
+
+    other = tmp_path / "tiny_b.toml"
+    other.write_text(CONFIG.replace('name = "tiny"', 'name = "tiny_b"').replace("seeds = [0, 1, 2]", "seeds = [0, 1]"))
+    assert main(["run", str(config), str(other), "--out-dir", str(tmp_path / "suite"), "--workers", "2"]) == 0
+    a, b = tmp_path / "suite" / "tiny", tmp_path / "suite" / "tiny_b"
+    _assert_same_folder(clean, a)
+    pids = set()
+    for folder, seeds in ((a, (0, 1, 2)), (b, (0, 1))):
+        for label in ("DAgger", "HG-DAgger"):
+            for s in seeds:
+                r = json.loads(result_path(folder, label, s).read_text())
+                assert _numbers(r) == _numbers(json.loads(result_path(clean, label, s).read_text())), (folder, s)
+                pids.add(r["worker"]["pid"])
+        assert json.loads((folder / "runner.json").read_text())["pairs"] == 2 * len(seeds)
+        assert study_status(folder).pending == []
+    assert len(pids) == 2 and os.getpid() not in pids  # one pool of two workers served both studies
+
+
+def test_a_suite_names_the_config_at_fault(config, tmp_path, capsys):
+    from bdi_ppl.cli import main
+
+    other = tmp_path / "tiny_c.toml"
+    other.write_text(CONFIG.replace('name = "tiny"', 'name = "tiny_c"').replace("HG-DAgger", "EnsembleDAgger"))
+    out = tmp_path / "suite"
+    with pytest.raises(SystemExit) as e:
+        main(["run", str(config), str(other), "--out-dir", str(out), "--methods", "HG-DAgger"])
+    assert e.value.code == 2
+    assert f"{other}: methods: 'HG-DAgger' is not in the config" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # the same config twice would write one folder twice
+        main(["run", str(config), str(config), "--out-dir", str(out)])
+    assert e.value.code == 2
+    assert "two configs write the same run folder" in capsys.readouterr().err
+    assert not list(out.glob("*/results/*/*.json"))
