@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -55,7 +56,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an MHGP keyword")
     ap.add_argument("--ls-prior", type=float, default=0.0,
                     help="if > 0: a LogNormal(log(value), 1) prior (cm) on every f lengthscale through PyroSample")
-    ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--json", type=Path,
+                    help="write the rows here, after every fit; rerunning the same command resumes from it")
     ap.add_argument("--method", default="MHGP-BDI", help="whose demonstrations (a run label)")
     ap.add_argument("--fit-model", default=None, help="the GP method whose registry settings fit (default --method)")
     ap.add_argument("--iterations", type=int, nargs="+", default=None, help="only these iterations' demonstrations")
@@ -68,6 +70,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--trace", action="store_true",
                     help="per fit, roll one test episode: selected-component runs, farthest distance from the data")
     ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
     if args.task is not None:
         task = args.task
@@ -92,8 +95,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
         kw["max_points"] = args.max_points or None
     kw.update(parse_overrides(args.set))
     groups = fit_groups(kw.pop("assignments", "transition"), demos)
-    rows = []
+    rows = _resumed_rows(args.json, argv)
     for s in range(args.fit_seeds):
+        done = [r for r in rows if r["fit_seed"] == s]
+        if done:
+            print(f"fit seed {s}: done in {args.json} (success {done[0]['success']})", flush=True)
+            continue
         t0 = time.perf_counter()
         m = _build(args, kw, s).fit(demos.states, demos.actions, groups=groups)
         fit_s = time.perf_counter() - t0
@@ -118,13 +125,34 @@ def main(argv: list[str] | None = None) -> list[dict]:
             rows[-1]["noise"] = _noise_report(m, task, demos, args.kappa)
         if args.trace:
             _trace(m, env, demos)
+        if args.json is not None:  # a long run never loses a finished fit
+            args.json.write_text(json.dumps({"argv": argv, "rows": rows}, indent=1))
     if args.episodes > 0:
         print(f"mean success {np.mean([r['success'] for r in rows]):.3f} over {len(rows)} fit seeds "
               f"({demos.num_transitions} transitions, task {task}); per seed "
               f"{[round(100 * r['success']) for r in rows]} %")
-    if args.json is not None:
-        args.json.write_text(json.dumps({"argv": argv, "rows": rows}, indent=1))
     return rows
+
+
+def _without_fit_seeds(argv: list[str]) -> list[str]:
+    out, skip = [], False
+    for a in argv:
+        if skip or a == "--fit-seeds":
+            skip = not skip
+            continue
+        out.append(a)
+    return out
+
+
+def _resumed_rows(path: Path | None, argv: list[str]) -> list[dict]:
+    """The rows of an earlier run of the same command (``--json`` written by it; ``--fit-seeds`` may differ:
+    more seeds extend it), or none."""
+    if path is None or not path.exists():
+        return []
+    record = json.loads(path.read_text())
+    if _without_fit_seeds(record.get("argv") or []) != _without_fit_seeds(argv):
+        raise SystemExit(f"--json {path} holds another command's rows ({record.get('argv')}); use another path")
+    return sorted(record["rows"], key=lambda r: r["fit_seed"])
 
 
 def _noise_report(m, task: str, demos, kappa: float | None) -> dict:
