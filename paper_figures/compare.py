@@ -28,6 +28,12 @@ def first_tests(result: dict, n: int = FIRST) -> float | None:
     return float(np.mean(outcomes[:n])) if outcomes else None
 
 
+def _p(a: list[float], b: list[float]) -> str:
+    """A two-sided Welch p-value, or "—" where it is undefined (fewer than two values, or no spread)."""
+    p = welch_p(a, b)
+    return f"{p:.2g}" if np.isfinite(p) else "—"
+
+
 def main(args) -> dict:
     run = RunFolder(args.run_folder)
     thesis = run.cfg.get("thesis", {})
@@ -41,8 +47,8 @@ def main(args) -> dict:
             demo, auto = [r["onpolicy_success"] for r in rs], [r["autonomous_success"] for r in rs]
             expert_only = rs[0]["method"] == "BC"
             if ref and label != ref:
-                pd = "—" if expert_only else f"{welch_p(demo, [r['onpolicy_success'] for r in run.by_label[ref]]):.2g}"
-                pa = f"{welch_p(auto, [r['autonomous_success'] for r in run.by_label[ref]]):.2g}"
+                pd = "—" if expert_only else _p(demo, [r["onpolicy_success"] for r in run.by_label[ref]])
+                pa = _p(auto, [r["autonomous_success"] for r in run.by_label[ref]])
                 p = f"{pd} / {pa}"
             else:
                 p = "—"
@@ -53,15 +59,22 @@ def main(args) -> dict:
                         f"{np.mean([r['interventions'] for r in rs]):.0f} | {p} |")
             data[label] = {"demo": demo, "auto": auto}
     else:
+        # Welch p-values against the proposed method, over the seeds that learned (a learning failure has no
+        # final demonstrations and no test)
+        ref = run.find("MHGP-BDI")
+        ref_ok = [r for r in run.by_label.get(ref, []) if not r["learning_failure"]]
         head = ("| method | demo success % (final, 10 attempts) | task performance % | task performance %, first "
-                f"{FIRST} tests | learning failures |\n|---|---|---|---|---|")
+                f"{FIRST} tests | learning failures | p vs {ref} (demo / task) |\n|---|---|---|---|---|---|")
         for label in run.labels:
             rs = run.by_label[label]
             ok = [r for r in rs if not r["learning_failure"]]
-            rows.append(f"| {label} | {mean_std([r['final_demo_success'] for r in ok])} | "
-                        f"{mean_std([r['test_performance'] for r in ok])} | "
+            demo, task = [r["final_demo_success"] for r in ok], [r["test_performance"] for r in ok]
+            p = "—" if not ref or label == ref else (
+                f"{_p(demo, [r['final_demo_success'] for r in ref_ok])} / "
+                f"{_p(task, [r['test_performance'] for r in ref_ok])}")
+            rows.append(f"| {label} | {mean_std(demo)} | {mean_std(task)} | "
                         f"{mean_std([first_tests(r) for r in ok])} | "
-                        f"{sum(r['learning_failure'] for r in rs)}/{len(rs)} |")
+                        f"{sum(r['learning_failure'] for r in rs)}/{len(rs)} | {p} |")
             data[label] = ok
     table = head + "\n" + "\n".join(rows)
     if "summary" in thesis:

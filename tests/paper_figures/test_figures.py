@@ -72,6 +72,7 @@ def test_compare_table(quick_study, tmp_path, study):
         assert "| DP-OnIL_UCB |" in text and "| 96 |" in text  # the thesis's number beside ours
     else:
         assert "| MHGP-BDI |" in text and "Thesis:" in text and "first 10 tests" in text
+        assert "p vs MHGP-BDI (demo / task)" in text
         # the quick study's 3 test episodes: the first-10 rate is over all of them, so it equals the rate
         for ok in data.values():
             if isinstance(ok, list):
