@@ -70,24 +70,34 @@ def _bench_env(steps: int, seed: int, resting_object: bool) -> dict:
 
 def _bench_task(name: str, steps: int, seed: int) -> dict:
     """``step`` of a registered UR5e task driven by its expert (the expert's own time is not timed); an episode is
-    reset when it ends (not timed)."""
+    reset when it ends (not timed). Also ``physics_share``: the fraction of the steps' wall time spent inside
+    MuJoCo's ``mj_step`` (its own ``mjTIMER_STEP``, read before every reset, which clears it)."""
+    import mujoco
+
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
 
     env = make_task(name)
+    data = env.unwrapped.data
     expert = make_expert(env, np.random.default_rng(seed))
-    obs, _ = env.reset(seed=seed)
-    expert.reset(obs)
-    times, cpu = np.empty(steps), np.empty(steps)
-    for k in range(steps):
-        a = expert.act(obs)
-        t0, c0 = time.perf_counter(), time.thread_time()
-        obs, _, term, trunc, _ = env.step(a)
-        times[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
-        if term or trunc:
-            obs, _ = env.reset()
-            expert.reset(obs)
-    return _summary(times, cpu)
+    mujoco.set_mjcb_time(time.perf_counter)  # MuJoCo's stage timers run only with a time callback
+    try:
+        obs, _ = env.reset(seed=seed, options={"noise": "test"})
+        expert.reset(obs)
+        times, cpu, physics = np.empty(steps), np.empty(steps), 0.0
+        for k in range(steps):
+            a = expert.act(obs)
+            t0, c0 = time.perf_counter(), time.thread_time()
+            obs, _, term, trunc, _ = env.step(a)
+            times[k], cpu[k] = time.perf_counter() - t0, time.thread_time() - c0
+            if term or trunc or k == steps - 1:
+                physics += data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration
+            if term or trunc:
+                obs, _ = env.reset(options={"noise": "test"})
+                expert.reset(obs)
+    finally:
+        mujoco.set_mjcb_time(None)
+    return {**_summary(times, cpu), "physics_share": physics / times.sum()}
 
 
 def _bench_raw(steps: int, seed: int) -> dict:
@@ -157,6 +167,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-tracking", dest="tracking", action="store_false")
+    ap.add_argument("--tasks", nargs="+", default=["ur5e_shaft_insertion"],
+                    help="registered UR5e tasks whose expert-driven step is timed (test start noise)")
     args = ap.parse_args(argv)
     from threadpoolctl import threadpool_limits
 
@@ -166,15 +178,17 @@ def main(argv: list[str] | None = None) -> dict:
         out["env_step"] = _bench_env(args.steps, args.seed, resting_object=False)
         out["env_step_resting"] = _bench_env(args.steps, args.seed, resting_object=True)
         out["raw_step"] = _bench_raw(args.steps, args.seed)
-        out["shaft_insertion_step"] = _bench_task("ur5e_shaft_insertion", args.steps, args.seed)
+        for task in args.tasks:
+            out[f"{task}_step"] = _bench_task(task, args.steps, args.seed)
         print(f"one control step (0.05 s = 25 x 2 ms substeps), {args.steps} steps, single thread:")
         for key, label in (("env_step", "ArmEnv.step (controller + substeps + contact checks)"),
                            ("env_step_resting", "ArmEnv.step, plus a cube resting on the floor"),
                            ("raw_step", "controller + mj_step(nstep=25) + mj_forward"),
-                           ("shaft_insertion_step", "ur5e_shaft_insertion step, driven by its expert")):
+                           *((f"{t}_step", f"{t} step, driven by its expert") for t in args.tasks)):
             r = out[key]
+            share = f"   in mj_step {100 * r['physics_share']:.0f} %" if "physics_share" in r else ""
             print(f"  {label:<55s} mean {r['mean_ms']:.3f} ms   p95 {r['p95_ms']:.3f} ms   "
-                  f"CPU {r['cpu_ms']:.3f} ms")
+                  f"CPU {r['cpu_ms']:.3f} ms{share}")
         if args.tracking:
             print("tracking from home, worst of 10 directions:")
             for speed, steps in ((0.05, 30), (0.1, 30), (0.2, 15), (0.2, 30)):
