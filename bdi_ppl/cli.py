@@ -109,9 +109,12 @@ def _interrupt(signum, frame) -> None:
 
 
 def _status(args: argparse.Namespace) -> int:
-    from bdi_ppl.run_folder import study_status
+    from bdi_ppl.run_folder import study_status, suite_summary
 
-    print(_user_errors(study_status, args.run_folder).format())
+    statuses = [_user_errors(study_status, folder) for folder in args.run_folder]
+    print("\n".join(s.format() for s in statuses))
+    if len(statuses) > 1:
+        print(suite_summary(statuses))
     return 0
 
 
@@ -277,8 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Ray cluster address (e.g. auto); default: start a local Ray with --workers CPUs")
     r.set_defaults(func=_run)
 
-    st = sub.add_parser("status", help="which pairs of a run folder are done, running, failed; an ETA")
-    st.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
+    st = sub.add_parser("status", help="which pairs of run folders are done, running, failed; an ETA")
+    st.add_argument("run_folder", nargs="+",
+                    help="a folder written by `bdi-ppl run` (several: each, then one line over all; a suite's ETA)")
     st.set_defaults(func=_status)
 
     f = sub.add_parser("figures", help="draw every thesis figure that applies to a run folder")

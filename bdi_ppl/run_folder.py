@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["result_path", "failed_path", "marker_path", "write_json", "record_outcome", "mark_running",
-           "clear_marker", "study_status", "StudyStatus"]
+           "clear_marker", "study_status", "suite_summary", "StudyStatus"]
 
 
 def _slug(label: str) -> str:
@@ -120,6 +120,8 @@ class StudyStatus:
     eta_seconds: float | None = None
     eta_unknown: list[str] = field(default_factory=list)  # methods with pairs to come but none finished yet
     queued: int | None = None  # pending pairs the current runner was asked for (``None``: unknown, all)
+    work_seconds: float | None = None  # the work left (one worker's seconds); eta_seconds = work / workers
+    runner_pid: int | None = None  # the driver of the current run (a suite's folders share one)
 
     @property
     def total(self) -> int:
@@ -166,7 +168,7 @@ def study_status(folder: str | Path) -> StudyStatus:
     cfg = json.loads(cfg_path.read_text())
     runner_path = folder / "runner.json"
     runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
-    st = StudyStatus(folder=folder, workers=runner.get("workers"))
+    st = StudyStatus(folder=folder, workers=runner.get("workers"), runner_pid=runner.get("pid"))
     by_method: dict[str, list[float]] = {}
     method_of = {run["label"]: run.get("method", run["label"]) for run in cfg["runs"]}
     for run in cfg["runs"]:
@@ -193,22 +195,43 @@ def study_status(folder: str | Path) -> StudyStatus:
     seconds = [sec for secs in by_method.values() for sec in secs]
     if seconds:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
+        now = time.time()
+        means = {m: sum(v) / len(v) for m, v in by_method.items()}
+        floor = min(means.values())
+
+        def mean_of(label: str) -> float:
+            method = method_of.get(label, label)
+            if method not in means and method not in st.eta_unknown:
+                st.eta_unknown.append(method)
+            return means.get(method, floor)
+
+        waiting = [pair for pair in st.pending if st.queued is None or pair in asked]
+        st.work_seconds = sum(mean_of(label) for label, _ in waiting) + sum(
+            max(0.0, mean_of(r["label"]) - (now - r["since"])) for r in st.running)
         if st.running and st.workers:
-            now = time.time()
-            means = {m: sum(v) / len(v) for m, v in by_method.items()}
-            floor = min(means.values())
-
-            def mean_of(label: str) -> float:
-                method = method_of.get(label, label)
-                if method not in means and method not in st.eta_unknown:
-                    st.eta_unknown.append(method)
-                return means.get(method, floor)
-
-            waiting = [pair for pair in st.pending if st.queued is None or pair in asked]
-            left = sum(mean_of(label) for label, _ in waiting) + sum(
-                max(0.0, mean_of(r["label"]) - (now - r["since"])) for r in st.running)
-            st.eta_seconds = left / st.workers
+            st.eta_seconds = st.work_seconds / st.workers
     return st
+
+
+def suite_summary(statuses: list[StudyStatus]) -> str:
+    """One line over several run folders (``bdi-ppl status A B …``): the pairs of all of them and, when one
+    runner drives them all (a suite, ``bdi-ppl run A.toml B.toml …``: one pool), the ETA of the pool: the work
+    left in every folder over the pool's workers. A folder with no finished pair yet has no estimate of its work,
+    so the ETA is then a lower bound, and says so."""
+    done, total = sum(len(s.done) for s in statuses), sum(s.total for s in statuses)
+    line = (f"all {len(statuses)} folders: {done}/{total} done, {sum(len(s.running) for s in statuses)} running, "
+            f"{sum(len(s.failed) for s in statuses)} failed, {sum(len(s.pending) for s in statuses)} pending")
+    pids, workers = {s.runner_pid for s in statuses}, {s.workers for s in statuses}
+    if len(pids) == 1 and None not in pids and len(workers) == 1 and None not in workers and \
+            any(s.running for s in statuses):
+        known = [s.work_seconds for s in statuses if s.work_seconds is not None]
+        unknown = [s for s in statuses if s.work_seconds is None and (s.pending or s.running)]
+        partial = unknown or any(s.eta_unknown for s in statuses)
+        if not known:  # no finished pair anywhere: nothing to estimate from
+            return line
+        line += (f"; one pool: ETA {'at least ' if partial else ''}{sum(known) / workers.pop() / 60:.1f} min"
+                 + (f" (no finished pair yet in {', '.join(str(s.folder) for s in unknown)})" if unknown else ""))
+    return line
 
 
 def _who(marker: dict[str, Any]) -> tuple[str | None, int | None]:

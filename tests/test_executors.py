@@ -282,3 +282,41 @@ def test_a_suite_names_the_config_at_fault(config, tmp_path, capsys):
     assert e.value.code == 2
     assert "two configs write the same run folder" in capsys.readouterr().err
     assert not list(out.glob("*/results/*/*.json"))
+
+
+def test_status_of_a_suite_sums_the_work_of_its_folders_over_the_shared_pool(config, clean, tmp_path, capsys):
+    """``bdi-ppl status A B``: each folder's report, then one line over both; folders driven by one runner (a
+    suite) get the pool's ETA: the work left in both over its workers."""
+    import shutil
+
+    from bdi_ppl.cli import main
+    from bdi_ppl.run_folder import suite_summary
+
+    folders = [tmp_path / "a", tmp_path / "b"]
+    for k, out in enumerate(folders):
+        shutil.copytree(clean, out)
+        for seed in (1, 2)[: k + 1]:
+            result_path(out, "HG-DAgger", seed).unlink()
+        (out / "runner.json").write_text(json.dumps({"workers": 2, "pid": os.getpid()}))
+    marker_path(folders[0], "HG-DAgger", 1).write_text(json.dumps(
+        {"label": "HG-DAgger", "seed": 1, "since": time.time(), "driver_host": os.uname().nodename,
+         "driver_pid": os.getpid()}))
+    st = [study_status(f) for f in folders]
+    means = [np.mean([json.loads(result_path(f, lab, s).read_text())["wall_seconds"] for lab, s in x.done
+                      if lab == "HG-DAgger"]) for f, x in zip(folders, st, strict=True)]
+    assert st[0].work_seconds == pytest.approx(means[0], rel=0.05, abs=0.5)  # the running pair
+    assert st[1].work_seconds == pytest.approx(2 * means[1])  # two pending pairs
+    line = suite_summary(st)
+    assert line.startswith("all 2 folders: 9/12 done, 1 running, 0 failed, 2 pending; one pool: ETA ")
+    eta_min = float(line.split("ETA ")[1].split(" min")[0])
+    assert eta_min == pytest.approx((means[0] + 2 * means[1]) / 2 / 60, abs=0.06)
+    (folders[1] / "runner.json").write_text(json.dumps({"workers": 2, "pid": 1}))  # another runner: no pool ETA
+    assert "ETA" not in suite_summary([study_status(f) for f in folders])
+    assert main(["status", str(folders[0]), str(folders[1])]) == 0
+    out = capsys.readouterr().out
+    assert f"{folders[0]}: 5/6 done" in out and f"{folders[1]}: 4/6 done" in out and "all 2 folders" in out
+    for f in folders:  # no finished pair anywhere: no estimate at all
+        for label, seed in PAIRS:
+            result_path(f, label, seed).unlink(missing_ok=True)
+        (f / "runner.json").write_text(json.dumps({"workers": 2, "pid": os.getpid()}))
+    assert "ETA" not in suite_summary([study_status(f) for f in folders])
