@@ -120,6 +120,9 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     (False, 'demonstration', False)
     """
     p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
+    if p.get("num_components") == 1 and not p.pop("warm_unimodal", False):
+        p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
+    p.pop("warm_unimodal", None)
     assignments = p.pop("assignments", "transition")
     if assignments not in ("transition", "demonstration"):
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
@@ -183,6 +186,10 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # assignments="demonstration": one mixture assignment per demonstration (MHGP.fit(groups=demos.episode)): a
 # demonstrator follows one route throughout, so the spread within a component is the noise's to explain; "transition"
 # is the thesis's (4.16), one per point (README, "One assignment per demonstration").
+# warm_unimodal (the uni-modal rows): the single GP also starts from the best of its fits from warm_lengthscales,
+# as the mixtures' warm start does; from C.2.1's lengthscale alone UHGP's noise GP stayed flat (a 71 cm
+# lengthscale) on wall_complex at kappa = 0.4 while its residuals differed 20x near/away, and its demonstrations
+# failed (README, the kappa* wall_complex table); False: the single GP's one cold start (before 2026-12-17).
 # continue_fits: each iteration's fit starts from the previous iteration's (MHGP.fit(init_from=...)) instead of the
 # warm start: the same objective, 4-5x less fit time per pair; MHGP-BDI at kappa = 0.4, 3 seeds, in the loop: the same
 # demonstration success, task performance and near-aperture disturbance as fresh fits (README, "Continuing each
@@ -195,11 +202,12 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
-ADDED_LATER = {"continue_fits": False}
+ADDED_LATER = {"continue_fits": False, "warm_unimodal": False}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
-    return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject}
+    single = {"warm_unimodal": True} if m == 1 else {}  # the uni-modal rows only: the mixtures are unchanged
+    return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject, **single}
 
 
 # ----------------------------------------------------------------------------- chapter 3 methods

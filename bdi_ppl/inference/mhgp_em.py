@@ -283,10 +283,11 @@ def starts(model) -> list[tuple[str, Callable[[], None] | None]]:
     """The fits :func:`run_em` compares: ``(name, init)`` with ``init`` run from the state
     :meth:`MHGP.setup` left (``None``: that state itself). ``cold<k>``: the thesis's initialisation with
     restart ``k``'s initial q(Z); ``warm<k>``: :meth:`MHGP.warm_init` with the same q(Z). Which are
-    included follows ``model.warm_start`` (``False``: cold, ``True``: warm, ``"best"``: both); a
-    single-component model has nothing to warm-start."""
+    included follows ``model.warm_start`` (``False``: cold, ``True``: warm, ``"best"``: both). A
+    single-component model's warm start is the best of its own fits from each ``warm_lengthscales`` factor
+    (:meth:`~bdi_ppl.models.mixture_gp_starts.MHGPStarts._unimodal_values`), from which EM goes on."""
     seeds = [_restart_seed(model.seed, k) for k in range(model.restarts)]
-    warm = getattr(model, "warm_start", False) if model.num_components > 1 else False
+    warm = getattr(model, "warm_start", False)
     out: list[tuple[str, Callable[[], None] | None]] = []
     if warm is not True:
         out += [(f"cold{k}", None if k == 0 else partial(model._init_factors, s)) for k, s in enumerate(seeds)]

@@ -156,7 +156,8 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
     :param warm_start: where EM starts from: ``False`` (default) the thesis's initialisation (C.2.1;
         "cold"), ``True`` a *warm* start from a uni-modal fit (:meth:`warm_init`), ``"best"`` both, keeping
         the higher bound (``start_names`` / ``restart_bounds`` record each). When each helps, measured:
-        :mod:`~bdi_ppl.models.mixture_gp_starts`. The chapter-4 registry uses ``True``.
+        :mod:`~bdi_ppl.models.mixture_gp_starts`. The chapter-4 registry uses ``True``. With
+        ``num_components=1`` the warm start is the best of the model's own fits from ``warm_lengthscales``.
     :param warm_lengthscales: the warm start's uni-modal fit is run from each of these initial lengthscale
         factors (× ``lengthscale_init · |max S − min S|``) and the one with the highest bound is kept
         (``warm_bounds``; :meth:`~bdi_ppl.models.mixture_gp_starts.MHGPStarts._unimodal_values`). The default

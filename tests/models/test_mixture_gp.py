@@ -278,6 +278,38 @@ def test_warm_start_keeps_the_best_bound_of_its_lengthscale_starts():
         MHGP(2, warm_lengthscales=(1.0, -0.1))
 
 
+def test_a_single_gp_warm_starts_from_the_best_of_its_lengthscale_starts():
+    """``num_components=1`` with ``warm_start=True``: its own fits from each ``warm_lengthscales`` factor, the
+    best bound kept, then EM from it: the bound is at least the best start's; without the warm start it is the
+    one cold start of C.2.1's lengthscale (what the registry's uni-modal rows did before ``warm_unimodal``)."""
+    rng = np.random.default_rng(0)
+    S = np.linspace(0.0, 10.0, 150)[:, None]
+    sd = np.where(S[:, 0] > 5.0, 0.3, 0.02)
+    A = np.sin(S) + sd[:, None] * rng.normal(size=S.shape)
+    warm = MHGP(1, seed=0, warm_start=True, warm_lengthscales=(1.0, 0.1), max_iter=5).fit(S, A)
+    cold = MHGP(1, seed=0, warm_start=False, max_iter=5).fit(S, A)
+    assert warm.start_names == ["warm0"] and cold.start_names == ["cold0"] and set(warm.warm_bounds) == {1.0, 0.1}
+    assert warm.elbo() >= max(warm.warm_bounds.values()) - 1e-6 * abs(warm.elbo())
+    assert warm.warm_bounds[1.0] == pytest.approx(cold.elbo(), rel=1e-9)  # the ×1 start is the cold fit
+
+
+def test_the_registry_warm_starts_its_uni_modal_rows_and_keeps_old_folders_readable():
+    """The uni-modal rows record ``warm_unimodal=True`` (the mixtures do not: they are unchanged); a row
+    without it, as recorded before, resolves to a single GP with no warm start."""
+    from bdi_ppl.methods import ADDED_LATER, get_method, split_gp_params
+
+    for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI"):
+        params = get_method("disturbance", name).resolve()
+        assert params["warm_unimodal"] is True and split_gp_params(params)[0]["warm_start"] is True
+        old = {k: v for k, v in params.items() if k != "warm_unimodal"}
+        kw = split_gp_params(old)[0]
+        assert kw["warm_start"] is False and "warm_unimodal" not in kw
+    for name in ("MGP-BC", "MGP-BDI", "MHGP-BDI"):
+        params = get_method("disturbance", name).resolve()
+        assert "warm_unimodal" not in params and split_gp_params(params)[0]["warm_start"] is True
+    assert ADDED_LATER["warm_unimodal"] is False
+
+
 def test_warm_start_on_a_subset_keeps_the_noise_it_finds():
     """``warm_max_points``: the uni-modal start fitted on evenly spaced rows gives every row a λ whose
     μ_g (4.24) matches the start fitted on all rows (the density-ratio scaling of λ − ½)."""
