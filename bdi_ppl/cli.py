@@ -45,10 +45,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from bdi_ppl.executors import default_workers
-    from bdi_ppl.study import execute_plans, plan_study, summarise
+    from bdi_ppl.study import check_distinct_folders, execute_plans, plan_study, summarise
 
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
@@ -59,18 +58,15 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError("--out names one run folder: give one config, or --out-dir for several")
     plans = []
     for config in args.config:
-        out = args.out
-        try:
-            if args.out_dir is not None:  # DIR/<config name>, as the default runs/<config name>
-                out = Path(args.out_dir) / (_user_errors(_config_name, config, args.quick)
-                                            + ("-quick" if args.quick else ""))
-            plans.append(_user_errors(plan_study, config, out=out, methods=args.methods, seeds=args.seeds,
-                                      quick=args.quick, overrides=args.set))
+        try:  # --out-dir DIR: DIR/<config name>, as the default runs/<config name>
+            plans.append(_user_errors(plan_study, config, out=args.out, out_dir=args.out_dir or "runs",
+                                      methods=args.methods, seeds=args.seeds, quick=args.quick,
+                                      overrides=args.set))
         except UserError as e:
             if len(args.config) == 1:
                 raise
             raise UserError(f"{config}: {e}") from e
-    _user_errors(_distinct_folders, plans)
+    _user_errors(check_distinct_folders, plans)
     where = f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}"
     for plan in plans:
         print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, {where}"
@@ -88,20 +84,6 @@ def _run(args: argparse.Namespace) -> int:
             print(f"bdi-ppl: {len(failed)} pair(s) failed; `bdi-ppl status {plan.folder}` shows their tracebacks",
                   file=sys.stderr)
     return 1 if any(failures) else 0
-
-
-def _config_name(config, quick: bool) -> str:
-    """The ``name`` of a study config (its default run folder's name)."""
-    from bdi_ppl.config import load_config
-
-    return load_config(config, quick=quick)["name"]
-
-
-def _distinct_folders(plans) -> None:
-    folders = [p.folder.resolve() for p in plans]
-    dup = sorted({str(f) for f in folders if folders.count(f) > 1})
-    if dup:
-        raise ValueError(f"config: two configs write the same run folder {dup}; give them different names")
 
 
 def _interrupt(signum, frame) -> None:

@@ -120,9 +120,9 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     (False, 'demonstration', False)
     """
     p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
-    if p.get("num_components") == 1 and not p.pop("warm_unimodal", False):
+    single_warm = p.pop("warm_unimodal", False)
+    if p.get("num_components") == 1 and not single_warm:
         p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
-    p.pop("warm_unimodal", None)
     assignments = p.pop("assignments", "transition")
     if assignments not in ("transition", "demonstration"):
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")

@@ -147,16 +147,18 @@ def plan_study(
     seeds: Sequence[int] | None = None,
     quick: bool = False,
     overrides: Sequence[str] | None = None,
+    out_dir: str | Path = "runs",
 ) -> StudyPlan:
     """Resolve ``config``, create or check the run folder, and list the pairs not yet done.
 
     Every user error (a missing config, malformed TOML, an unknown key, method or seed, a folder that
-    holds another config) is raised here, before any work starts. Arguments as :func:`run_study`.
+    holds another config) is raised here, before any work starts. Arguments as :func:`run_study`;
+    ``out_dir`` is the parent of the default folder ``<name>`` or ``<name>-quick`` when ``out`` is not given.
     """
     from bdi_ppl.config import parse_overrides
 
     cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
-    folder = Path(out) if out is not None else Path("runs") / (cfg["name"] + ("-quick" if quick else ""))
+    folder = Path(out) if out is not None else Path(out_dir) / (cfg["name"] + ("-quick" if quick else ""))
     labels = [r["label"] for r in cfg["runs"]]
     for name in methods or []:
         if not any(_selects(name, label) for label in labels):
@@ -187,6 +189,14 @@ def execute_plan(plan: StudyPlan, *, workers: int = 1, backend: str = "process",
     return execute_plans([plan], workers=workers, backend=backend, address=address, progress=progress)[0]
 
 
+def check_distinct_folders(plans: Sequence[StudyPlan]) -> None:
+    """:raises ValueError: two plans write the same run folder (a suite's configs share a ``name``)."""
+    folders = [p.folder.resolve() for p in plans]
+    dup = sorted({str(f) for f in folders if folders.count(f) > 1})
+    if dup:
+        raise ValueError(f"config: two configs write the same run folder {dup}; give them different names")
+
+
 def execute_plans(plans: Sequence[StudyPlan], *, workers: int = 1, backend: str = "process",
                   address: str | None = None, progress: bool = True) -> list[list[dict[str, Any]]]:
     """Run the pairs of several studies through **one** backend (a suite: ``bdi-ppl run A.toml B.toml …``),
@@ -198,9 +208,7 @@ def execute_plans(plans: Sequence[StudyPlan], *, workers: int = 1, backend: str 
     :raises ValueError: two plans write the same run folder."""
     from bdi_ppl.executors import make_backend, run_pairs
 
-    folders = [p.folder.resolve() for p in plans]
-    if len(set(folders)) != len(folders):
-        raise ValueError(f"plans must write distinct run folders; got {[str(p.folder) for p in plans]}")
+    check_distinct_folders(plans)
     failures: list[list[dict[str, Any]]] = [[] for _ in plans]
     jobs = [(plan.folder, plan.cfg, run, seed) for plan in plans for run, seed in plan.todo]
     if not jobs:

@@ -284,6 +284,17 @@ def test_a_suite_names_the_config_at_fault(config, tmp_path, capsys):
     assert not list(out.glob("*/results/*/*.json"))
 
 
+def test_plan_study_puts_the_default_folder_under_out_dir_and_execute_plans_refuses_one_folder_twice(config, tmp_path):
+    """``out_dir`` is the parent of ``<name>[-quick]`` (the CLI's ``--out-dir``); ``out`` still wins. The
+    library entry point refuses two plans writing one folder itself, with the CLI's message."""
+    plan = study.plan_study(config, out_dir=tmp_path / "suite", quick=True)
+    assert plan.folder == tmp_path / "suite" / "tiny-quick"
+    assert study.plan_study(config, out=tmp_path / "x", out_dir=tmp_path / "suite").folder == tmp_path / "x"
+    with pytest.raises(ValueError, match="two configs write the same run folder"):
+        study.execute_plans([plan, study.plan_study(config, out_dir=tmp_path / "suite", quick=True)])
+    assert not list((tmp_path / "suite").glob("*/results/*/*.json"))
+
+
 def test_status_of_a_suite_sums_the_work_of_its_folders_over_the_shared_pool(config, clean, tmp_path, capsys):
     """``bdi-ppl status A B``: each folder's report, then one line over both; folders driven by one runner (a
     suite) get the pool's ETA: the work left in both over its workers."""
