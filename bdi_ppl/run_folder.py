@@ -122,6 +122,8 @@ class StudyStatus:
     queued: int | None = None  # pending pairs the current runner was asked for (``None``: unknown, all)
     work_seconds: float | None = None  # the work left (one worker's seconds); eta_seconds = work / workers
     runner_pid: int | None = None  # the driver of the current run (a suite's folders share one)
+    cpu_seconds: float = 0.0  # CPU time of the finished pairs that record it (``cpu_seconds``; load-independent)
+    cpu_pairs: int = 0  # how many finished pairs record it (results written before it existed do not)
 
     @property
     def total(self) -> int:
@@ -148,6 +150,9 @@ class StudyStatus:
             lines.append(f"  pending  {label} seed {seed}: its runner is gone (interrupted); a rerun redoes it")
         if self.mean_pair_seconds is not None:
             lines.append(f"  mean pair time {self.mean_pair_seconds:.0f} s")
+        if self.cpu_pairs:
+            lines.append(f"  CPU time of {self.cpu_pairs} finished pair(s) {self.cpu_seconds / 3600:.2f} h "
+                         f"(mean {self.cpu_seconds / self.cpu_pairs:.0f} s)")
         if self.eta_seconds is not None:
             lines.append(f"  ETA {'at least ' if self.eta_unknown else ''}{self.eta_seconds / 60:.1f} min with "
                          f"{self.workers} worker(s)" + (f" (no finished pair of {', '.join(self.eta_unknown)} yet; "
@@ -178,9 +183,12 @@ def study_status(folder: str | Path) -> StudyStatus:
                                marker_path(folder, label, seed))
             if res.exists():
                 st.done.append((label, seed))
-                sec = json.loads(res.read_text()).get("wall_seconds")
+                record = json.loads(res.read_text())
+                sec, cpu = record.get("wall_seconds"), record.get("cpu_seconds")
                 if isinstance(sec, (int, float)):
                     by_method.setdefault(method_of[label], []).append(float(sec))
+                if isinstance(cpu, (int, float)):
+                    st.cpu_seconds, st.cpu_pairs = st.cpu_seconds + float(cpu), st.cpu_pairs + 1
             elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
                 st.running.append(json.loads(mark.read_text()))
             elif fail.exists():
@@ -217,7 +225,14 @@ def suite_summary(statuses: list[StudyStatus]) -> str:
     """One line over several run folders (``bdi-ppl status A B …``): the pairs of all of them and, when one
     runner drives them all (a suite, ``bdi-ppl run A.toml B.toml …``: one pool), the ETA of the pool: the work
     left in every folder over the pool's workers. A folder with no finished pair yet has no estimate of its work,
-    so the ETA is then a lower bound, and says so."""
+    so the ETA is then a lower bound, and says so. Last, the CPU time of the finished pairs that record it."""
+    cpu_pairs = sum(s.cpu_pairs for s in statuses)  # the set's measured work, e.g. against a time budget
+    return _pool_line(statuses) + (f"; CPU time of {cpu_pairs} finished pair(s) "
+                                   f"{sum(s.cpu_seconds for s in statuses) / 3600:.2f} h" if cpu_pairs else "")
+
+
+def _pool_line(statuses: list[StudyStatus]) -> str:
+    """The counts over the folders, and the shared pool's ETA (:func:`suite_summary`)."""
     done, total = sum(len(s.done) for s in statuses), sum(s.total for s in statuses)
     line = (f"all {len(statuses)} folders: {done}/{total} done, {sum(len(s.running) for s in statuses)} running, "
             f"{sum(len(s.failed) for s in statuses)} failed, {sum(len(s.pending) for s in statuses)} pending")

@@ -68,7 +68,7 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
     spec = get_method(cfg["loop"], run["method"])
     method = spec.build(run["hyperparameters"])
     saver = ArtifactSaver(artifact_dir, env, cfg["loop"]) if artifact_dir is not None else None
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     if cfg["loop"] == "disturbance":
         from bdi_ppl.loops.disturbance import DisturbanceLoopConfig, run_disturbance_loop
 
@@ -81,7 +81,8 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
                                    callback=saver)
     metrics = result.to_dict()
     metrics.update(label=run["label"], method=run["method"], seed=seed,
-                   hyperparameters=spec.resolve(run["hyperparameters"]), wall_seconds=time.perf_counter() - start)
+                   hyperparameters=spec.resolve(run["hyperparameters"]), wall_seconds=time.perf_counter() - start,
+                   cpu_seconds=time.process_time() - cpu_start)  # the pair's own work, whatever else shares the cores
     if saver is not None:
         saver.finish(result)
     env.close()

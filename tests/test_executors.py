@@ -37,7 +37,7 @@ max_epochs = 20
 max_epochs = 20
 """
 PAIRS = [(label, seed) for label in ("DAgger", "HG-DAgger") for seed in (0, 1, 2)]
-TIMING = {"wall_seconds", "worker", "fit_seconds"}
+TIMING = {"wall_seconds", "cpu_seconds", "worker", "fit_seconds"}
 
 
 @pytest.fixture(scope="module")
@@ -198,6 +198,21 @@ def test_status_reports_running_pairs_by_whom_and_an_eta(config, clean, tmp_path
     assert st.eta_unknown == []
     text = st.format()
     assert "nodeA 4242" in text and "4/6 done, 1 running" in text and "interrupted" in text and "ETA" in text
+
+
+def test_each_pair_records_its_cpu_time_and_status_sums_it(config, clean):
+    """``cpu_seconds``: the pair's own CPU time (load-independent, so a set's work can be stated whatever shared the
+    cores); ``bdi-ppl status`` sums it over the finished pairs, and one folder's sum is the suite line's."""
+    from bdi_ppl.run_folder import suite_summary
+
+    records = [json.loads(p.read_text()) for p in sorted((clean / "results").glob("*/seed*.json"))]
+    assert len(records) == 6
+    for r in records:  # single-threaded pairs: CPU time is positive and at most the wall time (plus slack)
+        assert 0 < r["cpu_seconds"] <= 1.5 * r["wall_seconds"] + 0.5
+    st = study_status(clean)
+    assert st.cpu_pairs == 6 and st.cpu_seconds == pytest.approx(sum(r["cpu_seconds"] for r in records))
+    assert f"CPU time of 6 finished pair(s) {st.cpu_seconds / 3600:.2f} h" in st.format()
+    assert f"CPU time of 6 finished pair(s) {st.cpu_seconds / 3600:.2f} h" in suite_summary([st])
 
 
 def test_bad_backend_arguments_are_named(tmp_path):
