@@ -32,13 +32,10 @@ def _median_time(fn, repeat: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    import torch
     from mhgp_fit import parse_overrides
-    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
+    from mhgp_fit_seeds import add_run_folder_arguments, replay_model
 
     from bdi_ppl.inference import mhgp_em
-    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_folder_arguments(ap)
@@ -50,17 +47,10 @@ def main(argv: list[str] | None = None) -> dict:
         ap.error(f"--repeat must be >= 1; got {args.repeat}")
     if args.lengthscale <= 0:
         ap.error(f"--lengthscale must be > 0; got {args.lengthscale}")
-    demos, _ = run_demonstrations(args.run, args.method, args.seed)
-    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
-    kw.update(parse_overrides(args.set))
+    overrides = parse_overrides(args.set)
     if args.components is not None:
-        kw["num_components"] = args.components
-    kw.setdefault("num_threads", 1)
-    m = MHGP(seed=0, **kw).setup(demos.states, demos.actions, groups=fit_groups(assignments, demos))
-    with torch.no_grad():
-        for k in [*m.kernel_f, *([m.kernel_g] if m.heteroscedastic else [])]:
-            k.base_kernel.lengthscale = args.lengthscale
-    mhgp_em.e_step(m)
+        overrides["num_components"] = args.components
+    m, demos = replay_model(args.run, args.method, args.seed, args.lengthscale, **overrides)
     params = mhgp_em.m_step_parameters(m)
     parts: dict[str, float] = {}
 

@@ -205,6 +205,28 @@ def run_demonstrations(run: Path, label: str, seed: int, iterations: list[int] |
     return demos, json.loads((run / "config.json").read_text())["task"]
 
 
+def replay_model(run: Path, label: str, seed: int, lengthscale: float, **overrides):
+    """``(model, demos)``: the registry's model of ``label`` set up on every demonstration its (label, seed) pair
+    of a chapter-4 run folder collected, with MHGP keyword ``overrides``, every kernel's lengthscale set to
+    ``lengthscale``, after one E-step (which prunes each component's responsibilities to its support)."""
+    import torch
+
+    from bdi_ppl.inference import mhgp_em
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
+    from bdi_ppl.models.mixture_gp import MHGP
+
+    demos, _ = run_demonstrations(run, label, seed)
+    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(label)).resolve())
+    kw.update(overrides)
+    kw.setdefault("num_threads", 1)
+    m = MHGP(seed=0, **kw).setup(demos.states, demos.actions, groups=fit_groups(assignments, demos))
+    with torch.no_grad():
+        for k in [*m.kernel_f, *([m.kernel_g] if m.heteroscedastic else [])]:
+            k.base_kernel.lengthscale = lengthscale
+    mhgp_em.e_step(m)
+    return m, demos
+
+
 def expert_demonstrations(task: str, num: int, seed: int):
     """``num`` successful clean (no injected disturbance) expert demonstrations of ``task``, seeded."""
     from bdi_ppl.data import Demonstrations

@@ -5,9 +5,9 @@ the RBF kernel's locality would form ``K_PN W K_NP`` blockwise from each point's
 with ``k(x, p) > eps · k(x, x)``), at ``Σ_n k_n²`` instead of ``|support| r²``, but keep the ``r³`` solves.
 This counts ``k_n`` on one (method, seed) pair's demonstrations of a chapter-4 run folder: the registry's model is
 set up on all of them, every kernel's lengthscale is set to ``--lengthscale`` (the fits' own, e.g. 1.0–1.1 on
-``wall_complex`` at κ = 0.4, printed by ``mhgp_fit_seeds.py``), one E-step is run, and each component's pivots are
-chosen **without** a rank budget (the exact tolerance ``rank_tol``), as a bound within 1e-3 nats of the exact one
-needs.
+``wall_complex`` at κ = 0.4, printed by ``mhgp_fit_seeds.py``), one E-step is run, and each factor's pivots (every
+component's on its pruned support, then q(g)'s on all points) are chosen **without** a rank budget (the exact
+tolerance ``rank_tol``), as a bound within 1e-3 nats of the exact one needs.
 
     .venv/bin/python benchmarks/mhgp_locality.py studies/ch4_wall_complex_kappa --method MHGP-BDI --seed 0 \\
         --lengthscale 1.05
@@ -22,11 +22,7 @@ import torch
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
-    from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
-
-    from bdi_ppl.inference import mhgp_em
-    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from mhgp_fit_seeds import add_run_folder_arguments, replay_model
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_folder_arguments(ap, overrides=False)
@@ -39,29 +35,26 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if any(not 0 < e < 1 for e in args.eps):
         ap.error(f"--eps values must be in (0, 1); got {args.eps}")
     torch.set_num_threads(1)
-    demos, _ = run_demonstrations(args.run, args.method, args.seed)
-    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
-    kw["max_rank"] = None  # the exact tolerance: no rank budget
-    m = MHGP(seed=0, **kw).setup(demos.states, demos.actions, groups=fit_groups(assignments, demos))
+    m, _ = replay_model(args.run, args.method, args.seed, args.lengthscale, max_rank=None)  # the exact tolerance
+    m.refresh_pivots()  # the next E-step's pivots: on the supports the first E-step pruned to
     S, rows = m._S, []
     with torch.no_grad():
-        for k in [*m.kernel_f, *([m.kernel_g] if m.heteroscedastic else [])]:
-            k.base_kernel.lengthscale = args.lengthscale
-        mhgp_em.e_step(m)
         print(f"N = {S.shape[0]}, lengthscale {args.lengthscale}: ranks {m.ranks}")
-        for j, piv in enumerate(m._piv_f):
+        everyone = torch.arange(S.shape[0])
+        factors = [(f"component {j}", piv, torch.nonzero(m.r[:, j] > 0).squeeze(-1)) for j, piv in enumerate(m._piv_f)]
+        factors += [("q(g)", m._piv_g, everyone)] if m.heteroscedastic else []
+        for name, piv, support in factors:
             if piv is None:
-                print(f"component {j}: dense path")
+                print(f"{name}: dense path")
                 continue
-            support = torch.nonzero(m.r[:, j] > 0).squeeze(-1)
             d2 = torch.cdist(S[support], S[piv]) ** 2 / args.lengthscale**2
             for eps in args.eps:
                 kn = (torch.exp(-0.5 * d2) > eps).sum(1).double()
-                rec = {"component": j, "rank": int(piv.numel()), "support": int(support.numel()), "eps": eps,
+                rec = {"factor": name, "rank": int(piv.numel()), "support": int(support.numel()), "eps": eps,
                        "neighbours_median": float(kn.median()), "neighbours_max": float(kn.max()),
                        "sparse_work": float((kn**2).sum()), "dense_work": float(support.numel() * piv.numel() ** 2)}
                 rows.append(rec)
-                print(f"component {j}: rank {rec['rank']}, support {rec['support']}, eps {eps:g}: neighbouring "
+                print(f"{name}: rank {rec['rank']}, support {rec['support']}, eps {eps:g}: neighbouring "
                       f"pivots median {rec['neighbours_median']:.0f} (max {rec['neighbours_max']:.0f}); "
                       f"Σ k_n² / (|support| r²) = {rec['sparse_work'] / rec['dense_work']:.3f}")
     if args.json is not None:
