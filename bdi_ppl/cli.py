@@ -45,7 +45,6 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-
     from bdi_ppl.executors import default_workers
     from bdi_ppl.study import check_distinct_folders, execute_plans, plan_study, summarise
 
