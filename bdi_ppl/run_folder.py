@@ -197,7 +197,8 @@ def study_status(folder: str | Path) -> StudyStatus:
                 st.pending.append((label, seed))
                 if mark.exists():
                     st.interrupted.append((label, seed))
-    if "todo" in runner:  # a run started with --methods/--seeds: only its own pairs are still to come
+    over = runner.get("pid") is not None and _alive(socket.gethostname(), runner["pid"]) is False
+    if "todo" in runner and not over:  # a run started with --methods/--seeds: only its own pairs are still to come
         asked = {(label, int(seed)) for label, seed in runner["todo"]}
         st.queued = sum(1 for pair in st.pending if pair in asked)
     seconds = [sec for secs in by_method.values() for sec in secs]

@@ -240,6 +240,11 @@ def test_status_eta_counts_only_the_pairs_the_current_run_was_asked_for(config, 
                     if lab == "HG-DAgger"])
     assert st.eta_seconds == pytest.approx(mean, rel=0.05, abs=0.5)  # the running pair only
     assert "0 of them queued" in st.format()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # once that run's driver is gone, its --methods no longer say what is queued
+    (out / "runner.json").write_text(json.dumps({"workers": 1, "pid": dead.pid, "todo": [["HG-DAgger", 1]]}))
+    st = study_status(out)
+    assert st.queued is None and "queued" not in st.format()
 
 
 def test_status_eta_of_a_method_with_no_finished_pair_is_a_lower_bound(config, clean, tmp_path):
