@@ -124,6 +124,8 @@ class StudyStatus:
     runner_pid: int | None = None  # the driver of the current run (a suite's folders share one)
     cpu_seconds: float = 0.0  # CPU time of the finished pairs that record it (``cpu_seconds``; load-independent)
     cpu_pairs: int = 0  # how many finished pairs record it (results written before it existed do not)
+    cpu_left_seconds: float | None = None  # pending and running pairs, each at its method's mean CPU time
+    cpu_left_unknown: list[str] = field(default_factory=list)  # methods with pairs to come but no CPU record yet
 
     @property
     def total(self) -> int:
@@ -153,6 +155,11 @@ class StudyStatus:
         if self.cpu_pairs:
             lines.append(f"  CPU time of {self.cpu_pairs} finished pair(s) {self.cpu_seconds / 3600:.2f} h "
                          f"(mean {self.cpu_seconds / self.cpu_pairs:.0f} s)")
+        if self.cpu_left_seconds is not None:
+            lines.append(f"  CPU work left {'at least ' if self.cpu_left_unknown else ''}"
+                         f"{self.cpu_left_seconds / 3600:.2f} h, each pair to come at its method's mean"
+                         + (f" (no CPU record of {', '.join(self.cpu_left_unknown)} yet)"
+                            if self.cpu_left_unknown else ""))
         if self.eta_seconds is not None:
             lines.append(f"  ETA {'at least ' if self.eta_unknown else ''}{self.eta_seconds / 60:.1f} min with "
                          f"{self.workers} worker(s)" + (f" (no finished pair of {', '.join(self.eta_unknown)} yet; "
@@ -175,6 +182,7 @@ def study_status(folder: str | Path) -> StudyStatus:
     runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
     st = StudyStatus(folder=folder, workers=runner.get("workers"), runner_pid=runner.get("pid"))
     by_method: dict[str, list[float]] = {}
+    cpu_by_method: dict[str, list[float]] = {}
     method_of = {run["label"]: run.get("method", run["label"]) for run in cfg["runs"]}
     for run in cfg["runs"]:
         for seed in cfg["seeds"]:
@@ -189,6 +197,7 @@ def study_status(folder: str | Path) -> StudyStatus:
                     by_method.setdefault(method_of[label], []).append(float(sec))
                 if isinstance(cpu, (int, float)):
                     st.cpu_seconds, st.cpu_pairs = st.cpu_seconds + float(cpu), st.cpu_pairs + 1
+                    cpu_by_method.setdefault(method_of[label], []).append(float(cpu))
             elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
                 st.running.append(json.loads(mark.read_text()))
             elif fail.exists():
@@ -201,6 +210,7 @@ def study_status(folder: str | Path) -> StudyStatus:
     if "todo" in runner and not over:  # a run started with --methods/--seeds: only its own pairs are still to come
         asked = {(label, int(seed)) for label, seed in runner["todo"]}
         st.queued = sum(1 for pair in st.pending if pair in asked)
+    _cpu_left(st, cpu_by_method, method_of)
     seconds = [sec for secs in by_method.values() for sec in secs]
     if seconds:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
@@ -222,14 +232,37 @@ def study_status(folder: str | Path) -> StudyStatus:
     return st
 
 
+def _cpu_left(st: StudyStatus, cpu_by_method: dict[str, list[float]], method_of: dict[str, str]) -> None:
+    """The folder's CPU work to come (every pending or running pair at its method's mean CPU time, whatever the
+    current run was asked for): what the 6-hour kind of budget is checked against on a shared machine."""
+    to_come = [label for label, _ in st.pending] + [r["label"] for r in st.running]
+    if not to_come or not cpu_by_method:
+        return
+    means = {m: sum(v) / len(v) for m, v in cpu_by_method.items()}
+    st.cpu_left_seconds = 0.0
+    for label in to_come:
+        method = method_of.get(label, label)
+        if method in means:
+            st.cpu_left_seconds += means[method]
+        elif method not in st.cpu_left_unknown:
+            st.cpu_left_unknown.append(method)
+
+
 def suite_summary(statuses: list[StudyStatus]) -> str:
     """One line over several run folders (``bdi-ppl status A B …``): the pairs of all of them and, when one
     runner drives them all (a suite, ``bdi-ppl run A.toml B.toml …``: one pool), the ETA of the pool: the work
     left in every folder over the pool's workers. A folder with no finished pair yet has no estimate of its work,
-    so the ETA is then a lower bound, and says so. Last, the CPU time of the finished pairs that record it."""
+    so the ETA is then a lower bound, and says so. Last, the CPU time of the finished pairs that record it, and
+    the CPU work left in the folders (a lower bound where a method has no CPU record yet)."""
     cpu_pairs = sum(s.cpu_pairs for s in statuses)  # the set's measured work, e.g. against a time budget
-    return _pool_line(statuses) + (f"; CPU time of {cpu_pairs} finished pair(s) "
+    line = _pool_line(statuses) + (f"; CPU time of {cpu_pairs} finished pair(s) "
                                    f"{sum(s.cpu_seconds for s in statuses) / 3600:.2f} h" if cpu_pairs else "")
+    left = [s for s in statuses if s.pending or s.running]
+    if left and any(s.cpu_left_seconds is not None for s in left):
+        partial = any(s.cpu_left_seconds is None or s.cpu_left_unknown for s in left)
+        line += (f", CPU work left {'at least ' if partial else ''}"
+                 f"{sum(s.cpu_left_seconds or 0.0 for s in left) / 3600:.2f} h")
+    return line
 
 
 def _pool_line(statuses: list[StudyStatus]) -> str:

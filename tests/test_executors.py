@@ -213,6 +213,30 @@ def test_each_pair_records_its_cpu_time_and_status_sums_it(config, clean):
     assert st.cpu_pairs == 6 and st.cpu_seconds == pytest.approx(sum(r["cpu_seconds"] for r in records))
     assert f"CPU time of 6 finished pair(s) {st.cpu_seconds / 3600:.2f} h" in st.format()
     assert f"CPU time of 6 finished pair(s) {st.cpu_seconds / 3600:.2f} h" in suite_summary([st])
+    assert st.cpu_left_seconds is None  # nothing to come
+
+
+def test_status_counts_the_cpu_work_left_at_each_methods_mean(config, clean, tmp_path):
+    """Pending pairs count at their method's mean CPU time; a method with no CPU record makes it a lower bound."""
+    import shutil
+
+    from bdi_ppl.run_folder import suite_summary
+
+    out = tmp_path / "run"
+    shutil.copytree(clean, out)
+    cpu = {label: [json.loads(result_path(out, label, s).read_text())["cpu_seconds"] for s in (0, 1, 2)]
+           for label in ("DAgger", "HG-DAgger")}
+    result_path(out, "HG-DAgger", 2).unlink()
+    st = study_status(out)
+    assert st.cpu_left_seconds == pytest.approx(np.mean(cpu["HG-DAgger"][:2])) and st.cpu_left_unknown == []
+    assert f"CPU work left {st.cpu_left_seconds / 3600:.2f} h" in st.format()
+    for seed in (0, 1):  # HG-DAgger now has no finished pair, so no CPU record: DAgger's pending pair alone counts
+        result_path(out, "HG-DAgger", seed).unlink()
+    result_path(out, "DAgger", 0).unlink()
+    st = study_status(out)
+    assert st.cpu_left_seconds == pytest.approx(np.mean(cpu["DAgger"][1:])) and st.cpu_left_unknown == ["HG-DAgger"]
+    assert "CPU work left at least" in st.format() and "no CPU record of HG-DAgger" in st.format()
+    assert "CPU work left at least" in suite_summary([st])
 
 
 def test_bad_backend_arguments_are_named(tmp_path):
