@@ -196,7 +196,6 @@ def study_status(folder: str | Path) -> StudyStatus:
                 if isinstance(sec, (int, float)):
                     by_method.setdefault(method_of[label], []).append(float(sec))
                 if isinstance(cpu, (int, float)):
-                    st.cpu_seconds, st.cpu_pairs = st.cpu_seconds + float(cpu), st.cpu_pairs + 1
                     cpu_by_method.setdefault(method_of[label], []).append(float(cpu))
             elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
                 st.running.append(json.loads(mark.read_text()))
@@ -210,7 +209,7 @@ def study_status(folder: str | Path) -> StudyStatus:
     if "todo" in runner and not over:  # a run started with --methods/--seeds: only its own pairs are still to come
         asked = {(label, int(seed)) for label, seed in runner["todo"]}
         st.queued = sum(1 for pair in st.pending if pair in asked)
-    _cpu_left(st, cpu_by_method, method_of)
+    _cpu_work(st, cpu_by_method, method_of)
     seconds = [sec for secs in by_method.values() for sec in secs]
     if seconds:
         st.mean_pair_seconds = float(sum(seconds) / len(seconds))
@@ -232,9 +231,12 @@ def study_status(folder: str | Path) -> StudyStatus:
     return st
 
 
-def _cpu_left(st: StudyStatus, cpu_by_method: dict[str, list[float]], method_of: dict[str, str]) -> None:
-    """The folder's CPU work to come (every pending or running pair at its method's mean CPU time, whatever the
-    current run was asked for): what the 6-hour kind of budget is checked against on a shared machine."""
+def _cpu_work(st: StudyStatus, cpu_by_method: dict[str, list[float]], method_of: dict[str, str]) -> None:
+    """The folder's CPU work: done (the finished pairs' recorded CPU time) and to come (every pending or running
+    pair at its method's mean CPU time, whatever the current run was asked for): what the 6-hour kind of budget is
+    checked against on a shared machine."""
+    st.cpu_seconds = sum(sum(v) for v in cpu_by_method.values())
+    st.cpu_pairs = sum(len(v) for v in cpu_by_method.values())
     to_come = [label for label, _ in st.pending] + [r["label"] for r in st.running]
     if not to_come or not cpu_by_method:
         return
