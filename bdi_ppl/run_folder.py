@@ -155,7 +155,9 @@ class StudyStatus:
         if self.cpu_pairs:
             lines.append(f"  CPU time of {self.cpu_pairs} finished pair(s) {self.cpu_seconds / 3600:.2f} h "
                          f"(mean {self.cpu_seconds / self.cpu_pairs:.0f} s)")
-        if self.cpu_left_seconds is not None:
+        if self.cpu_left_seconds is None and self.cpu_left_unknown:
+            lines.append(f"  CPU work left unknown (no CPU record of {', '.join(self.cpu_left_unknown)} yet)")
+        elif self.cpu_left_seconds is not None:
             lines.append(f"  CPU work left {'at least ' if self.cpu_left_unknown else ''}"
                          f"{self.cpu_left_seconds / 3600:.2f} h, each pair to come at its method's mean"
                          + (f" (no CPU record of {', '.join(self.cpu_left_unknown)} yet)"
@@ -241,13 +243,15 @@ def _cpu_work(st: StudyStatus, cpu_by_method: dict[str, list[float]], method_of:
     if not to_come or not cpu_by_method:
         return
     means = {m: sum(v) / len(v) for m, v in cpu_by_method.items()}
-    st.cpu_left_seconds = 0.0
+    known = []
     for label in to_come:
         method = method_of.get(label, label)
         if method in means:
-            st.cpu_left_seconds += means[method]
+            known.append(means[method])
         elif method not in st.cpu_left_unknown:
             st.cpu_left_unknown.append(method)
+    # no pair to come has a CPU record: the work left is unknown, not "at least 0 h"
+    st.cpu_left_seconds = float(sum(known)) if known else None
 
 
 def suite_summary(statuses: list[StudyStatus]) -> str:

@@ -82,7 +82,8 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
     metrics = result.to_dict()
     metrics.update(label=run["label"], method=run["method"], seed=seed,
                    hyperparameters=spec.resolve(run["hyperparameters"]), wall_seconds=time.perf_counter() - start,
-                   cpu_seconds=time.process_time() - cpu_start)  # the pair's own work, whatever else shares the cores
+                   cpu_seconds=time.process_time() - cpu_start,  # the pair's own work, whatever else shares the cores
+                   git_commit=_git_commit())  # the code this pair ran (a folder's pairs may span several commits)
     if saver is not None:
         saver.finish(result)
     env.close()

@@ -207,8 +207,11 @@ def test_each_pair_records_its_cpu_time_and_status_sums_it(config, clean):
 
     records = [json.loads(p.read_text()) for p in sorted((clean / "results").glob("*/seed*.json"))]
     assert len(records) == 6
+    from bdi_ppl.study import _git_commit
+
     for r in records:  # single-threaded pairs: CPU time is positive and at most the wall time (plus slack)
         assert 0 < r["cpu_seconds"] <= 1.5 * r["wall_seconds"] + 0.5
+        assert r["git_commit"] == _git_commit()  # each pair names the code it ran, not only the folder's first
     st = study_status(clean)
     assert st.cpu_pairs == 6 and st.cpu_seconds == pytest.approx(sum(r["cpu_seconds"] for r in records))
     assert f"CPU time of 6 finished pair(s) {st.cpu_seconds / 3600:.2f} h" in st.format()
@@ -237,6 +240,19 @@ def test_status_counts_the_cpu_work_left_at_each_methods_mean(config, clean, tmp
     assert st.cpu_left_seconds == pytest.approx(np.mean(cpu["DAgger"][1:])) and st.cpu_left_unknown == ["HG-DAgger"]
     assert "CPU work left at least" in st.format() and "no CPU record of HG-DAgger" in st.format()
     assert "CPU work left at least" in suite_summary([st])
+    # every pair to come is of a method with no CPU record (DAgger all done, HG-DAgger pending): the work
+    # left is unknown, not "at least 0.00 h", and the suite line leaves it out
+    out2 = tmp_path / "run2"
+    shutil.copytree(clean, out2)
+    result_path(out2, "HG-DAgger", 2).unlink()
+    for seed in (0, 1):  # results written before CPU records existed
+        rec = json.loads(result_path(out2, "HG-DAgger", seed).read_text())
+        del rec["cpu_seconds"]
+        result_path(out2, "HG-DAgger", seed).write_text(json.dumps(rec))
+    st = study_status(out2)
+    assert st.cpu_pairs == 3 and st.cpu_left_seconds is None and st.cpu_left_unknown == ["HG-DAgger"]
+    assert "CPU work left unknown (no CPU record of HG-DAgger yet)" in st.format()
+    assert "at least 0.00" not in st.format() and "CPU work left" not in suite_summary([st])
 
 
 def test_bad_backend_arguments_are_named(tmp_path):
