@@ -7,8 +7,10 @@ metaworld's side peg insertion as ``bdi_ppl/peg_insert_side-v0``
 (:mod:`bdi_ppl.envs.metaworld_insertion`, with a risk-sensitive scripted expert) and its assembly (a ring onto a
 peg) as ``bdi_ppl/assembly-v0`` (:mod:`bdi_ppl.envs.metaworld_assembly`). The UR5e arm in MuJoCo
 (model, Cartesian velocity control, a base env for the robot tasks) is :mod:`bdi_ppl.envs.arm`; its tasks are
-``bdi_ppl/ur5e_shaft_reach-v0`` (chapter 4) and ``bdi_ppl/ur5e_shaft_reach_ch3-v0`` (chapter 3)
-(:mod:`bdi_ppl.envs.arm.shaft_reach`), ``bdi_ppl/ur5e_table_sweep-v0``, ``bdi_ppl/ur5e_ring_threading-v0``,
+``bdi_ppl/ur5e_shaft_reach-v0`` (chapter 4), ``bdi_ppl/ur5e_shaft_reach_ch3-v0`` (chapter 3) and
+``bdi_ppl/ur5e_shaft_reach_ch3-v1`` (chapter 3, a post in the way) (:mod:`bdi_ppl.envs.arm.shaft_reach`),
+``bdi_ppl/ur5e_table_sweep-v0``, ``bdi_ppl/ur5e_ring_threading-v0``, ``bdi_ppl/ur5e_ring_threading-v1`` (the
+neighbouring peg in the way),
 ``bdi_ppl/ur5e_ring_threading_sim-v0`` and ``bdi_ppl/ur5e_shaft_insertion-v0``. Every task is a row of
 :mod:`bdi_ppl.envs.registry` (:func:`make_task` builds any of them by name).
 
@@ -71,10 +73,13 @@ def _register() -> None:
     # the UR5e tasks (bdi_ppl.envs.arm): the tcp's xyz is the position; for the chapter-4 shaft reach the state's
     # first three coordinates (tcp − G_0) move exactly as the tcp (the shafts are fixed)
     for variant, name, pos, what in (("ch4", "ur5e_shaft_reach", (0, 1, 2), "chapter 4 (4.5.2): Q = 6, 400 steps"),
-                                     ("ch3", "ur5e_shaft_reach_ch3", (6, 7, 8), "chapter 3 (3.6): Q = 12, 150 steps")):
+                                     ("ch3", "ur5e_shaft_reach_ch3", (6, 7, 8), "chapter 3 (3.6): Q = 12, 150 steps"),
+                                     ("ch3_post", "ur5e_shaft_reach_ch3_v1", (6, 7, 8),
+                                      "chapter 3 (3.6): Q = 12, 150 steps, free shafts behind a post")):
         register_task(TaskSpec(name=name, env="bdi_ppl.envs.arm.shaft_reach:ShaftReachEnv",
                                expert="bdi_ppl.envs.arm.shaft_reach_expert:make_shaft_reach_expert", pos_dims=pos,
                                env_kwargs={"variant": variant}, near="bdi_ppl.envs.arm.shaft_reach:near_clearance",
+                               route="bdi_ppl.envs.metrics:nearer_of_two_targets" if variant == "ch4" else None,
                                description=f"UR5e shaft reach, {what}"))
     # table sweep: all four coordinates (tool − gear 0, tool − gear 1) are positions; while a gear is pushed its
     # two coordinates stand still (it moves with the tool), so f_v then counts the motion relative to the other
@@ -87,6 +92,13 @@ def _register() -> None:
                            expert="bdi_ppl.envs.arm.ring_threading_expert:make_ring_threading_expert",
                            pos_dims=(6, 7, 8), near="bdi_ppl.envs.arm.ring_threading:near_peg",
                            description="UR5e ring threading (3.6): Q = 12, held ring, 2 mm clearance, 200 steps"))
+    # its calibrated version: the neighbouring peg in line between the start and the target, passed round
+    register_task(TaskSpec(name="ur5e_ring_threading_v1", env="bdi_ppl.envs.arm.ring_threading:RingThreadingEnv",
+                           expert="bdi_ppl.envs.arm.ring_threading_expert:make_ring_threading_expert",
+                           pos_dims=(6, 7, 8), env_kwargs={"variant": "round"},
+                           near="bdi_ppl.envs.arm.ring_threading:near_peg",
+                           description="UR5e ring threading (3.6): Q = 12, held ring, 2 mm clearance, 200 steps, "
+                                       "the neighbouring peg in the way, passed round"))
     # its simulation version (3.5.2): grasp the ring first; 6-D action; the tcp's xyz is the position
     register_task(TaskSpec(name="ur5e_ring_threading_sim", env="bdi_ppl.envs.arm.ring_threading:RingThreadingSimEnv",
                            expert="bdi_ppl.envs.arm.ring_threading_expert:make_ring_threading_sim_expert",
@@ -98,6 +110,7 @@ def _register() -> None:
     register_task(TaskSpec(name="ur5e_shaft_insertion", env="bdi_ppl.envs.arm.shaft_insertion:ShaftInsertionEnv",
                            expert="bdi_ppl.envs.arm.shaft_insertion_expert:make_shaft_insertion_expert",
                            pos_dims=(0, 1, 2), near="bdi_ppl.envs.arm.shaft_insertion:near_hole",
+                           route="bdi_ppl.envs.metrics:nearer_of_two_targets",
                            description="UR5e shaft insertion (4.5.3): Q = 6, held shaft, 1 mm clearance, contact "
                                        "reaction 'reverse', 400 steps"))
 

@@ -1,4 +1,5 @@
-"""Summary numbers of rolled-out episodes on the 2-D tasks (success, length, the speed ratio).
+"""Summary numbers of rolled-out episodes on the 2-D tasks (success, length, the speed ratio), and the registry's
+``route`` hook of the chapter-4 UR5e tasks (:func:`nearer_of_two_targets`).
 
 The *speed ratio* measures the speed–accuracy trade-off the risk-sensitive experts exhibit
 (section 3.4.1): the mean step length ``||s_{t+1} − s_t||`` (cm/step, not squared) over states whose
@@ -20,7 +21,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.envs.layouts import Layout
 
-__all__ = ["step_lengths", "speed_ratio", "episode_stats", "task_speed_ratio"]
+__all__ = ["step_lengths", "speed_ratio", "episode_stats", "task_speed_ratio", "ROUTE_MARGIN", "nearer_of_two_targets"]
 
 
 def step_lengths(demos: Demonstrations) -> np.ndarray:
@@ -73,3 +74,24 @@ def task_speed_ratio(demos: Demonstrations, task: str) -> float:
     if not near.any() or near.all():
         return float("nan")
     return float(v[near].mean() / v[~near].mean())
+
+
+#: how near (m) an episode's last position must be to one of two targets to count as having gone there
+ROUTE_MARGIN = 0.03
+
+
+def nearer_of_two_targets(name: str, states: np.ndarray) -> str:
+    """The registry's ``route`` hook of the chapter-4 UR5e tasks whose state is the position relative to two
+    targets, ``[p − A_0, p − A_1]`` (shaft reach: the tcp and the grasp points; shaft insertion: the tip and the
+    hole mouths): ``"target j"`` for the target the episode's last position is within ``ROUTE_MARGIN`` (3 cm) of,
+    else ``"neither"`` (a policy that averages the two ways ends between them).
+
+    :param name: the task's name (unused: the state layout is the same for both tasks).
+    :param states: one episode's states ``[T, 6]`` (m).
+    """
+    s = np.asarray(states, dtype=np.float64)
+    if s.ndim != 2 or s.shape[1] != 6 or len(s) == 0:
+        raise ValueError(f"states must be one episode's states [T, 6] relative to two targets; got shape {s.shape}")
+    d = np.linalg.norm(s[-1].reshape(2, 3), axis=1)
+    j = int(np.argmin(d))
+    return f"target {j}" if d[j] < ROUTE_MARGIN else "neither"

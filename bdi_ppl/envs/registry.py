@@ -20,7 +20,10 @@ A row (:class:`TaskSpec`) holds
 * ``near`` — an optional metric hook ``"module:attr"``, ``near(name, states [N, Q]) -> bool [N]``: the states
   "near a clearance" (within the task's own margin) where a risk-sensitive demonstrator slows down, for
   the speed ratio (:func:`near_clearance`) and Figure 4.6's injected level near the narrow places;
-* ``units`` — the length unit of states and actions (``"cm"`` for the 2-D tasks, ``"m"`` otherwise).
+* ``units`` — the length unit of states and actions (``"cm"`` for the 2-D tasks, ``"m"`` otherwise);
+* ``route`` — an optional metric hook ``"module:attr"``, ``route(name, states [T, Q]) -> str``: which of the
+  task's ways (e.g. which of two targets) one episode's states took, for ``paper_figures.routes`` on a task
+  without a 2-D layout.
 
 An env says which row it belongs to through ``env.unwrapped.task_name`` (the 2-D tasks: their
 ``layout.name``), so :func:`make_expert` and :func:`position_dims` work on any (wrapped) task env.
@@ -70,11 +73,12 @@ class TaskSpec:
     near: str | None = None  # "module:attr" of near(name, states [N, Q]) -> bool [N]
     units: str = "m"
     description: str = ""
+    route: str | None = None  # "module:attr" of route(name, states [T, Q]) -> str
 
     def __post_init__(self) -> None:
         if not self.name or not re.fullmatch(r"[a-z0-9_]+", self.name):
             raise ValueError(f"name must be lower-case letters, digits and '_'; got {self.name!r}")
-        for attr in ("env", "expert") + (("near",) if self.near is not None else ()):
+        for attr in ("env", "expert") + tuple(a for a in ("near", "route") if getattr(self, a) is not None):
             v = getattr(self, attr)
             if not isinstance(v, str) or ":" not in v:
                 raise ValueError(f"{attr} must be a 'module:attr' entry point; got {v!r}")
@@ -108,6 +112,10 @@ class TaskSpec:
     def near_fn(self) -> Callable[[str, np.ndarray], np.ndarray] | None:
         """The ``near`` hook, or None."""
         return None if self.near is None else _resolve(self.near)
+
+    def route_fn(self) -> Callable[[str, np.ndarray], str] | None:
+        """The ``route`` hook, or None."""
+        return None if self.route is None else _resolve(self.route)
 
 
 #: every task, by name (insertion order: the 2-D tasks, metaworld, the UR5e tasks).

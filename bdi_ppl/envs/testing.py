@@ -21,7 +21,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
-__all__ = ["EnvContract", "TaskEnvContract", "oracle_along_demonstration", "states_equal"]
+__all__ = ["EnvContract", "TaskEnvContract", "mean_of_routes", "oracle_along_demonstration", "replay_actions",
+           "states_equal"]
 
 
 def states_equal(a: Any, b: Any) -> bool:
@@ -168,6 +169,40 @@ def oracle_along_demonstration(env: Any, expert: Any, seed: int) -> tuple[list[b
         if term or trunc:
             break
     return flags, bool(term), obs
+
+
+def mean_of_routes(env: Any, experts: list[Any], seed: int = 0) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """The time-step mean of the noise-free demonstrations of ``experts`` (one per route) from the same start
+    (``reset(seed=seed, options={"noise": "none"})`` for each): ``(mean actions [n, D], last infos)``, ``n`` the
+    shortest episode's length. Each demonstration must end by termination (``AssertionError`` on truncation):
+    what a uni-modal policy would average the routes to (Figures 4.2 a, 4.8 b)."""
+    runs, infos = [], []
+    for expert in experts:
+        obs, _ = env.reset(seed=seed, options={"noise": "none"})
+        expert.reset(obs)
+        actions, term, info = [], False, {}
+        while not term:
+            actions.append(expert.act(obs))
+            obs, _, term, trunc, info = env.step(actions[-1])
+            assert not trunc, "a route's demonstration was truncated"
+        runs.append(np.array(actions))
+        infos.append(info)
+    n = min(len(r) for r in runs)
+    return np.mean([r[:n] for r in runs], axis=0), infos
+
+
+def replay_actions(env: Any, actions: np.ndarray, hold: np.ndarray | None = None, seed: int = 0
+                   ) -> tuple[float, bool, dict[str, Any]]:
+    """Open-loop replay of ``actions`` [n, D] from ``reset(seed=seed, options={"noise": "none"})``, then ``hold``
+    [D] (default the last action) until the episode ends: ``(last reward, terminated, last info)``."""
+    env.reset(seed=seed, options={"noise": "none"})
+    hold = actions[-1] if hold is None else hold
+    reward, term, info = 0.0, False, {}
+    for a in np.vstack([actions, np.tile(hold, (env.max_steps, 1))]):
+        _, reward, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    return float(reward), bool(term), info
 
 
 class TaskEnvContract(EnvContract):

@@ -70,3 +70,27 @@ def test_config_names_a_registered_task() -> None:
     cfg = resolve_config({"name": "t", "loop": "disturbance", "task": "ur5e_shaft_reach", "seeds": [0],
                           "methods": ["BC"]})
     assert cfg["task"] == "ur5e_shaft_reach"
+
+
+@pytest.mark.parametrize("name", ["ur5e_shaft_reach", "ur5e_shaft_insertion"])
+def test_route_hook_names_the_target_the_expert_went_to(name):
+    """The chapter-4 two-target tasks' route hook: an expert episode on route j ends at target j; the start (far
+    from both) is 'neither'."""
+
+    spec = get_task(name)
+    hook = spec.route_fn()
+    assert hook is not None and spec.route == "bdi_ppl.envs.metrics:nearer_of_two_targets"
+    env = make_task(name)
+    for j in (0, 1):
+        demo, _ = run_episode(env, make_expert(env, np.random.default_rng(0), route=j), seed=j)
+        assert demo.success.all()
+        assert hook(name, np.vstack([demo.states, demo.next_states[-1:]])) == f"target {j}"
+        assert hook(name, demo.states[:1]) == "neither"
+    with pytest.raises(ValueError, match="states"):
+        hook(name, np.zeros((3, 12)))
+
+
+def test_route_hook_is_optional_and_checked():
+    assert get_task("ur5e_shaft_reach_ch3").route_fn() is None and get_task("aperture").route is None
+    with pytest.raises(ValueError, match="route must be a 'module:attr'"):
+        TaskSpec(name="x", env="a:b", expert="a:b", pos_dims=(0,), route="nocolon")

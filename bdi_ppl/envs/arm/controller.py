@@ -47,6 +47,7 @@ The servo actuators also clamp ``q_ref`` to the joint range and ``u`` to ``±q̇
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -55,6 +56,15 @@ import numpy as np
 
 from bdi_ppl.envs.arm.kinematics import JOINT_NAMES, N_JOINTS
 from bdi_ppl.envs.arm.model import JOINT_LIMITS, VELOCITY_LIMITS
+
+_max_reduce = np.maximum.reduce
+
+
+def _clip(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` for ``lo <= hi`` (equal bit for bit on finite inputs; NaN propagates as in
+    ``np.clip``) as two public ufuncs, without ``np.clip``'s per-call dispatch wrappers: the arm step calls it four
+    times per control step on arrays of six."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 __all__ = ["CartesianVelocityController", "ControllerConfig", "quat_log", "rotvec_error"]
 
@@ -88,7 +98,7 @@ class ControllerConfig:
 def quat_log(quat: np.ndarray) -> np.ndarray:
     """The rotation vector (axis · angle, rad, angle ∈ [0, π]) of a unit quaternion ``(w, x, y, z)``."""
     w, v = (quat[0], quat[1:]) if quat[0] >= 0 else (-quat[0], -quat[1:])
-    s = float(np.linalg.norm(v))
+    s = math.sqrt(v.dot(v))  # = np.linalg.norm(v), bit for bit (it is sqrt(v·v)), without its wrapper
     if s < 1e-12:
         return 2.0 * v  # first order; exact limit at the identity
     return (2.0 * np.arctan2(s, w) / s) * v
@@ -103,7 +113,7 @@ def rotvec_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 def _exp(rotvec: np.ndarray) -> np.ndarray:
     """``exp([r]_×)`` as a rotation matrix [3, 3]."""
-    angle = float(np.linalg.norm(rotvec))
+    angle = math.sqrt(rotvec.dot(rotvec))  # = np.linalg.norm
     if angle < 1e-15:
         return np.eye(3)
     q = np.empty(4)
@@ -139,6 +149,8 @@ class CartesianVelocityController:
         self.qdot_max = self.config.velocity_fraction * VELOCITY_LIMITS
         self.q_lo = JOINT_LIMITS[:, 0] + self.config.limit_margin
         self.q_hi = JOINT_LIMITS[:, 1] - self.config.limit_margin
+        self._joint_lo, self._joint_hi = JOINT_LIMITS[:, 0].copy(), JOINT_LIMITS[:, 1].copy()
+        self._neg_qdot_max = -self.qdot_max
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self.x_ref = np.zeros(3)
@@ -159,7 +171,7 @@ class CartesianVelocityController:
 
     def set_state(self, state: dict[str, Any]) -> None:
         x, R = np.asarray(state["x_ref"], dtype=np.float64), np.asarray(state["R_ref"], dtype=np.float64)
-        if x.shape != (3,) or R.shape != (3, 3) or not np.all(np.isfinite(np.r_[x, R.ravel()])):
+        if x.shape != (3,) or R.shape != (3, 3) or not np.all(np.isfinite(np.concatenate((x, R.ravel())))):
             raise ValueError(f"state must hold a finite x_ref [3] and R_ref [3, 3]; got {x.shape}, {R.shape}")
         self.x_ref, self.R_ref = x.copy(), R.copy()
 
@@ -183,26 +195,26 @@ class CartesianVelocityController:
         cfg, dt = self.config, self.config.control_dt
         v = np.asarray(v, dtype=np.float64)
         omega = np.zeros(3) if omega is None else np.asarray(omega, dtype=np.float64)
-        if v.shape != (3,) or omega.shape != (3,) or not np.all(np.isfinite(np.r_[v, omega])):
+        if v.shape != (3,) or omega.shape != (3,) or not np.isfinite(np.concatenate((v, omega))).all():
             raise ValueError(f"v and omega must be finite arrays of shape (3,); got {v!r}, {omega!r}")
         x, R = data.site_xpos[self.site_id], data.site_xmat[self.site_id].reshape(3, 3)
         # leash the references (pull them back towards the actual pose)
         ex = self.x_ref - x
-        nx = float(np.linalg.norm(ex))
+        nx = math.sqrt(ex.dot(ex))  # = np.linalg.norm(ex), bit for bit
         if nx > cfg.max_position_error:
             ex *= cfg.max_position_error / nx
             self.x_ref = x + ex
         er = rotvec_error(self.R_ref, R)
-        nr = float(np.linalg.norm(er))
+        nr = math.sqrt(er.dot(er))
         if nr > cfg.max_orientation_error:
             er *= cfg.max_orientation_error / nr
             self.R_ref = _exp(er) @ R
-        twist = np.r_[v + cfg.position_gain * ex, omega + cfg.orientation_gain * er]
+        twist = np.concatenate((v + cfg.position_gain * ex, omega + cfg.orientation_gain * er))
         J = self.jacobian(data)
         qdot = J.T @ np.linalg.solve(J @ J.T + self._lam2I, twist)
         # advance the reference by the command
         self.x_ref = self.x_ref + v * dt
-        if np.any(omega):
+        if omega.any():
             self.R_ref = _exp(omega * dt) @ self.R_ref
         return self.limit(data, qdot)
 
@@ -217,21 +229,21 @@ class CartesianVelocityController:
 
     def limit(self, data: mujoco.MjData, qdot: np.ndarray) -> np.ndarray:
         """Apply the velocity, position and lead limits (module docstring) to ``qdot``; leashes ``q_ref``."""
-        if not np.all(np.isfinite(qdot)):
+        if not np.isfinite(qdot).all():
             self.n_nonfinite += 1
             qdot = np.zeros(N_JOINTS)
-        ratio = float(np.max(np.abs(qdot) / self.qdot_max))
+        ratio = float(_max_reduce(np.abs(qdot) / self.qdot_max))
         if ratio > 1.0:
             qdot = qdot / ratio
         q = data.qpos[self.qadr]
         lead = self.config.max_joint_lead
-        q_ref = np.clip(data.act[self.act_adr], q - lead, q + lead)
-        q_ref = np.clip(q_ref, JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
+        q_ref = _clip(data.act[self.act_adr], q - lead, q + lead)
+        q_ref = _clip(q_ref, self._joint_lo, self._joint_hi)
         data.act[self.act_adr] = q_ref
         dt = self.config.control_dt
         lo = np.minimum((self.q_lo - q_ref) / dt, 0.0)  # when outside the margin, never push further out
         hi = np.maximum((self.q_hi - q_ref) / dt, 0.0)
-        return np.clip(np.clip(qdot, lo, hi), -self.qdot_max, self.qdot_max)
+        return _clip(_clip(qdot, lo, hi), self._neg_qdot_max, self.qdot_max)
 
     def apply(self, data: mujoco.MjData, qdot: np.ndarray) -> None:
         """Write ``qdot`` into the servo controls (both actuators of each joint)."""

@@ -64,7 +64,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from bdi_ppl.envs.arm.controller import CartesianVelocityController, ControllerConfig
+from bdi_ppl.envs.arm.controller import CartesianVelocityController, ControllerConfig, _clip
 from bdi_ppl.envs.arm.grasp import WeldGrasp
 from bdi_ppl.envs.arm.model import (
     BODY_NAMES,
@@ -171,6 +171,7 @@ class ArmEnv(gym.Env):
         high = np.r_[np.full(len(translation_axes), self.max_speed), np.full(len(rot_axes), self.max_rot_speed),
                      np.ones(1 if gripper else 0)]
         self.action_space = spaces.Box(low=-high, high=high, dtype=np.float64)
+        self._translation_idx, self._rot_idx = list(translation_axes), list(rot_axes)
         lo, hi = self.observation_bounds()
         self.observation_space = spaces.Box(low=np.asarray(lo, np.float64), high=np.asarray(hi, np.float64),
                                             dtype=np.float64)
@@ -262,23 +263,23 @@ class ArmEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be a finite array of shape {self.action_space.shape}; got {action!r}")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        a = _clip(a, self.action_space.low, self.action_space.high)  # = np.clip, without its per-call wrappers
         m, d = self.model, self.data
         nt = len(self.translation_axes)
         v = np.zeros(3)
-        v[list(self.translation_axes)] = a[:nt]
+        v[self._translation_idx] = a[:nt]
         if self.collision_response == "reverse":
             v = self.react_to_contact(v)
             if self._contact_normal is not None:
                 self.controller.release_along(d, self._contact_normal)
         omega = np.zeros(3)
-        omega[list(self.rot_axes)] = a[nt:nt + len(self.rot_axes)]
+        omega[self._rot_idx] = a[nt:nt + len(self.rot_axes)]
         if self.has_gripper:
             g = float(a[-1])
             self.grasp.update(d, g)
             step = FINGER_SPEED * self.controller.config.control_dt
             target = FINGER_STROKE * (1.0 - g) / 2.0
-            d.ctrl[self.gripper_act] += np.clip(target - d.ctrl[self.gripper_act], -step, step)
+            d.ctrl[self.gripper_act] += min(max(float(target - d.ctrl[self.gripper_act]), -step), step)
         self.controller.apply(d, self.controller.command(d, v, omega))
         self._sync_held_pairs()
         contact = None
@@ -402,7 +403,10 @@ class ArmEnv(gym.Env):
 
     def _init_contact_masks(self) -> None:
         """``self._pair[g1, g2]``: whether a contact between geoms g1 and g2 is a collision (robot–obstacle or
-        arm links that are not neighbours); the held object's rows are switched on while it is held."""
+        arm links that are not neighbours); the held object's rows are switched on while it is held. The mask is
+        symmetric; ``self._partners[g1]`` is the set of the geoms ``g2`` with ``_pair[g1, g2]``, what the contact
+        check after every substep looks each contact up in (a set lookup per contact is cheaper than indexing the
+        mask with the contacts' geom pairs); :meth:`_set_pairs` rebuilds it whenever the mask changes."""
         m = self.model
         link_of_body = np.full(m.nbody, -1)
         for k, name in enumerate(BODY_NAMES):
@@ -416,21 +420,29 @@ class ArmEnv(gym.Env):
         robot = link >= 0
         hit = np.outer(robot, self._obstacle)
         selfhit = np.outer(robot, robot) & (np.abs(link[:, None] - link[None, :]) > 1)
-        self._pair = hit | hit.T | selfhit
-        self._base_pair = self._pair.copy()
+        self._base_pair = hit | hit.T | selfhit
+        self._pair = np.zeros_like(self._base_pair)
+        self._set_pairs(self._base_pair)
         self._robot = robot
         self._geom_names = names
         self._held_for_pairs: int | None = None
+
+    def _set_pairs(self, pair: np.ndarray) -> None:
+        """Set the collision mask ``self._pair`` to ``pair`` [ngeom, ngeom] (symmetric) and rebuild its lookup
+        ``self._partners`` (:meth:`_init_contact_masks`); the only place the mask changes."""
+        self._pair[:] = pair
+        self._partners: list[frozenset[int]] = [frozenset(np.flatnonzero(row).tolist()) for row in self._pair]
 
     def _sync_held_pairs(self) -> None:
         held = self.grasp.held_body
         if held == self._held_for_pairs:
             return
-        self._pair[:] = self._base_pair
+        pair = self._base_pair.copy()
         if held is not None:
             g = self.model.geom_bodyid == held
             hit = np.outer(g, self._obstacle)
-            self._pair |= hit | hit.T
+            pair |= hit | hit.T
+        self._set_pairs(pair)
         self._held_for_pairs = held
 
     def current_collision(self) -> tuple[str, str, np.ndarray] | None:
@@ -440,12 +452,11 @@ class ArmEnv(gym.Env):
         d, n = self.data, self.data.ncon
         if n == 0:
             return None
-        geom = d.contact.geom[:n]
-        idx = np.flatnonzero(self._pair[geom[:, 0], geom[:, 1]])
-        if idx.size == 0:
+        partners, pairs = self._partners, d.contact.geom[:n].tolist()
+        i = next((k for k, (a, b) in enumerate(pairs) if b in partners[a]), None)
+        if i is None:
             return None
-        i = int(idx[0])
-        g1, g2 = int(geom[i, 0]), int(geom[i, 1])
+        g1, g2 = pairs[i]
         normal = d.contact.frame[i, :3].copy()  # from geom1 to geom2
         held = self.grasp.held_body
         robot_side = self._robot[g1] or (held is not None and self.model.geom_bodyid[g1] == held)
@@ -454,11 +465,15 @@ class ArmEnv(gym.Env):
         return self._geom_names[g1], self._geom_names[g2], normal
 
     def _any_collision(self) -> bool:
+        """Whether a contact now is a collision: ``_pair[g1, g2]`` for some contact, as a set lookup per contact."""
         n = self.data.ncon
         if n == 0:
             return False
-        geom = self.data.contact.geom[:n]
-        return bool(self._pair[geom[:, 0], geom[:, 1]].any())
+        partners = self._partners
+        for g1, g2 in self.data.contact.geom[:n].tolist():
+            if g2 in partners[g1]:
+                return True
+        return False
 
     def _info(self, contact: tuple | None) -> dict[str, Any]:
         return {"termination": self._termination, "is_success": self._termination == "success",

@@ -1,7 +1,8 @@
 """What the UR5e tasks' risk-sensitive experts share (:mod:`~bdi_ppl.envs.arm.shaft_reach_expert`,
 :mod:`~bdi_ppl.envs.arm.table_sweep_expert`, :mod:`~bdi_ppl.envs.arm.ring_threading_expert`): the validation
-of their configs, the smooth slow-to-fast speed blend, norm clipping, the distance to a path segment, and the
-signal-dependent motor noise of :meth:`act` (std ``κ‖u‖``, section 3.4.1).
+of their configs, the smooth slow-to-fast speed blend, norm clipping, the distance to a path segment, the lane
+law that passes an obstacle on one side (:func:`lane_command`), and the signal-dependent motor noise of
+:meth:`act` (std ``κ‖u‖``, section 3.4.1).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_expert_config", "smoothstep", "clip_norm", "segment_distance", "with_motor_noise"]
+__all__ = ["check_expert_config", "smoothstep", "clip_norm", "lane_command", "segment_distance", "with_motor_noise"]
 
 #: the arm's control period (s), with which a P gain must stay below 1 per step
 CONTROL_PERIOD = 0.05
@@ -42,6 +43,19 @@ def smoothstep(x: float) -> float:
 def clip_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v * (max_norm / n) if n > max_norm and n > 0 else v
+
+
+def lane_command(p: np.ndarray, y_lane: float, z_lane: float, v: float, lane_gap: float, gain: float) -> np.ndarray:
+    r"""The lane law of the experts that pass an obstacle on one side (the post scene's shaft reach, the round
+    scene's ring threading): at position ``p`` (m), towards the lane's line ``(y_lane, z_lane)`` in front of the
+    obstacle, moving forward (−x) only as fast as it is in its lane:
+
+    .. math::
+        u = \mathrm{clip\_norm}\big((−v\,\max(0, 1 − |y_L − p_y| / \mathrm{lane\_gap}),\;
+            k (y_L − p_y),\; k (z_L − p_z)),\; v\big).
+    """
+    e_y = y_lane - p[1]
+    return clip_norm(np.array([-v * max(0.0, 1.0 - abs(e_y) / lane_gap), gain * e_y, gain * (z_lane - p[2])]), v)
 
 
 def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

@@ -21,13 +21,31 @@ human demonstrator"). It gives no other dimensions; ours:
 
 :func:`ring_clearance` is the distance between the ring (as a solid annulus) and the nearest peg: what the
 expert slows down by. The env's collisions are MuJoCo's contacts of the real geoms.
+
+Two scenes (:data:`SCENES`), served by one function :func:`scene_clearance` (env, expert, ``near`` hook):
+
+* ``"over"`` (``ur5e_ring_threading``): the pegs above; the ring starts beside the neighbour, below its top, and
+  goes over it at ``SAFE_Z``;
+* ``"round"`` (``ur5e_ring_threading_v1``): the pegs stand on one line along x (y = ``ROUND_LINE_Y``): the
+  target at ``ROUND_TARGET_XY`` = (−0.62, −0.06), the neighbour ``ROUND_SETBACK`` = 14 cm in front of it (+x) at
+  ``ROUND_NEIGHBOUR_XY`` = (−0.48, −0.06), ``ROUND_NEIGHBOUR_TOP`` = 20 cm tall (8 cm above the ring's centre at
+  the approach height, above the gripper's palm: it is passed round, not over); the ring's nominal start
+  ``ROUND_START_RING`` is ``ROUND_START_AHEAD`` = 12 cm in front of the neighbour, in line with it, at the
+  approach height ``ROUND_APPROACH_Z`` = 12 cm (the ring's bottom 3.5 cm above the target's top), so the two
+  ways round it meet where the start is (a demonstration whose command jumps with the state). Its clearance is
+  the nearer of the ring's (:func:`ring_clearance`) and the gripper's (:func:`gripper_peg_clearance`: the
+  gripper as the shaft scene's tcp-centred boxes ``GRIPPER_BOXES``, the pegs as cylinders), since the palm
+  (11 cm wide along y) passes the neighbour closer than the ring does.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["GOAL_RING", "NEIGHBOUR_TOP", "NEIGHBOUR_XY", "PEG_RADIUS", "PEGS", "RING_HEIGHT", "RING_INNER",
+__all__ = ["ROUND_APPROACH_Z", "ROUND_GOAL_RING", "ROUND_LINE_Y", "ROUND_NEIGHBOUR_TOP", "ROUND_NEIGHBOUR_XY",
+           "ROUND_PEGS", "ROUND_SETBACK", "ROUND_START_AHEAD", "ROUND_START_RING", "ROUND_TARGET_XY", "SCENES",
+           "gripper_peg_clearance", "scene_clearance", "scene_goal", "scene_pegs", "scene_start", "GOAL_RING",
+           "NEIGHBOUR_TOP", "NEIGHBOUR_XY", "PEG_RADIUS", "PEGS", "RING_HEIGHT", "RING_INNER",
            "RING_OFFSET", "RING_OUTER", "RING_SEGMENTS", "SAFE_Z", "START_RING", "TARGET_TOP", "TARGET_XY",
            "THREAD_DEPTH", "ring_clearance", "SIM_GOAL_RING", "SIM_GRASP_OFFSET", "SIM_PEGS", "SIM_PEG_TOP",
            "SIM_PEG_XY", "SIM_RING_NOISE", "SIM_RING_START", "SIM_SAFE_Z", "SIM_START_TCP", "SIM_TAB_HEIGHT",
@@ -71,6 +89,84 @@ def ring_clearance(ring: np.ndarray, pegs: tuple[tuple[str, np.ndarray, float], 
         dz = np.maximum(c[..., 2] - RING_HEIGHT / 2 - top, 0.0)
         out = np.minimum(out, np.hypot(g, dz))
     return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The scenes (module docstring): "over" (the pegs above) and "round" (ur5e_ring_threading_v1)
+SCENES = ("over", "round")
+ROUND_LINE_Y = -0.06
+ROUND_SETBACK = 0.14  # the neighbour's axis in front of (+x) the target's (m)
+ROUND_START_AHEAD = 0.12  # the ring's nominal start centre in front of (+x) the neighbour's axis (m)
+ROUND_TARGET_XY = np.array([-0.62, ROUND_LINE_Y])
+ROUND_NEIGHBOUR_XY = np.array([ROUND_TARGET_XY[0] + ROUND_SETBACK, ROUND_LINE_Y])
+ROUND_NEIGHBOUR_TOP = 0.20
+ROUND_APPROACH_Z = 0.12
+ROUND_PEGS: tuple[tuple[str, np.ndarray, float], ...] = (("target", ROUND_TARGET_XY, TARGET_TOP),
+                                                        ("neighbour", ROUND_NEIGHBOUR_XY, ROUND_NEIGHBOUR_TOP))
+ROUND_START_RING = np.array([ROUND_NEIGHBOUR_XY[0] + ROUND_START_AHEAD, ROUND_LINE_Y, ROUND_APPROACH_Z])
+ROUND_GOAL_RING = np.array([ROUND_TARGET_XY[0], ROUND_TARGET_XY[1], TARGET_TOP - THREAD_DEPTH - 0.005])
+
+
+def _check_scene(scene: str) -> str:
+    if scene not in SCENES:
+        raise ValueError(f"scene must be one of {SCENES}; got {scene!r}")
+    return scene
+
+
+def scene_pegs(scene: str) -> tuple[tuple[str, np.ndarray, float], ...]:
+    """The (name, xy, top) of ``scene``'s pegs (m): ``"over"``: :data:`PEGS`; ``"round"``: :data:`ROUND_PEGS`."""
+    return PEGS if _check_scene(scene) == "over" else ROUND_PEGS
+
+
+def scene_start(scene: str) -> np.ndarray:
+    """The ring's nominal start centre (m) in ``scene``."""
+    return (START_RING if _check_scene(scene) == "over" else ROUND_START_RING).copy()
+
+
+def scene_goal(scene: str) -> np.ndarray:
+    """The ring's goal centre (m) in ``scene``: 3.5 cm down the target peg."""
+    return (GOAL_RING if _check_scene(scene) == "over" else ROUND_GOAL_RING).copy()
+
+
+def gripper_peg_clearance(tcp: np.ndarray, pegs: tuple[tuple[str, np.ndarray, float], ...] = ROUND_PEGS
+                          ) -> np.ndarray:
+    """Distance (m) from the gripper at ``tcp`` ``[..., 3]`` (the shaft scene's tcp-centred boxes
+    :data:`~bdi_ppl.envs.arm.shaft_scene.GRIPPER_BOXES`: fingers + palm, coupling + wrist; the tool down) to the
+    nearest of ``pegs`` (vertical cylinders of radius ``PEG_RADIUS`` on the table); 0 where they overlap. Per box
+    and peg: the horizontal gap (the axis's distance to the box's xy rectangle − the radius) and the vertical gap
+    (the box's bottom above the peg's top), combined as a Euclidean distance."""
+    from bdi_ppl.envs.arm.shaft_scene import GRIPPER_BOXES
+
+    p = np.asarray(tcp, dtype=np.float64)
+    out = np.full(p.shape[:-1], np.inf)
+    for lo_r, hi_r in GRIPPER_BOXES:
+        lo, hi = p + lo_r, p + hi_r
+        for _, xy, top in pegs:
+            d = np.maximum(np.maximum(lo[..., :2] - xy, xy - hi[..., :2]), 0.0)
+            g = np.maximum(np.linalg.norm(d, axis=-1) - PEG_RADIUS, 0.0)
+            dz = np.maximum(lo[..., 2] - top, 0.0)
+            out = np.minimum(out, np.hypot(g, dz))
+    return out
+
+
+def scene_clearance(scene: str, ring: np.ndarray, inner: float = RING_INNER) -> np.ndarray:
+    """The clearance (m) at ring centres ``ring`` ``[..., 3]`` in ``scene`` (:data:`SCENES`); shape
+    ``ring.shape[:-1]``.
+
+    :param scene: ``"over"``: the ring's to the pegs (:func:`ring_clearance`, exactly); ``"round"``: the nearer
+        of the ring's and the gripper's (:func:`gripper_peg_clearance`, the tcp at ``ring − RING_OFFSET``).
+    :param ring: ring centres ``[..., 3]`` (m).
+    :param inner: the ring's inner radius (m; default ``RING_INNER``).
+    """
+    _check_scene(scene)
+    c = np.asarray(ring, dtype=np.float64)
+    if c.shape[-1:] != (3,):
+        raise ValueError(f"ring must be an array [..., 3] of ring centres (m); got shape {c.shape}")
+    if isinstance(inner, bool) or not np.isfinite(inner) or not PEG_RADIUS < inner < RING_OUTER:
+        raise ValueError(f"inner must be the ring's inner radius in ({PEG_RADIUS}, {RING_OUTER}) m; got {inner!r}")
+    if scene == "over":
+        return ring_clearance(c, inner=inner)
+    return np.minimum(ring_clearance(c, ROUND_PEGS, inner=inner), gripper_peg_clearance(c - RING_OFFSET))
 
 
 # ---------------------------------------------------------------------------------------------------------------

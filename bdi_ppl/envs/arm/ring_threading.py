@@ -6,6 +6,14 @@ start, and a ring (2 mm radial clearance to the peg) **held by the gripper from 
 task never releases (there is no gripper action). Units: **metres**, **seconds** (one step = one 20 Hz
 control period of :class:`~bdi_ppl.envs.arm.env.ArmEnv`).
 
+Two variants (:data:`RING_THREADING_VARIANTS`, ``variant``), each a registered task: ``"v0"``
+(``ur5e_ring_threading``, ``bdi_ppl/ur5e_ring_threading-v0``: the ``"over"`` scene, the ring starts beside the
+neighbouring peg and goes over it) and ``"round"`` (``ur5e_ring_threading_v1``, ``bdi_ppl/ur5e_ring_threading-v1``,
+the calibrated one: the neighbour stands in line between the start and the target and is passed round, its
+expert :class:`~bdi_ppl.envs.arm.ring_threading_expert.RoundRingThreadingExpert`). State, action, start noise,
+time limit, clearance and ends are the same; the pegs, the start and the goal are the scene's
+(:mod:`~bdi_ppl.envs.arm.ring_scene`).
+
 **State** ``[12]`` (float64): the joint angles ``q[6]`` (rad), the tcp xyz and the target peg's top centre
 xyz (the thesis: "the robot's joint angles and the 3D coordinates of its arm and each task's target assembly
 part (e.g., a shaft, a peg)", 12-D). The ring's centre is ``tcp + RING_OFFSET``.
@@ -13,8 +21,8 @@ part (e.g., a shaft, a peg)", 12-D). The ring's centre is ``tcp + RING_OFFSET``.
 **Action** ``[3]``: the tool velocity (m/s, world frame), ``±max_speed`` = 0.2 m/s per axis (clipped to the
 Box; wrong shape / NaN raises, as :class:`~bdi_ppl.envs.arm.env.ArmEnv`); the orientation is held.
 
-**Start**: the ring's centre at ``START_RING`` + U(±2 cm)³ (the thesis's ε_s0 ~ U(−0.02 m, 0.02 m) on the
-end-effector position), the same in ``"train"`` and ``"test"``.
+**Start**: the ring's centre at the scene's ``START_RING`` / ``ROUND_START_RING`` + U(±2 cm)³ (the thesis's
+ε_s0 ~ U(−0.02 m, 0.02 m) on the end-effector position), the same in ``"train"`` and ``"test"``.
 
 **Ends**: ``"success"`` — the ring threaded: its centre within 3 mm of the target peg's axis and at least
 ``THREAD_DEPTH`` = 3 cm below the peg's top (the peg then passes through the hole); ``"collision"`` — any
@@ -41,7 +49,6 @@ from bdi_ppl.envs.arm.grasp import add_graspable
 from bdi_ppl.envs.arm.model import FINGER_STROKE, JOINT_LIMITS, OBSTACLE_PREFIX, ArmModelConfig
 from bdi_ppl.envs.arm.ring_scene import (
     PEG_RADIUS,
-    PEGS,
     RING_HEIGHT,
     RING_INNER,
     RING_OFFSET,
@@ -56,21 +63,38 @@ from bdi_ppl.envs.arm.ring_scene import (
     SIM_START_TCP,
     SIM_TAB_HEIGHT,
     SIM_TAB_X,
-    START_RING,
     TARGET_TOP,
-    TARGET_XY,
     THREAD_DEPTH,
     ring_clearance,
+    scene_clearance,
+    scene_pegs,
+    scene_start,
 )
 
-__all__ = ["NEAR_MARGIN", "RingThreadingEnv", "RingThreadingSimEnv", "near_peg", "near_sim", "ring_from_state",
-           "sim_is_held", "sim_ring_from_state"]
+__all__ = ["NEAR_MARGIN", "RING_THREADING_VARIANTS", "RingThreadingEnv", "RingThreadingSimEnv", "near_peg", "near_sim",
+           "ring_from_state", "sim_is_held", "sim_ring_from_state"]
 
-#: the registry's "near a clearance" margin (m): the ring within 2 cm of a peg
+#: the registry's "near a clearance" margin (m) of the "over" scene: the ring within 2 cm of a peg
 NEAR_MARGIN = 0.02
+#: per variant: task name, scene (:data:`~bdi_ppl.envs.arm.ring_scene.SCENES`), the ``near`` hook's margin (m) on
+#: :func:`~bdi_ppl.envs.arm.ring_scene.scene_clearance` (the round scene's gripper passes the neighbour 2 cm away:
+#: 3 cm, as the post scene of the shaft reach)
+RING_THREADING_VARIANTS: dict[str, dict[str, Any]] = {
+    "v0": {"task_name": "ur5e_ring_threading", "scene": "over", "near_margin": NEAR_MARGIN},
+    "round": {"task_name": "ur5e_ring_threading_v1", "scene": "round", "near_margin": 0.03},
+}
+_VARIANT_OF_TASK = {v["task_name"]: k for k, v in RING_THREADING_VARIANTS.items()}
 _FINGER_OPENING = 0.005  # m per finger: the handle (8 mm wide) sits between the fingers with 1 mm to spare
 _TCP_LO, _TCP_HI = np.array([-1.2, -1.2, -0.3]), np.array([1.2, 1.2, 1.4])
-TARGET_TOP_CENTRE = np.array([TARGET_XY[0], TARGET_XY[1], TARGET_TOP])
+#: ``ur5e_ring_threading_sim``'s contact bits (MuJoCo collides geoms a and b when ``contype_a & conaffinity_b`` or
+#: ``contype_b & conaffinity_a``; every other geom keeps MuJoCo's default 1 / 1): the floor sends ``_FLOOR_BIT`` and
+#: accepts the default bit, so it still meets every default geom; the ring's geoms send nothing and accept the
+#: default bit (the peg, the fingers, the arm; not the floor); the floor proxy accepts only ``_FLOOR_BIT``.
+_DEFAULT_BIT, _FLOOR_BIT = 1, 2
+#: how far (m) the floor proxy's bottom reaches below the ring's: on 3 soft contacts the resting ring sinks 50 µm
+#: deeper than on its segments' 72 (MuJoCo's contacts are springs; more of them are stiffer), so the proxy is that
+#: much taller downwards and the ring rests at the height it had (4.998 mm; tests/envs/arm/test_ring_threading.py)
+_PROXY_SINK = 5.0e-5
 
 
 def ring_from_state(states: np.ndarray) -> np.ndarray:
@@ -82,8 +106,13 @@ def ring_from_state(states: np.ndarray) -> np.ndarray:
 
 
 def near_peg(name: str, states: np.ndarray) -> np.ndarray:
-    """The registry's ``near`` hook: the ring within ``NEAR_MARGIN`` (2 cm) of a peg."""
-    return ring_clearance(ring_from_state(states)) < NEAR_MARGIN
+    """The registry's ``near`` hook of the held-ring variants: the :func:`~bdi_ppl.envs.arm.ring_scene.scene_clearance`
+    of task ``name``'s scene below its margin (``ur5e_ring_threading``: the ring within ``NEAR_MARGIN`` = 2 cm of a
+    peg; ``ur5e_ring_threading_v1``: the ring or the gripper within 3 cm of one)."""
+    if name not in _VARIANT_OF_TASK:
+        raise ValueError(f"name must be a held-ring task, one of {list(_VARIANT_OF_TASK)}; got {name!r}")
+    v = RING_THREADING_VARIANTS[_VARIANT_OF_TASK[name]]
+    return scene_clearance(v["scene"], ring_from_state(states)) < v["near_margin"]
 
 
 class RingThreadingEnv(ArmEnv):
@@ -94,13 +123,23 @@ class RingThreadingEnv(ArmEnv):
     :param clearance: the ring's radial clearance to the peg (m; default 0.002: the ring's inner radius is
         ``PEG_RADIUS + clearance``). The thesis's "only 2 mm" does not say radial or diametral; 0.001 reads it
         as diametral (docs/envs.md, "Calibrating the chapter-3 robot tasks on BC"). In (0, 0.005] m.
+    :param variant: ``"v0"`` (``ur5e_ring_threading``, the ``"over"`` scene) or ``"round"``
+        (``ur5e_ring_threading_v1``: the neighbour in line between the start and the target, passed round;
+        :mod:`~bdi_ppl.envs.arm.ring_scene`) (:data:`RING_THREADING_VARIANTS`).
     :param kwargs: further :class:`~bdi_ppl.envs.arm.env.ArmEnv` options (``render_mode``, ``controller``, …).
     """
 
     task_name = "ur5e_ring_threading"
 
     def __init__(self, max_steps: int = 200, start_noise: float = 0.02, clearance: float = RING_INNER - PEG_RADIUS,
-                 **kwargs: Any) -> None:
+                 variant: str = "v0", **kwargs: Any) -> None:
+        if variant not in RING_THREADING_VARIANTS:
+            raise ValueError(f"variant must be one of {list(RING_THREADING_VARIANTS)}; got {variant!r}")
+        self.variant = variant
+        self.task_name = RING_THREADING_VARIANTS[variant]["task_name"]
+        self.scene = RING_THREADING_VARIANTS[variant]["scene"]
+        self.pegs = scene_pegs(self.scene)
+        self.target_xy = self.pegs[0][1].copy()
         if not (np.isfinite(start_noise) and 0 <= start_noise <= 0.02):
             raise ValueError(f"start_noise must be a half-width in [0, 0.02] m; got {start_noise!r}")
         if isinstance(clearance, bool) or not (np.isfinite(clearance) and 0 < clearance <= 0.005):
@@ -112,14 +151,14 @@ class RingThreadingEnv(ArmEnv):
                 raise ValueError(f"{key} is fixed by the ring-threading task (xyz action, ring held from the start)")
         kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(0.05, 0.45, 0.45),
                                                          camera_target=(-0.5, -0.02, 0.08)))
-        super().__init__(max_steps=max_steps, start_tcp=START_RING - RING_OFFSET,
+        super().__init__(max_steps=max_steps, start_tcp=scene_start(self.scene) - RING_OFFSET,
                          start_noise={"train": start_noise, "test": start_noise}, **kwargs)
         self.ring_body = self.model.body("ring").id
-        self.target_top = TARGET_TOP_CENTRE.copy()
+        self.target_top = np.array([self.target_xy[0], self.target_xy[1], TARGET_TOP])
 
     # ------------------------------------------------------------------ hooks
     def build_scene(self, spec: mujoco.MjSpec) -> None:
-        for name, xy, top in PEGS:
+        for name, xy, top in self.pegs:
             g = spec.worldbody.add_geom()
             g.name, g.type = f"{OBSTACLE_PREFIX}_{name}_peg", mujoco.mjtGeom.mjGEOM_CYLINDER
             g.size = [PEG_RADIUS, top / 2, 0.0]
@@ -127,7 +166,7 @@ class RingThreadingEnv(ArmEnv):
             g.rgba = (0.85, 0.7, 0.2, 1.0) if name == "target" else (0.15, 0.15, 0.15, 1.0)
         ring = spec.worldbody.add_body()
         ring.name = "ring"
-        ring.pos = list(START_RING)
+        ring.pos = list(scene_start(self.scene))
         ring.gravcomp = 1.0  # held rigidly: the soft weld does not sag
         ring.add_freejoint()
         mid, half_r = (self.ring_inner + RING_OUTER) / 2, (RING_OUTER - self.ring_inner) / 2
@@ -157,14 +196,14 @@ class RingThreadingEnv(ArmEnv):
         self.hold_from_start(self.ring_body, RING_OFFSET, _FINGER_OPENING)
 
     def observation(self) -> np.ndarray:
-        return np.r_[self.joint_positions(), self.tcp_position(), self.target_top]
+        return np.concatenate((self.joint_positions(), self.tcp_position(), self.target_top))
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return np.r_[JOINT_LIMITS[:, 0], _TCP_LO, _TCP_LO], np.r_[JOINT_LIMITS[:, 1], _TCP_HI, _TCP_HI]
 
     def is_success(self) -> bool:
         c = self.ring_position()
-        return bool(np.linalg.norm(c[:2] - TARGET_XY) < 0.003 and c[2] <= TARGET_TOP - THREAD_DEPTH)
+        return bool(np.linalg.norm(c[:2] - self.target_xy) < 0.003 and c[2] <= TARGET_TOP - THREAD_DEPTH)
 
     # ------------------------------------------------------------------ helpers
     def ring_position(self) -> np.ndarray:
@@ -172,8 +211,9 @@ class RingThreadingEnv(ArmEnv):
         return self.data.xpos[self.ring_body].copy()
 
     def clearance(self) -> float:
-        """The ring's distance (m) to the nearest peg (:func:`~bdi_ppl.envs.arm.ring_scene.ring_clearance`)."""
-        return float(ring_clearance(self.ring_position(), inner=self.ring_inner))
+        """The scene's clearance (m) at the ring (:func:`~bdi_ppl.envs.arm.ring_scene.scene_clearance`: on the
+        ``"over"`` scene the ring's distance to the nearest peg)."""
+        return float(scene_clearance(self.scene, self.ring_position(), inner=self.ring_inner))
 
 
 # ------------------------------------------------------------------------------------------------ 3.5.2's version
@@ -223,6 +263,12 @@ class RingThreadingSimEnv(ArmEnv):
     contacts, not obstacles. The arm touching itself still ends the episode as ``"collision"`` (the base env's
     self-collision stop).
 
+    The lying ring meets the floor through one massless cylinder, ``ring_floor_proxy`` (the ring's outer radius and
+    height, centred on it; invisible): its 16 box segments, arm and tab made 72 floor contacts at every substep
+    until the grasp (and for all of a failing episode), the cylinder makes at most 4. Contact bits keep the ring's
+    real geoms against the peg, the fingers and the arm and the proxy against nothing but the floor
+    (``_DEFAULT_BIT``, ``_FLOOR_BIT``); the ring's mass, inertia and resting height are unchanged.
+
     >>> env = RingThreadingSimEnv()
     >>> obs, info = env.reset(seed=0, options={"noise": "none"})
     >>> obs.shape, env.action_space.shape, env.max_steps, info["held"]
@@ -255,10 +301,21 @@ class RingThreadingSimEnv(ArmEnv):
         g.size = [PEG_RADIUS, SIM_PEG_TOP / 2, 0.0]
         g.pos = [SIM_PEG_XY[0], SIM_PEG_XY[1], SIM_PEG_TOP / 2]
         g.rgba = (0.85, 0.7, 0.2, 1.0)
+        floor = spec.geom("floor")  # None with ArmModelConfig(floor=False)
+        if floor is not None:  # still meets every default geom (the arm, the fingers), and the ring's proxy
+            floor.contype, floor.conaffinity = _FLOOR_BIT, _DEFAULT_BIT
         ring = spec.worldbody.add_body()
         ring.name = "ring"
         ring.pos = list(SIM_RING_START)
         ring.add_freejoint()
+        p = ring.add_geom()  # the ring's only contact with the floor (class docstring)
+        p.name, p.type = "ring_floor_proxy", mujoco.mjtGeom.mjGEOM_CYLINDER
+        p.size = [RING_OUTER, (RING_HEIGHT + _PROXY_SINK) / 2, 0.0]
+        p.pos = [0.0, 0.0, -_PROXY_SINK / 2]  # top at the ring's top, bottom _PROXY_SINK below the ring's bottom
+        p.mass = 0.0  # the body's inertial stays the segments', arm's and tab's
+        p.contype, p.conaffinity = 0, _FLOOR_BIT
+        p.solref = [0.004, 1.0]  # as the segments'
+        p.group, p.rgba = 3, (0.75, 0.2, 0.2, 0.0)  # not drawn (the renderer draws groups 0-2)
         mid, half_r = (RING_INNER + RING_OUTER) / 2, (RING_OUTER - RING_INNER) / 2
         half_t = RING_OUTER * np.tan(np.pi / RING_SEGMENTS)
         for k in range(RING_SEGMENTS):
@@ -271,18 +328,21 @@ class RingThreadingSimEnv(ArmEnv):
             s.mass = 0.005
             s.solref = [0.004, 1.0]
             s.rgba = (0.75, 0.2, 0.2, 1.0)
+            s.contype, s.conaffinity = 0, _DEFAULT_BIT
         arm_lo, arm_hi = RING_OUTER - 0.001, SIM_TAB_X
         a = ring.add_geom()  # the arm from the rim to the tab, at the ring's height
         a.name, a.type = "ring_arm", mujoco.mjtGeom.mjGEOM_BOX
         a.size = [(arm_hi - arm_lo) / 2, 0.004, RING_HEIGHT / 2]
         a.pos = [(arm_hi + arm_lo) / 2, 0.0, 0.0]
         a.mass, a.rgba, a.solref = 0.005, (0.75, 0.2, 0.2, 1.0), [0.004, 1.0]
+        a.contype, a.conaffinity = 0, _DEFAULT_BIT
         t = ring.add_geom()  # the vertical tab the fingers close on
         t.name, t.type = "ring_tab", mujoco.mjtGeom.mjGEOM_BOX
         t.size = [0.006, 0.004, SIM_TAB_HEIGHT / 2]
         t.pos = [SIM_TAB_X, 0.0, SIM_TAB_HEIGHT / 2 - RING_HEIGHT / 2]
         t.mass, t.rgba, t.solref = 0.01, (0.75, 0.2, 0.2, 1.0), [0.004, 1.0]
         t.friction = [1.0, 0.005, 0.0001]
+        t.contype, t.conaffinity = 0, _DEFAULT_BIT
         eq = add_graspable(spec, "ring")
         eq.solref = [0.004, 1.0]  # a stiff weld: ≈ 0.2 mm sag instead of ≈ 4 mm at MuJoCo's default
 
@@ -295,8 +355,8 @@ class RingThreadingSimEnv(ArmEnv):
         d.qpos[adr + 3:adr + 7] = [1.0, 0.0, 0.0, 0.0]
 
     def observation(self) -> np.ndarray:
-        return np.r_[self.joint_positions(), self.tcp_position(), self.gripper_opening(), self.ring_position(),
-                     self.peg_top]
+        return np.concatenate((self.joint_positions(), self.tcp_position(), (self.gripper_opening(),),
+                               self.ring_position(), self.peg_top))
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.r_[JOINT_LIMITS[:, 0], _SIM_TCP_LO, 0.0, _SIM_TCP_LO, _SIM_TCP_LO]

@@ -46,6 +46,7 @@ import numpy as np
 from bdi_ppl.envs.arm.expert_common import (
     check_expert_config,
     clip_norm,
+    lane_command,
     segment_distance,
     smoothstep,
     with_motor_noise,
@@ -55,6 +56,11 @@ from bdi_ppl.envs.arm.ring_scene import (
     PEG_RADIUS,
     RING_INNER,
     RING_OFFSET,
+    RING_OUTER,
+    ROUND_APPROACH_Z,
+    ROUND_GOAL_RING,
+    ROUND_NEIGHBOUR_XY,
+    ROUND_TARGET_XY,
     SAFE_Z,
     SIM_GOAL_RING,
     SIM_GRASP_OFFSET,
@@ -64,9 +70,12 @@ from bdi_ppl.envs.arm.ring_scene import (
     SIM_SAFE_Z,
     TARGET_XY,
     ring_clearance,
+    scene_clearance,
 )
+from bdi_ppl.envs.arm.shaft_scene import GRIPPER_BOXES
 
-__all__ = ["RingThreadingExpert", "RingThreadingExpertConfig", "RingThreadingSimExpert", "RingThreadingSimExpertConfig",
+__all__ = ["RingThreadingExpert", "RingThreadingExpertConfig", "RoundRingThreadingExpert",
+           "RoundRingThreadingExpertConfig", "RingThreadingSimExpert", "RingThreadingSimExpertConfig",
            "make_ring_threading_expert", "make_ring_threading_sim_expert"]
 
 APPROACH = np.array([TARGET_XY[0], TARGET_XY[1], SAFE_Z])
@@ -96,7 +105,11 @@ class RingThreadingExpertConfig:
 
 
 class RingThreadingExpert:
-    """The risk-sensitive ring-threading expert (module docstring); implements ``Expert``.
+    """The risk-sensitive ring-threading expert (module docstring) of the ``"over"`` scene; implements ``Expert``.
+
+    **Geometry hooks** (the scene enters only through them): ``target_xy``, ``goal``, ``approach_point``,
+    ``safe_z`` (attributes), :meth:`clearance` and :meth:`_make_path`; :class:`RoundRingThreadingExpert` overrides
+    them for the ``"round"`` scene.
 
     :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.ring_threading.RingThreadingEnv`.
     :param rng: the expert's own generator (motor noise).
@@ -105,21 +118,32 @@ class RingThreadingExpert:
         radial ``clearance`` (the default 1.5 mm at 2 mm), so a narrower ring is threaded as carefully.
     """
 
+    config_class: type = RingThreadingExpertConfig
+    scene = "over"
+    target_xy = TARGET_XY
+    goal = GOAL_RING
+    approach_point = APPROACH
+    safe_z = SAFE_Z
+
     def __init__(self, env: Any, rng: np.random.Generator, *, config: RingThreadingExpertConfig | None = None,
                  **overrides: Any) -> None:
         inner = getattr(env, "unwrapped", env)
         if not hasattr(inner, "ring_position"):
             raise TypeError(f"env must be a RingThreadingEnv; got {type(inner).__name__}")
+        if getattr(inner, "scene", "over") != self.scene:
+            raise TypeError(f"env must be a RingThreadingEnv on the {self.scene!r} scene; got scene "
+                            f"{getattr(inner, 'scene', None)!r}")
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
-        if config is not None and not isinstance(config, RingThreadingExpertConfig):
-            raise TypeError(f"config must be a RingThreadingExpertConfig; got {type(config).__name__}")
-        if bad := sorted(set(overrides) - {f.name for f in fields(RingThreadingExpertConfig)}):
+        cls = self.config_class
+        if config is not None and not isinstance(config, cls):
+            raise TypeError(f"config must be a {cls.__name__}; got {type(config).__name__}")
+        if bad := sorted(set(overrides) - {f.name for f in fields(cls)}):
             raise ValueError(f"unknown expert option(s) {bad}")
         self.ring_inner = float(getattr(inner, "ring_inner", RING_INNER))
         if config is None and "align_tol" not in overrides:  # the default's ratio to the clearance: 1.5 mm at 2 mm
             overrides["align_tol"] = ALIGN_TOL_RATIO * (self.ring_inner - PEG_RADIUS)
-        cfg = config or RingThreadingExpertConfig()
+        cfg = config or cls()
         self.config = replace(cfg, **overrides) if overrides else cfg
         self.max_speed = float(inner.max_speed)
         self.dt = float(inner.controller.config.control_dt)
@@ -128,9 +152,12 @@ class RingThreadingExpert:
         self._last_query: np.ndarray | None = None
         self._intervening = False
 
-    @staticmethod
-    def _make_path(c0: np.ndarray) -> np.ndarray:
-        return np.array([c0, [c0[0], c0[1], SAFE_Z], APPROACH, GOAL_RING])
+    def _make_path(self, c0: np.ndarray) -> np.ndarray:
+        return np.array([c0, [c0[0], c0[1], self.safe_z], self.approach_point, self.goal])
+
+    def clearance(self, c: np.ndarray) -> float:
+        """What the speed and the oracle depend on (m): the ring's clearance to the pegs at ring centre ``c``."""
+        return float(ring_clearance(c, inner=self.ring_inner))
 
     # ------------------------------------------------------------------ Expert protocol
     def reset(self, state: np.ndarray) -> None:
@@ -153,8 +180,7 @@ class RingThreadingExpert:
             return self._intervening
 
         def bumping(x: np.ndarray) -> bool:
-            return (float(ring_clearance(x, inner=self.ring_inner)) < cfg.min_clearance
-                    and float(np.linalg.norm(x[:2] - TARGET_XY)) > 0.001)
+            return self.clearance(x) < cfg.min_clearance and float(np.linalg.norm(x[:2] - self.target_xy)) > 0.001
 
         risky = dev > cfg.max_deviation or bumping(c)
         if not risky and prev is not None:
@@ -181,8 +207,7 @@ class RingThreadingExpert:
     def _speed(self, c: np.ndarray) -> float:
         cfg = self.config
         return cfg.slow_speed + (cfg.fast_speed - cfg.slow_speed) * smoothstep(
-            (float(ring_clearance(c, inner=self.ring_inner)) - cfg.slow_clearance)
-            / (cfg.fast_clearance - cfg.slow_clearance))
+            (self.clearance(c) - cfg.slow_clearance) / (cfg.fast_clearance - cfg.slow_clearance))
 
     @property
     def nominal_path(self) -> np.ndarray:
@@ -198,25 +223,114 @@ class RingThreadingExpert:
         """The noiseless command ``u(s)`` (m/s)."""
         c = self.ring(state)
         cfg, v = self.config, self._speed(c)
-        e = TARGET_XY - c[:2]
+        e = self.target_xy - c[:2]
         err = float(np.linalg.norm(e))
         if err < cfg.capture_radius:
             u = np.zeros(3)
             u[:2] = np.clip(cfg.lateral_gain * e, -cfg.lateral_max, cfg.lateral_max)
-            down = c[2] - GOAL_RING[2]
+            down = c[2] - self.goal[2]
             if down > 0:
                 u[2] = -min(v * max(0.0, 1.0 - err / cfg.align_tol), cfg.goal_gain * down)
             else:
                 u[2] = min(cfg.goal_gain * -down, v)
             return u
-        if c[2] < SAFE_Z - 0.005:
-            return np.array([0.0, 0.0, min(v, cfg.goal_gain * (SAFE_Z - c[2]) + 0.01)])
-        return clip_norm(cfg.goal_gain * (APPROACH - c), v)
+        if c[2] < self.safe_z - 0.005:
+            return np.array([0.0, 0.0, min(v, cfg.goal_gain * (self.safe_z - c[2]) + 0.01)])
+        return clip_norm(cfg.goal_gain * (self.approach_point - c), v)
+
+
+# ------------------------------------------------------------------------------------------------ the round scene
+@dataclass(frozen=True)
+class RoundRingThreadingExpertConfig(RingThreadingExpertConfig):
+    """Gains and speeds of a :class:`RoundRingThreadingExpert` (m, m/s, 1/s); the clearances are the round scene's
+    (:func:`~bdi_ppl.envs.arm.ring_scene.scene_clearance`: the nearer of the ring's and the gripper's to a peg).
+    ``slow_clearance`` / ``fast_clearance`` and ``lane_gap`` were chosen on the expert alone, so that every
+    subject succeeds within the 200 steps (docs/envs.md)."""
+
+    fast_speed: float = 0.18  # nominal speed in open space (m/s): the 3.6 expert's 0.12 left ≈ 5 steps spare
+    slow_clearance: float = 0.005  # clearance (m) below which the speed is slow_speed
+    fast_clearance: float = 0.04  # clearance (m) above which the speed is fast_speed
+    lane_gap: float = 0.02  # the lane's gap (m) between the gripper's boxes and the neighbour's side
+
+    def __post_init__(self) -> None:
+        check_expert_config(self, positive=("align_tol", "capture_radius", "lane_gap"))
+
+
+class RoundRingThreadingExpert(RingThreadingExpert):
+    """The risk-sensitive expert of the round scene (``ur5e_ring_threading_v1``); implements ``Expert``.
+
+    **Route**. Until the whole gripper is ``lane_gap`` behind the neighbouring peg (the tcp's x below
+    ``lane_exit_x``) the expert follows a *lane* on the side of the neighbour the ring is on now
+    (``σ = sign(c_y − y_n)``, + on the line): the lane's line is ``y_L = y_n + σ·lane_offset`` with
+    ``lane_offset`` = the peg's radius + the gripper boxes' half width along y (the palm's 5.5 cm, wider than the
+    ring's 2 cm) + ``lane_gap``, so the palm passes ``lane_gap`` from the peg's side. There
+
+    .. math::
+        u = \\mathrm{clip\\_norm}\\big((−v\\,\\max(0, 1 − |y_L − c_y| / \\mathrm{lane\\_gap}),\\;
+            k_g (y_L − c_y),\\; k_g (z_A − c_z)),\\; v(s)\\big):
+
+    sideways first, forward (−x) only as fast as it is in its lane, at the approach height ``z_A``
+    (``ROUND_APPROACH_Z``). Behind the neighbour it is the 3.6 expert's law (:class:`RingThreadingExpert`) with
+    the safe height ``z_A``: to the approach point above the target, then down its column onto the goal. The
+    command jumps with the state where the two lanes meet (the ring in line with the neighbour): what a few
+    demonstrations cannot teach a smooth policy.
+
+    **Speed**: as :class:`RingThreadingExpert`, with the round scene's clearance. **Nominal path** (the
+    oracle's deviation): ``c_0 → (c_0x, y_L, z_A) → (lane exit, y_L, z_A) → A → G`` with the side at ``reset``.
+
+    :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.ring_threading.RingThreadingEnv` on the ``"round"`` scene.
+    :param rng: the expert's own generator (motor noise).
+    :param config: a :class:`RoundRingThreadingExpertConfig`; ``overrides`` change its fields.
+    """
+
+    config_class = RoundRingThreadingExpertConfig
+    scene = "round"
+    target_xy = ROUND_TARGET_XY
+    goal = ROUND_GOAL_RING
+    approach_point = np.r_[ROUND_TARGET_XY, ROUND_APPROACH_Z]
+    safe_z = ROUND_APPROACH_Z
+
+    @property
+    def lane_offset(self) -> float:
+        """The lane's distance (m) along y from the neighbour's axis (the ring's and the tcp's)."""
+        half_y = max(max(float(hi[1]) for _, hi in GRIPPER_BOXES), RING_OUTER)
+        return PEG_RADIUS + half_y + self.config.lane_gap
+
+    @property
+    def lane_exit_x(self) -> float:
+        """The tcp's x (m) below which the whole gripper is ``lane_gap`` behind (−x) the neighbour."""
+        half_x = max(float(hi[0]) for _, hi in GRIPPER_BOXES)
+        return float(ROUND_NEIGHBOUR_XY[0]) - PEG_RADIUS - half_x - self.config.lane_gap
+
+    def side(self, c: np.ndarray) -> float:
+        """The side of the neighbour (+1 / −1 along y) the ring centre ``c`` (m) is on; +1 on its line."""
+        return 1.0 if c[1] >= ROUND_NEIGHBOUR_XY[1] else -1.0
+
+    def clearance(self, c: np.ndarray) -> float:
+        """The round scene's clearance (m) at ring centre ``c``: the ring's or the gripper's to the nearest peg."""
+        return float(scene_clearance("round", c, inner=self.ring_inner))
+
+    def _make_path(self, c0: np.ndarray) -> np.ndarray:
+        y_lane = float(ROUND_NEIGHBOUR_XY[1]) + self.side(c0) * self.lane_offset
+        z, x_exit = self.safe_z, self.lane_exit_x + RING_OFFSET[0]
+        return np.array([c0, [c0[0], y_lane, z], [x_exit, y_lane, z], self.approach_point, self.goal])
+
+    def nominal_action(self, state: np.ndarray) -> np.ndarray:
+        """The noiseless command ``u(s)`` (m/s): the lane law in front of the neighbour, the 3.6 law behind it."""
+        c = self.ring(state)
+        if c[0] - RING_OFFSET[0] <= self.lane_exit_x:
+            return super().nominal_action(state)
+        cfg = self.config
+        return lane_command(c, float(ROUND_NEIGHBOUR_XY[1]) + self.side(c) * self.lane_offset, self.safe_z,
+                            self._speed(c), cfg.lane_gap, cfg.goal_gain)
 
 
 def make_ring_threading_expert(env: Any, rng: np.random.Generator, **kw: Any) -> RingThreadingExpert:
-    """The registry's expert factory for ``ur5e_ring_threading``."""
-    return RingThreadingExpert(env, rng, **kw)
+    """The registry's expert factory for the held-ring variants: a :class:`RoundRingThreadingExpert` on the
+    ``"round"`` scene (``ur5e_ring_threading_v1``), else a :class:`RingThreadingExpert`."""
+    inner = getattr(env, "unwrapped", env)
+    cls = RoundRingThreadingExpert if getattr(inner, "scene", None) == "round" else RingThreadingExpert
+    return cls(env, rng, **kw)
 
 
 # ------------------------------------------------------------------------------------------------ 3.5.2's version

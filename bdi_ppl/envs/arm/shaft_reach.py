@@ -1,27 +1,38 @@
 """``ur5e_shaft_reach``: reach one of two shafts between fixed obstacles with the UR5e (thesis 3.6, 4.5.2).
 
-The scene (:mod:`~bdi_ppl.envs.arm.shaft_scene`): two shafts in pockets of black blocks; the tcp starts
-above and in front of them and must descend into a pocket onto a shaft's grasp point. Units: **metres**,
+The scene (:mod:`~bdi_ppl.envs.arm.shaft_scene`): two shafts in pockets of black blocks (or, on the post
+scene, free-standing behind a post); the tcp starts above and in front of them and must descend (into a
+pocket) onto a shaft's grasp point. Units: **metres**,
 **seconds** (one step = one 20 Hz control period of :class:`~bdi_ppl.envs.arm.env.ArmEnv`).
 
-Two variants, one env class (``variant``), each a registered task:
+Three variants, one env class (``variant``), each a registered task (:data:`SHAFT_REACH_VARIANTS`):
 
-==========================  ===============================================  ==========  ===========
-task / Gymnasium id          state (float64)                                  time limit  start noise
-==========================  ===============================================  ==========  ===========
-``ur5e_shaft_reach``         ``[6]``: ``tcp − G_0``, ``tcp − G_1``            400 steps   U(±5 mm)³
-(``bdi_ppl/ur5e_shaft_       (4.5.2: "the relative 3D coordinate between
-reach-v0``, chapter 4)       the robot arm and two shafts", Q = 6)
-``ur5e_shaft_reach_ch3``     ``[12]``: joint angles (rad) ``q[6]``, tcp       150 steps   U(±5 cm)³
-(``bdi_ppl/ur5e_shaft_       xyz, the target shaft's grasp point ``G_t``
-reach_ch3-v0``, chapter 3)   (3.6: "the robot's joint angles and the 3D
-                             coordinates of its arm and [the] target")
-==========================  ===============================================  ==========  ===========
+===========================  ===============================================  ==========  ===========
+task / Gymnasium id           state (float64)                                  time limit  start noise
+===========================  ===============================================  ==========  ===========
+``ur5e_shaft_reach``          ``[6]``: ``tcp − G_0``, ``tcp − G_1``            400 steps   U(±5 mm)³
+(``bdi_ppl/ur5e_shaft_        (4.5.2: "the relative 3D coordinate between
+reach-v0``, chapter 4)        the robot arm and two shafts", Q = 6)
+``ur5e_shaft_reach_ch3``      ``[12]``: joint angles (rad) ``q[6]``, tcp       150 steps   U(±5 cm)³
+(``bdi_ppl/ur5e_shaft_        xyz, the target shaft's grasp point ``G_t``
+reach_ch3-v0``, chapter 3)    (3.6: "the robot's joint angles and the 3D
+                              coordinates of its arm and [the] target")
+``ur5e_shaft_reach_ch3_v1``   as ``ur5e_shaft_reach_ch3``                      150 steps   U(±5 cm)³
+(``bdi_ppl/ur5e_shaft_
+reach_ch3-v1``, chapter 3)
+===========================  ===============================================  ==========  ===========
+
+The first two stand on the ``"pockets"`` scene. ``"ch3_post"`` (the calibrated chapter-3 task) stands on the
+``"post"`` scene: the shafts stand free, one post (2.4 cm square, 22.5 cm tall) stands on the target shaft's
+row between the start and the shaft, and the nominal start (:func:`~bdi_ppl.envs.arm.shaft_scene.post_start`)
+is 12 cm in front of the post, in line with it; touching the post is a collision like touching a block. Its
+expert is :class:`~bdi_ppl.envs.arm.shaft_reach_expert.PostShaftReachExpert`.
 
 ``G_j`` is shaft ``j``'s grasp point (m). The chapter-3 state names one target shaft (``target``, default
 0; the thesis's ch. 3 robot reaches "a shaft"), the chapter-4 state both (its demonstrator reaches "each
-shaft alternatively"). The start noise is added to the nominal start tcp ``START_TCP`` in x, y and z, the
-same for ``"train"`` and ``"test"`` (the thesis states one noise per task).
+shaft alternatively"). The start noise is added to the nominal start tcp (``START_TCP``; on the post scene
+``post_start(target)``) in x, y and z, the same for ``"train"`` and ``"test"`` (the thesis states one noise
+per task).
 
 **Action** ``[3]``: the tool velocity (m/s, world frame), ``±max_speed`` = 0.2 m/s per axis (clipped to
 the Box; wrong shape / NaN raises, as :class:`~bdi_ppl.envs.arm.env.ArmEnv`); the orientation is held
@@ -29,8 +40,9 @@ the Box; wrong shape / NaN raises, as :class:`~bdi_ppl.envs.arm.env.ArmEnv`); th
 
 **Ends**: ``"success"`` — the tcp within ``success_tol`` (1 cm) of either shaft's grasp point (the
 thesis: "whether the robot arm grasped the shaft"; the gripper is not part of the action, so reaching the
-grasp pose counts); ``"collision"`` — any contact of the robot with a block or the table (the thesis: "when
-the robot arm collides with an obstacle, it is considered a failure"); ``"timeout"`` — ``max_steps``.
+grasp pose counts); ``"collision"`` — any contact of the robot with a block (or the post) or the table
+(the thesis: "when the robot arm collides with an obstacle, it is considered a failure"); ``"timeout"`` —
+``max_steps``.
 Touching a shaft is not a collision (it is the part to grasp). Replay: ``get_state`` / ``reset_to`` as
 :class:`~bdi_ppl.envs.arm.env.ArmEnv` (no task variables beyond MuJoCo's).
 
@@ -50,31 +62,37 @@ import numpy as np
 from bdi_ppl.envs.arm.env import ArmEnv
 from bdi_ppl.envs.arm.model import JOINT_LIMITS, ArmModelConfig, add_box_obstacle
 from bdi_ppl.envs.arm.shaft_scene import (
-    BLOCKS,
     GRASP_POINTS,
     SHAFT_HEIGHT,
     SHAFT_RADIUS,
     SHAFT_X,
     SHAFT_Y,
     START_TCP,
-    gripper_clearance,
+    post_start,
+    scene_clearance,
+    scene_obstacles,
 )
 
-__all__ = ["SHAFT_REACH_VARIANTS", "ShaftReachEnv", "near_clearance", "tcp_from_state"]
+__all__ = ["SHAFT_REACH_VARIANTS", "ShaftReachEnv", "near_clearance", "target_from_state", "tcp_from_state"]
 
-#: per variant: task name, time limit (steps), start-noise half-width (m), state dimension
+#: per variant: task name, time limit (steps), start-noise half-width (m), state dimension, scene
+#: (:data:`~bdi_ppl.envs.arm.shaft_scene.SCENES`)
 SHAFT_REACH_VARIANTS: dict[str, dict[str, Any]] = {
-    "ch4": {"task_name": "ur5e_shaft_reach", "max_steps": 400, "start_noise": 0.005, "state_dim": 6},
-    "ch3": {"task_name": "ur5e_shaft_reach_ch3", "max_steps": 150, "start_noise": 0.05, "state_dim": 12},
+    "ch4": {"task_name": "ur5e_shaft_reach", "max_steps": 400, "start_noise": 0.005, "state_dim": 6,
+            "scene": "pockets"},
+    "ch3": {"task_name": "ur5e_shaft_reach_ch3", "max_steps": 150, "start_noise": 0.05, "state_dim": 12,
+            "scene": "pockets"},
+    "ch3_post": {"task_name": "ur5e_shaft_reach_ch3_v1", "max_steps": 150, "start_noise": 0.05, "state_dim": 12,
+                 "scene": "post"},
 }
-#: the registry's "near a clearance" margin (m): the gripper within 3 cm of a block or the table
+#: the registry's "near a clearance" margin (m): the gripper within 3 cm of an obstacle or the table
 NEAR_MARGIN = 0.03
 _TCP_LO, _TCP_HI = np.array([-1.2, -1.2, -0.3]), np.array([1.2, 1.2, 1.4])
 
 
 def tcp_from_state(variant: str, states: np.ndarray) -> np.ndarray:
     """The tcp positions ``[..., 3]`` (m) of states ``[..., Q]`` of ``variant`` (``"ch4"``: ``s[0:3] + G_0``;
-    ``"ch3"``: ``s[6:9]``)."""
+    the chapter-3 variants: ``s[6:9]``)."""
     s = np.asarray(states, dtype=np.float64)
     if variant not in SHAFT_REACH_VARIANTS:
         raise ValueError(f"variant must be one of {list(SHAFT_REACH_VARIANTS)}; got {variant!r}")
@@ -84,16 +102,37 @@ def tcp_from_state(variant: str, states: np.ndarray) -> np.ndarray:
     return s[..., 0:3] + GRASP_POINTS[0] if variant == "ch4" else s[..., 6:9]
 
 
+def target_from_state(variant: str, states: np.ndarray) -> np.ndarray:
+    """The target shaft (int ``[...]``, 0 or 1) of chapter-3 states ``[..., 12]`` of ``variant``: the shaft whose
+    grasp point ``G_t`` is ``s[9:12]`` (within 1 mm). Raises a ``ValueError`` for ``"ch4"`` (its state names
+    no target) or a ``s[9:12]`` that is no grasp point."""
+    tcp_from_state(variant, states)  # checks the variant and the shape
+    if variant == "ch4":
+        raise ValueError("variant must be a chapter-3 variant (its state holds the target); got 'ch4'")
+    g = np.asarray(states, dtype=np.float64)[..., 9:12]
+    d = np.linalg.norm(g[..., None, :] - GRASP_POINTS, axis=-1)
+    if not np.all(d.min(axis=-1) < 1e-3):
+        raise ValueError("states[..., 9:12] must be a shaft's grasp point (the chapter-3 state's target)")
+    return np.argmin(d, axis=-1)
+
+
 def near_clearance(name: str, states: np.ndarray) -> np.ndarray:
-    """The registry's ``near`` hook: the gripper within ``NEAR_MARGIN`` (3 cm) of a block or the table."""
-    variant = next(v for v, row in SHAFT_REACH_VARIANTS.items() if row["task_name"] == name)
-    return gripper_clearance(tcp_from_state(variant, states)) < NEAR_MARGIN
+    """The registry's ``near`` hook: the gripper within ``NEAR_MARGIN`` (3 cm) of an obstacle of the task's scene
+    (the blocks, or the state's target's post) or the table."""
+    variant = next((v for v, row in SHAFT_REACH_VARIANTS.items() if row["task_name"] == name), None)
+    if variant is None:
+        raise ValueError(f"name must be a shaft-reach task "
+                         f"{[row['task_name'] for row in SHAFT_REACH_VARIANTS.values()]}; got {name!r}")
+    scene = SHAFT_REACH_VARIANTS[variant]["scene"]
+    target = target_from_state(variant, states) if scene == "post" else 0
+    return scene_clearance(scene, tcp_from_state(variant, states), target) < NEAR_MARGIN
 
 
 class ShaftReachEnv(ArmEnv):
     """The shaft-reach task (module docstring).
 
-    :param variant: ``"ch4"`` (default; Q = 6, 400 steps, ±5 mm) or ``"ch3"`` (Q = 12, 150 steps, ±5 cm).
+    :param variant: ``"ch4"`` (default; Q = 6, 400 steps, ±5 mm), ``"ch3"`` (Q = 12, 150 steps, ±5 cm) or
+        ``"ch3_post"`` (as ``"ch3"``, on the post scene).
     :param target: the chapter-3 state's target shaft (0 or 1); ignored by ``"ch4"``.
     :param max_steps: time limit (default the variant's).
     :param start_noise: half-width (m) of the uniform start noise in train and test (default the variant's).
@@ -118,15 +157,17 @@ class ShaftReachEnv(ArmEnv):
                 raise ValueError(f"{key} is fixed by the shaft-reach task (xyz action from START_TCP)")
         self.variant, self.target, self.success_tol = variant, int(target), float(success_tol)
         self.task_name: str = row["task_name"]
+        self.scene: str = row["scene"]
         kwargs.setdefault("model_config", ArmModelConfig(camera_pos=(0.35, 0.55, 0.75),
                                                          camera_target=(-0.55, -0.13, 0.1)))
+        start = START_TCP.copy() if self.scene == "pockets" else post_start(self.target)
         super().__init__(max_steps=row["max_steps"] if max_steps is None else max_steps,
-                         start_tcp=START_TCP.copy(), start_noise={"train": noise, "test": noise}, **kwargs)
+                         start_tcp=start, start_noise={"train": noise, "test": noise}, **kwargs)
         self.grasp_points = GRASP_POINTS.copy()
 
     # ------------------------------------------------------------------ hooks
     def build_scene(self, spec: mujoco.MjSpec) -> None:
-        for name, lo, hi in BLOCKS:
+        for name, lo, hi in scene_obstacles(self.scene, self.target):
             add_box_obstacle(spec, name, (lo + hi) / 2, (hi - lo) / 2)
         for j, y in enumerate(SHAFT_Y):
             g = spec.worldbody.add_geom()
@@ -157,5 +198,6 @@ class ShaftReachEnv(ArmEnv):
         return tcp_from_state(self.variant, state)
 
     def clearance(self) -> float:
-        """The gripper's distance (m) to the nearest block or the table (the scene's box model)."""
-        return float(gripper_clearance(self.tcp_position()))
+        """The gripper's distance (m) to the nearest obstacle (block or post) or the table (the scene's box model,
+        :func:`~bdi_ppl.envs.arm.shaft_scene.scene_clearance`)."""
+        return float(scene_clearance(self.scene, self.tcp_position(), self.target))

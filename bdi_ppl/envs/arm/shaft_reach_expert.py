@@ -32,7 +32,8 @@ clearance. Stateful like the 2-D expert's: query once per step, in order; ``rese
 **Geometry hooks**: the scene enters only through :meth:`~ShaftReachExpert.goal`, :meth:`~ShaftReachExpert.approach`,
 :meth:`~ShaftReachExpert.clearance`, :meth:`~ShaftReachExpert.too_close`, :meth:`~ShaftReachExpert.tcp` (the
 steered point from a state), ``column_z`` and ``config_class``, so another task with the same reach-then-descend
-structure subclasses it (:class:`~bdi_ppl.envs.arm.shaft_insertion_expert.ShaftInsertionExpert`).
+structure subclasses it (:class:`~bdi_ppl.envs.arm.shaft_insertion_expert.ShaftInsertionExpert`, and the post
+scene's :class:`PostShaftReachExpert`, which the registry's factory picks for ``ur5e_shaft_reach_ch3_v1``).
 
 >>> import numpy as np
 >>> from bdi_ppl.envs.arm.shaft_reach import ShaftReachEnv
@@ -52,13 +53,27 @@ import numpy as np
 from bdi_ppl.envs.arm.expert_common import (
     check_expert_config,
     clip_norm,
+    lane_command,
     segment_distance,
     smoothstep,
     with_motor_noise,
 )
-from bdi_ppl.envs.arm.shaft_scene import APPROACH_Z, GRASP_POINTS, approach_point, gripper_clearance
+from bdi_ppl.envs.arm.shaft_scene import (
+    APPROACH_Z,
+    GRASP_POINTS,
+    GRIPPER_BOXES,
+    POST_HALF,
+    POST_SETBACK,
+    SHAFT_HEIGHT,
+    SHAFT_X,
+    SHAFT_Y,
+    approach_point,
+    gripper_clearance,
+    scene_clearance,
+)
 
-__all__ = ["ShaftReachExpert", "ShaftReachExpertConfig", "make_shaft_reach_expert"]
+__all__ = ["PostShaftReachExpert", "PostShaftReachExpertConfig", "ShaftReachExpert", "ShaftReachExpertConfig",
+           "make_shaft_reach_expert"]
 
 ROUTE_CHOICES = ("alternate", "random")
 
@@ -103,7 +118,7 @@ class ShaftReachExpert:
         if route_choice not in ROUTE_CHOICES:
             raise ValueError(f"route_choice must be one of {ROUTE_CHOICES}; got {route_choice!r}")
         self.variant = getattr(inner, "variant", None)
-        if route is None and self.variant == "ch3":
+        if route is None and self.variant not in (None, "ch4"):  # the chapter-3 variants name their target
             route = inner.target
         if route is not None and route not in (0, 1):
             raise ValueError(f"route must be 0 or 1; got {route!r}")
@@ -235,6 +250,109 @@ class ShaftReachExpert:
         return clip_norm(c.goal_gain * (self.approach(self.route) - x), v)
 
 
+@dataclass(frozen=True)
+class PostShaftReachExpertConfig(ShaftReachExpertConfig):
+    """Gains and speeds of a :class:`PostShaftReachExpert` (m, m/s, 1/s); the clearances are the gripper's to the
+    post and the table (:func:`~bdi_ppl.envs.arm.shaft_scene.scene_clearance`). ``slow_clearance`` /
+    ``fast_clearance`` (1.5 / 4 cm) and ``lane_gap`` (2 cm) were chosen on the expert alone, so that the slowest
+    subject still ends well inside the 150 steps (docs/envs.md)."""
+
+    slow_clearance: float = 0.015  # clearance (m) below which the speed is slow_speed
+    fast_clearance: float = 0.04  # clearance (m) above which the speed is fast_speed
+    lane_gap: float = 0.02  # the lane's gap (m) between the fingers' box and the post's side
+
+    def __post_init__(self) -> None:
+        check_expert_config(self, positive=("align_tol", "capture_radius", "lane_gap"))
+
+
+class PostShaftReachExpert(ShaftReachExpert):
+    """The risk-sensitive expert of the post scene (``ur5e_shaft_reach_ch3_v1``); implements ``Expert``.
+
+    **Route**: the env's target shaft ``t`` (the only one: the post stands on its row). Until the whole gripper is
+    ``lane_gap`` behind the post (the tcp's x above ``lane_exit_x``) the expert follows a *lane* on the side of
+    the post the tcp is on now (``σ = sign(x_y − y_t)``, + on the line): the lane's tcp line is
+    ``y_L = y_t + σ·lane_offset`` with ``lane_offset`` = the post's half side + the fingers' box's half width
+    (5.5 cm) + ``lane_gap``, so the fingers' box passes ``lane_gap`` from the post's side. There
+
+    .. math::
+        u = \\mathrm{clip\\_norm}\\big((−v\\,\\max(0, 1 − |y_L − x_y| / \\mathrm{lane\\_gap}),\\;
+            k_g (y_L − x_y),\\; k_g (A_{t,z} − x_z)),\\; v(s)\\big):
+
+    sideways first, forward only as fast as it is in its lane, at the approach height. Behind the post it is the
+    shaft-reach law (:class:`ShaftReachExpert`: to ``A_t``, then down its column onto ``G_t``), its column
+    starting ``column_z`` = 3.5 cm above the shaft's top or within ``capture_radius`` of its axis. The command
+    jumps with the state where the two lanes meet (the tcp in line with the post): what a few demonstrations
+    cannot teach a smooth policy.
+
+    **Speed**: as :class:`ShaftReachExpert`, with ``c`` the gripper's clearance to the post or the table (slow
+    within ``slow_clearance`` = 1.5 cm, fast beyond ``fast_clearance`` = 4 cm). **Nominal path** (the oracle's
+    deviation): ``s_0 → (x_0, y_L, A_z) → (lane_exit_x, y_L, A_z) → A_t → G_t`` with the side at ``reset``.
+
+    :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.shaft_reach.ShaftReachEnv` on the ``"post"`` scene.
+    :param rng: the expert's own generator (motor noise).
+    :param route_choice: accepted for the factory's signature; the route is always the target.
+    :param route: None or the env's target.
+    :param config: a :class:`PostShaftReachExpertConfig`; ``overrides`` change its fields (``noise_scale=0.0``).
+    """
+
+    config_class = PostShaftReachExpertConfig
+    column_z = SHAFT_HEIGHT + 0.025 + 0.035  # the tcp here: the finger tips 3.5 cm above the shaft's top (m)
+
+    def __init__(self, env: Any, rng: np.random.Generator, *, route_choice: str = "alternate",
+                 route: int | None = None, config: ShaftReachExpertConfig | None = None, **overrides: Any) -> None:
+        inner = getattr(env, "unwrapped", env)
+        target = getattr(inner, "target", None)
+        if route is not None and route != target:
+            raise ValueError(f"route must be None or the env's target ({target}) on the post scene; got {route!r}")
+        super().__init__(env, rng, route_choice=route_choice, route=route, config=config, **overrides)
+
+    def _check_env(self, inner: Any) -> None:
+        super()._check_env(inner)
+        if getattr(inner, "scene", None) != "post":
+            raise TypeError(f"env must be a ShaftReachEnv on the 'post' scene; got scene "
+                            f"{getattr(inner, 'scene', None)!r}")
+
+    @property
+    def lane_offset(self) -> float:
+        """The lane's tcp distance (m) along y from the post's axis."""
+        return POST_HALF + float(GRIPPER_BOXES[0][1][1]) + self.config.lane_gap
+
+    @property
+    def lane_exit_x(self) -> float:
+        """The tcp's x (m) behind which the whole gripper is ``lane_gap`` behind the post."""
+        half_x = max(float(hi[0]) for _, hi in GRIPPER_BOXES)
+        return SHAFT_X + POST_SETBACK - POST_HALF - half_x - self.config.lane_gap
+
+    def side(self, x: np.ndarray) -> float:
+        """The side of the post (+1 / −1 along y) the tcp ``x`` (m) is on; +1 on the post's line."""
+        return 1.0 if x[1] >= SHAFT_Y[self.route] else -1.0
+
+    def clearance(self, x: np.ndarray) -> float:
+        """What the speed depends on (m): the gripper's clearance to the post and the table."""
+        return float(scene_clearance("post", x, self.route))
+
+    def reset(self, state: np.ndarray) -> None:
+        """Start an episode at ``state``: the nominal path along the lane on the tcp's side."""
+        super().reset(state)
+        x = self.tcp(state)
+        y_lane = SHAFT_Y[self.route] + self.side(x) * self.lane_offset
+        z = APPROACH_Z
+        self._path = np.array([x, [x[0], y_lane, z], [self.lane_exit_x, y_lane, z], self.approach(self.route),
+                               self.goal(self.route)])
+
+    def nominal_action(self, state: np.ndarray) -> np.ndarray:
+        """The noiseless command ``u(s)`` (m/s): the lane law in front of the post, the shaft-reach law behind it."""
+        x = self.tcp(state)
+        if x[0] <= self.lane_exit_x:
+            return super().nominal_action(state)
+        c = self.config
+        return lane_command(x, SHAFT_Y[self.route] + self.side(x) * self.lane_offset, APPROACH_Z, self._speed(x),
+                            c.lane_gap, c.goal_gain)
+
+
 def make_shaft_reach_expert(env: Any, rng: np.random.Generator, **kw: Any) -> ShaftReachExpert:
-    """The registry's expert factory for both shaft-reach variants."""
-    return ShaftReachExpert(env, rng, **kw)
+    """The registry's expert factory for the shaft-reach variants: a :class:`PostShaftReachExpert` on the
+    ``"post"`` scene, else a :class:`ShaftReachExpert`."""
+    inner = getattr(env, "unwrapped", env)
+    cls = PostShaftReachExpert if getattr(inner, "scene", None) == "post" else ShaftReachExpert
+    return cls(env, rng, **kw)

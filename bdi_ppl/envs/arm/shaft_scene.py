@@ -1,9 +1,16 @@
-"""The shaft-reach scene's geometry (thesis sections 3.6 and 4.5.2), shared by the env, its expert and
+"""The shaft-reach scenes' geometry (thesis sections 3.6 and 4.5.2), shared by the env, its experts and
 the registry's ``near`` hook. All lengths in metres, in the robot base frame (z up, the table top z = 0).
 
-Two shafts stand on the table in a row along y; black blocks surround them so that each shaft sits in a
-pocket the gripper must descend into (the thesis: "two shafts and robot arm are placed at fixed positions
-between the obstacles (black blocks)"). The thesis gives no dimensions; ours:
+Two scenes (:data:`SCENES`), both with the same two shafts:
+
+* ``"pockets"`` (the tasks ``ur5e_shaft_reach`` and ``ur5e_shaft_reach_ch3``): black blocks surround the
+  shafts so that each sits in a pocket the gripper must descend into (the thesis: "two shafts and robot arm
+  are placed at fixed positions between the obstacles (black blocks)");
+* ``"post"`` (``ur5e_shaft_reach_ch3_v1``): the shafts stand free; one post (:func:`post_box`) stands on the
+  target shaft's row (its line along x, y = ``SHAFT_Y[target]``) between the start and the shaft, so the two
+  ways round it meet where the start is in line with it (a demonstration whose command jumps with the state).
+
+The thesis gives no dimensions; ours (pockets):
 
 * shafts: cylinders of radius ``SHAFT_RADIUS`` = 8 mm, 10 cm tall, at ``(SHAFT_X, SHAFT_Y[j])`` =
   (−0.55, −0.27) and (−0.55, 0.01), i.e. ``CENTRE_Y`` ∓ 14 cm;
@@ -27,8 +34,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["APPROACH_Z", "BLOCKS", "CENTRE_Y", "GRASP_POINTS", "GRIPPER_BOXES", "SHAFT_HEIGHT", "SHAFT_RADIUS",
-           "SHAFT_X", "SHAFT_Y", "START_TCP", "WALL_TOP", "approach_point", "gripper_clearance"]
+__all__ = ["APPROACH_Z", "BLOCKS", "CENTRE_Y", "GRASP_POINTS", "GRIPPER_BOXES", "POST_HALF", "POST_HEIGHT",
+           "POST_SETBACK", "SCENES", "SHAFT_HEIGHT", "SHAFT_RADIUS", "SHAFT_X", "SHAFT_Y", "START_AHEAD", "START_TCP",
+           "WALL_TOP", "approach_point", "gripper_clearance", "post_box", "post_start", "scene_clearance",
+           "scene_obstacles"]
+
+#: the scenes of the shaft-reach variants
+SCENES = ("pockets", "post")
 
 SHAFT_X = -0.55
 CENTRE_Y = -0.13
@@ -58,6 +70,10 @@ GRIPPER_BOXES = (
     (np.array([-0.045, -0.045, 0.05]), np.array([0.045, 0.045, 0.30])),  # coupling + wrist
 )
 _TABLE = (np.array([-2.0, -2.0, -1.0]), np.array([2.0, 2.0, 0.0]))
+POST_HALF = 0.012  # half the post's side (m): 2.4 cm square
+POST_HEIGHT = 0.225  # m
+POST_SETBACK = 0.10  # the post's axis in front of (+x) the target shaft's axis (m)
+START_AHEAD = 0.12  # the post scene's nominal start tcp in front of (+x) the post's axis (m)
 
 
 def approach_point(j: int) -> np.ndarray:
@@ -65,17 +81,84 @@ def approach_point(j: int) -> np.ndarray:
     return np.array([SHAFT_X, SHAFT_Y[j], APPROACH_Z])
 
 
+def _check_target(target: int) -> int:
+    if isinstance(target, bool) or target not in (0, 1):
+        raise ValueError(f"target must be 0 or 1; got {target!r}")
+    return int(target)
+
+
+def post_box(target: int) -> tuple[np.ndarray, np.ndarray]:
+    """The post of the post scene with target shaft ``target`` (0 or 1): its (lower, upper) corners (m), on the
+    table, ``POST_SETBACK`` in front of the shaft's axis."""
+    t = _check_target(target)
+    c = np.array([SHAFT_X + POST_SETBACK, SHAFT_Y[t]])
+    return np.r_[c - POST_HALF, 0.0], np.r_[c + POST_HALF, POST_HEIGHT]
+
+
+def post_start(target: int) -> np.ndarray:
+    """The post scene's nominal start tcp (m): ``START_AHEAD`` in front of the post's axis, in line with it, at
+    the height of ``START_TCP`` (the gripper 8 cm above the post's top)."""
+    t = _check_target(target)
+    return np.array([SHAFT_X + POST_SETBACK + START_AHEAD, SHAFT_Y[t], START_TCP[2]])
+
+
+def scene_obstacles(scene: str, target: int = 0) -> tuple[tuple[str, np.ndarray, np.ndarray], ...]:
+    """The obstacle boxes of ``scene`` as (name, lower corner, upper corner) (m): ``"pockets"``: :data:`BLOCKS`
+    (``target`` ignored); ``"post"``: the target's post (:func:`post_box`), named ``"post"``."""
+    if scene not in SCENES:
+        raise ValueError(f"scene must be one of {SCENES}; got {scene!r}")
+    if scene == "pockets":
+        return BLOCKS
+    return (("post", *post_box(target)),)
+
+
 def _box_distance(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
     gap = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)
     return np.linalg.norm(gap, axis=-1)
 
 
-def gripper_clearance(tcp: np.ndarray) -> np.ndarray:
-    """Distance (m) from the gripper boxes at ``tcp`` ``[..., 3]`` to the nearest block or the table top
-    (0 where they overlap); shape ``tcp.shape[:-1]``."""
+def _clearance(tcp: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Distance (m) from the gripper boxes at ``tcp`` ``[..., 3]`` to the nearest of ``boxes`` ((lower, upper)
+    corners, m; 0 where they overlap); shape ``tcp.shape[:-1]``."""
     p = np.asarray(tcp, dtype=np.float64)
     out = np.full(p.shape[:-1], np.inf)
     for lo_r, hi_r in GRIPPER_BOXES:
-        for lo_b, hi_b in [(lo, hi) for _, lo, hi in BLOCKS] + [_TABLE]:
+        for lo_b, hi_b in boxes:
             out = np.minimum(out, _box_distance(p + lo_r, p + hi_r, lo_b, hi_b))
     return out
+
+
+def _scene_boxes(scene: str, target: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(lower, upper) corners of what the gripper must clear in ``scene``: :func:`scene_obstacles` and the table."""
+    return [(lo, hi) for _, lo, hi in scene_obstacles(scene, target)] + [_TABLE]
+
+
+def gripper_clearance(tcp: np.ndarray) -> np.ndarray:
+    """Distance (m) from the gripper boxes at ``tcp`` ``[..., 3]`` to the nearest block or the table top
+    (0 where they overlap); shape ``tcp.shape[:-1]``: the pocket scene's :func:`scene_clearance`."""
+    return _clearance(tcp, _scene_boxes("pockets"))
+
+
+def scene_clearance(scene: str, tcp: np.ndarray, target: int | np.ndarray = 0) -> np.ndarray:
+    """The gripper's clearance (m) at ``tcp`` ``[..., 3]`` in ``scene`` (:data:`SCENES`): to the nearest
+    obstacle of :func:`scene_obstacles` or the table top (0 where they overlap); shape ``tcp.shape[:-1]``.
+
+    :param scene: ``"pockets"`` (the blocks; ``target`` ignored) or ``"post"`` (the target's post).
+    :param tcp: tcp positions ``[..., 3]`` (m).
+    :param target: the target shaft (0 or 1), or one per position (an int array broadcastable to
+        ``tcp.shape[:-1]``), for the post scene.
+    """
+    if scene not in SCENES:
+        raise ValueError(f"scene must be one of {SCENES}; got {scene!r}")
+    p = np.asarray(tcp, dtype=np.float64)
+    if p.shape[-1:] != (3,):
+        raise ValueError(f"tcp must be an array [..., 3] (m); got shape {p.shape}")
+    if scene == "pockets":
+        return gripper_clearance(p)
+    t = np.asarray(target)
+    if t.dtype == bool or not np.issubdtype(t.dtype, np.integer) or not np.all(np.isin(t, (0, 1))):
+        raise ValueError(f"target must be 0 or 1 (or an int array of them); got {target!r}")
+    if t.ndim == 0:
+        return _clearance(p, _scene_boxes(scene, int(t)))
+    t = np.broadcast_to(t, p.shape[:-1])
+    return np.where(t == 0, _clearance(p, _scene_boxes(scene, 0)), _clearance(p, _scene_boxes(scene, 1)))

@@ -137,6 +137,41 @@ def test_a_held_object_hitting_an_obstacle_is_a_collision() -> None:
     assert infos[-1]["termination"] == "collision" and infos[-1]["contact"] == ("cube", "obstacle_ledge")
 
 
+def test_contact_lookup_matches_the_collision_mask_at_every_substep(monkeypatch) -> None:
+    """The contact check after each substep looks each contact up in ``_partners`` (a set per geom) instead of
+    indexing the collision mask ``_pair``: at every substep of a grasp-lift-collide episode (the held cube's rows
+    switch on at the grasp), the lookup is the mask, contact by contact, and ``_any_collision`` is the mask's
+    answer."""
+    env = ReachTask(with_cube=True, gripper=True)
+    env.reset(seed=0, options={"noise": "none"})
+    mj_step, seen = mujoco.mj_step, {"substeps": 0, "contacts": 0, "hits": 0, "held": 0, "rebuilt": 0}
+    last = {"partners": None}
+
+    def checked_step(m, d, *args, **kwargs):
+        mj_step(m, d, *args, **kwargs)
+        if d is not env.data:
+            return
+        assert env._partners == [frozenset(np.flatnonzero(row).tolist()) for row in env._pair]
+        geom = d.contact.geom[:d.ncon]
+        mask = env._pair[geom[:, 0], geom[:, 1]]
+        assert [g2 in env._partners[g1] for g1, g2 in geom.tolist()] == mask.tolist()
+        assert env._any_collision() == bool(mask.any())
+        seen["substeps"] += 1
+        seen["contacts"] += d.ncon
+        seen["hits"] += int(mask.any())
+        seen["held"] += env.grasp.held_body is not None
+        seen["rebuilt"] += last["partners"] is not None and last["partners"] is not env._partners
+        last["partners"] = env._partners
+
+    monkeypatch.setattr(mujoco, "mj_step", checked_step)
+    _drive(env, np.array([0.0, 0.0, 0.0, 1.0]), 15)  # close on the cube
+    _drive(env, np.array([0.0, 0.0, 0.1, 1.0]), 20)  # lift it level with the ledge
+    _, infos = _drive(env, np.array([-0.1, 0.0, 0.0, 1.0]), 40)  # carry it into the ledge
+    assert infos[-1]["termination"] == "collision" and infos[-1]["contact"] == ("cube", "obstacle_ledge")
+    assert seen["substeps"] > 25 * 35 and seen["contacts"] > seen["substeps"]  # the pads and the pedestal
+    assert seen["hits"] >= 1 and seen["held"] > 25 * 20 and seen["rebuilt"] >= 1  # rebuilt at the grasp
+
+
 def test_no_grasp_when_nothing_is_between_the_fingers() -> None:
     env = ReachTask(with_cube=True, gripper=True)
     env.reset(seed=0, options={"noise": "none"})

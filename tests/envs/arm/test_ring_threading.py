@@ -13,6 +13,7 @@ import pytest
 
 from bdi_ppl.envs import get_task, make_task
 from bdi_ppl.envs.arm.grasp import WeldGrasp
+from bdi_ppl.envs.arm.model import build_arm_spec
 from bdi_ppl.envs.arm.ring_scene import (
     GOAL_RING,
     NEIGHBOUR_TOP,
@@ -43,7 +44,7 @@ from bdi_ppl.envs.arm.ring_threading_expert import RingThreadingExpert, RingThre
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.rollout import collect
-from bdi_ppl.envs.testing import EnvContract
+from bdi_ppl.envs.testing import EnvContract, oracle_along_demonstration
 
 NAME = "ur5e_ring_threading"
 
@@ -230,15 +231,8 @@ def test_motor_noise_grows_with_speed() -> None:
 
 def test_oracle_quiet_on_the_path_and_alarmed_near_a_peg() -> None:
     env = RingThreadingEnv()
-    obs, _ = env.reset(seed=5)
     ex = make_expert(env, np.random.default_rng(0))
-    ex.reset(obs)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
+    flags, term, obs = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
     state = obs.copy()
     ex.reset(obs)
@@ -324,6 +318,53 @@ def test_sim_grasp_engages_on_the_tab_and_contacts_are_not_failures() -> None:
     assert env.ring_position()[2] > z0 + 0.04 and info["held"]
 
 
+#: the lying ring's resting centre height (m) on its segments', arm's and tab's own 72 floor contacts, measured before
+#: the floor proxy (0.0049979: 2 µm into the floor); on the proxy alone, without ``_PROXY_SINK``, it was 4.948 mm
+SIM_RING_REST_Z = 0.0049979
+
+
+def test_sim_ring_rests_on_its_floor_proxy() -> None:
+    """The lying ring meets the floor only through the massless cylinder ``ring_floor_proxy`` (≤ 4 contacts, not
+    72): the ring's mass and inertia are those compiled without the proxy, it rests at the height it had (± 2 µm;
+    the plain cylinder, without ``_PROXY_SINK``, rested 50 µm lower), and the contact bits leave every other pair as
+    MuJoCo's defaults (every geom 1 / 1) had it — the segments, arm and tab against the peg, the fingers and the
+    arm, the floor against everything but the ring's real geoms."""
+    env = RingThreadingSimEnv()
+    m, d = env.model, env.data
+    proxy, floor, peg = m.geom("ring_floor_proxy").id, m.geom("floor").id, m.geom("peg").id
+    ring = [g for g in np.flatnonzero(m.geom_bodyid == env.ring_body).tolist() if g != proxy]
+    others = [g for g in range(m.ngeom) if m.geom_bodyid[g] != env.ring_body]
+    spec = build_arm_spec()
+    env.build_scene(spec)
+    assert spec.geom("ring_floor_proxy").mass == 0.0
+    spec.geom("ring_floor_proxy").delete()
+    bare = spec.compile()
+    assert m.body_mass[env.ring_body] == pytest.approx(0.095)  # 16 segments of 5 g, the arm 5 g, the tab 10 g
+    for key in ("body_mass", "body_inertia", "body_ipos", "body_iquat"):
+        assert np.array_equal(getattr(m, key)[env.ring_body], getattr(bare, key)[bare.body("ring").id]), key
+
+    def collide(a: int, b: int) -> bool:  # MuJoCo's contype/conaffinity test
+        return bool(m.geom_contype[a] & m.geom_conaffinity[b] or m.geom_contype[b] & m.geom_conaffinity[a])
+
+    assert all(m.geom_contype[g] == m.geom_conaffinity[g] == 1 for g in others if g != floor)  # the defaults
+    assert [g for g in range(m.ngeom) if collide(proxy, g)] == [floor]
+    assert len(ring) == 18 and not any(collide(g, floor) for g in ring)
+    assert all(collide(g, o) for g in ring for o in others if o != floor)  # the peg, the fingers, the arm links
+    assert all(collide(floor, o) for o in others if o != floor)  # nothing else lost its floor
+    tab = m.geom("ring_tab").id
+    assert collide(ring[0], peg) and collide(tab, m.geom("finger_left").id) and collide(tab, m.geom("finger_right").id)
+    for seed, noise in ((0, "none"), (3, "train")):
+        env.reset(seed=seed, options={"noise": noise})
+        most = 0
+        for _ in range(40):  # the open gripper 12 cm above: the ring settles on the floor
+            env.step(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
+            pairs = {tuple(sorted((int(a), int(b)))) for a, b in d.contact.geom[:d.ncon]}
+            assert pairs == {tuple(sorted((floor, proxy)))}
+            most = max(most, d.ncon)
+        assert 1 <= most <= 4
+        assert env.ring_position()[2] == pytest.approx(SIM_RING_REST_Z, abs=2e-6)
+
+
 @pytest.fixture(scope="module")
 def sim_demos() -> Any:
     """20 seeded expert episodes of the simulation version; benchmarks/arm_experts.py measures 100."""
@@ -344,15 +385,8 @@ def test_sim_expert_succeeds_and_is_slow_in_both_precision_phases(sim_demos) -> 
 
 def test_sim_oracle() -> None:
     env = RingThreadingSimEnv()
-    obs, _ = env.reset(seed=5)
     ex = make_expert(env, np.random.default_rng(0))
-    ex.reset(obs)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
+    flags, term, _ = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
     obs, _ = env.reset(seed=5)
     s = obs.copy()

@@ -17,7 +17,7 @@ from bdi_ppl.envs.arm.shaft_scene import CENTRE_Y, GRASP_POINTS, SHAFT_X, START_
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.rollout import collect
-from bdi_ppl.envs.testing import EnvContract
+from bdi_ppl.envs.testing import EnvContract, mean_of_routes, oracle_along_demonstration, replay_actions
 
 NAMES = ("ur5e_shaft_reach", "ur5e_shaft_reach_ch3")
 VARIANT = {"ur5e_shaft_reach": "ch4", "ur5e_shaft_reach_ch3": "ch3"}
@@ -102,25 +102,11 @@ def test_mean_of_the_two_routes_collides() -> None:
     """The uni-modal failure of Figure 4.8 (b): the time-step average of the two shafts' (noise-free)
     demonstrations runs into the obstacle between them, and the episode ends as a failure."""
     env = ShaftReachEnv()
-    runs = []
-    for j in (0, 1):
-        obs, _ = env.reset(seed=0, options={"noise": "none"})
-        ex = ShaftReachExpert(env, np.random.default_rng(0), route=j, noise_scale=0.0)
-        ex.reset(obs)
-        actions, term = [], False
-        while not term:
-            actions.append(ex.act(obs))
-            obs, _, term, _, info = env.step(actions[-1])
-        assert info["termination"] == "success"
-        runs.append(np.array(actions))
-    n = min(len(r) for r in runs)
-    mean = 0.5 * (runs[0][:n] + runs[1][:n])
+    mean, infos = mean_of_routes(env, [ShaftReachExpert(env, np.random.default_rng(0), route=j, noise_scale=0.0)
+                                       for j in (0, 1)])
+    assert all(info["termination"] == "success" for info in infos)
     assert np.abs(mean[:, 1]).max() < 1e-3  # the routes mirror each other in y (to the arm tracking: < 0.1 mm/s)
-    env.reset(seed=0, options={"noise": "none"})
-    for a in np.vstack([mean, np.tile(mean[-1], (env.max_steps, 1))]):
-        _, reward, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
+    reward, term, info = replay_actions(env, mean)
     assert term and info["termination"] == "collision" and reward == -1.0 and not info["is_success"]
     assert info["contact"][1] == "obstacle_centre"
     with pytest.raises(RuntimeError, match="ended"):
@@ -207,15 +193,8 @@ def test_motor_noise_grows_with_speed() -> None:
 
 def test_oracle_quiet_on_the_path_and_alarmed_near_a_wall() -> None:
     env = ShaftReachEnv()
-    obs, _ = env.reset(seed=5)
     ex = make_expert(env, np.random.default_rng(0))
-    ex.reset(obs)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
+    flags, term, obs = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
     ex.reset(obs)
     near_wall = GRASP_POINTS[0] + np.array([0.012, 0.0, 0.02])  # palm 3 mm from the front wall

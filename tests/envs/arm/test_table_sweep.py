@@ -19,7 +19,7 @@ from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.registry import near_clearance
 from bdi_ppl.envs.rollout import collect
-from bdi_ppl.envs.testing import EnvContract
+from bdi_ppl.envs.testing import EnvContract, mean_of_routes, oracle_along_demonstration, replay_actions
 
 NAME = "ur5e_table_sweep"
 
@@ -142,25 +142,10 @@ def test_mean_of_the_two_orders_sweeps_nothing() -> None:
     """Figure 4.8 (a), uni-modal failure: the time-step average of the two orders' (noise-free) demonstrations
     stays between the gears and sweeps neither; each order alone sweeps both."""
     env = TableSweepEnv()
-    runs = []
-    for j in (0, 1):
-        obs, _ = env.reset(seed=0, options={"noise": "none"})
-        ex = TableSweepExpert(env, np.random.default_rng(0), first=j, noise_scale=0.0)
-        ex.reset(obs)
-        actions, term = [], False
-        while not term:
-            actions.append(ex.act(obs))
-            obs, _, term, trunc, info = env.step(actions[-1])
-            assert not trunc
-        assert info["termination"] == "success" and info["gears_off"] == 2
-        runs.append(np.array(actions))
-    n = min(len(r) for r in runs)
-    mean = 0.5 * (runs[0][:n] + runs[1][:n])
-    env.reset(seed=0, options={"noise": "none"})
-    for a in np.vstack([mean, np.zeros((env.max_steps, 2))]):
-        _, _, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
+    mean, infos = mean_of_routes(env, [TableSweepExpert(env, np.random.default_rng(0), first=j, noise_scale=0.0)
+                                       for j in (0, 1)])
+    assert all(info["termination"] == "success" and info["gears_off"] == 2 for info in infos)
+    _, _, info = replay_actions(env, mean, hold=np.zeros(2))
     assert info["termination"] == "timeout" and info["gears_off"] == 0
 
 
@@ -240,15 +225,8 @@ def test_motor_noise_grows_with_speed() -> None:
 
 def test_oracle_quiet_on_the_expert_path_and_alarmed_when_risky() -> None:
     env = TableSweepEnv()
-    obs, _ = env.reset(seed=5)
     ex = make_expert(env, np.random.default_rng(0))
-    ex.reset(obs)
-    flags = []
-    for _ in range(env.max_steps):
-        flags.append(ex.would_intervene(obs))
-        obs, _, term, trunc, _ = env.step(ex.act(obs))
-        if term or trunc:
-            break
+    flags, term, _ = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
     obs, _ = env.reset(seed=5, options={"noise": "none"})
     ex.reset(obs)  # target gear 1 (the second episode alternates)
