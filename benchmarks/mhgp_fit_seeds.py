@@ -5,8 +5,9 @@ Loads the demonstrations that one (GP method, seed) run of a chapter-4 study col
 or (``--task``) collects ``--demos`` clean expert demonstrations of a task with ``--demo-seed``, refits
 that method's model with the registry's settings (or ``--config thesis``: ``MHGP.thesis_defaults()``)
 and several initialisation seeds, and prints each fit's bound, its f-kernel lengthscales and its
-policy's success over test episodes (the task's test start noise). ``--set key=value`` overrides any
-MHGP keyword (values are read as Python literals); ``--kernel rbf|scale`` chooses the f/g kernels.
+policy's success over test episodes (the task's test noise; ``--test-noise train``: its training one).
+``--set key=value`` overrides any MHGP keyword (values are read as Python literals); ``--kernel rbf|scale``
+chooses the f/g kernels.
 
     .venv/bin/python benchmarks/mhgp_fit_seeds.py --task wall_complex --demos 40 --config thesis --max-points 500
     .venv/bin/python benchmarks/mhgp_fit_seeds.py --task wall_complex --demos 40 --set select="'local'"
@@ -66,6 +67,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--seed", type=int, default=0, help="which study seed's demonstrations")
     ap.add_argument("--fit-seeds", type=int, default=6)
     ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--test-noise", choices=("test", "train"), default="test",
+                    help="the test episodes' noise mode: 'test' (the study's), or 'train' (e.g. the table sweep's "
+                         "training friction)")
     ap.add_argument("--restarts", type=int, default=None, help="MHGP restarts per fit (best bound kept)")
     ap.add_argument("--trace", action="store_true",
                     help="per fit, roll one test episode: selected-component runs, farthest distance from the data")
@@ -104,8 +108,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         t0 = time.perf_counter()
         m = _build(args, kw, s).fit(demos.states, demos.actions, groups=groups)
         fit_s = time.perf_counter() - t0
-        res = (evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0)) if args.episodes > 0
-               else None)
+        res = (evaluate_policy(env, m.as_policy(), args.episodes, np.random.default_rng(0), noise=args.test_noise)
+               if args.episodes > 0 else None)
         hyper = m.posterior().hyper
         ls = [float(np.ravel(v)[0]) for k, v in hyper.items() if k.startswith("kernel_f") and "lengthscale" in k]
         mass = m.posterior().resp.sum(0)

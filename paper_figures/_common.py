@@ -15,7 +15,8 @@ import numpy as np  # noqa: E402
 
 from bdi_ppl.study import load_results, result_path  # noqa: E402
 
-__all__ = ["RunFolder", "parser", "save", "draw_layout", "has_layout", "plt"]
+__all__ = ["RunFolder", "parser", "save", "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
+           "near_label", "write_table"]
 
 
 class RunFolder:
@@ -52,6 +53,40 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
     p.add_argument("--out", default=None, help="output PNG (default: RUN_FOLDER/figures/<name>.png)")
     return p
+
+
+def add_near_far_arguments(p: argparse.ArgumentParser, data: str = "demonstrated positions") -> None:
+    """``--margin`` (near an aperture, 2-D tasks) and ``--far`` (from ``data``, the task's units) for a table
+    script that judges states against the clearances and against the data (:func:`far_distance`)."""
+    p.add_argument("--margin", type=float, default=1.0,
+                   help="cm from an aperture box that counts as near it (2-D tasks; others use their near hook)")
+    p.add_argument("--far", type=float, default=None,
+                   help=f"distance from the {data} that counts as far, in the task's units (default 1 cm / 0.01 m)")
+
+
+def near_label(task: str, margin: float) -> str:
+    """What "near a clearance" means in a table's header for ``task`` (the :func:`near_fn` it is judged by)."""
+    return f"≤ {margin:g} cm of an aperture" if has_layout(task) else "near a clearance (the task's near hook)"
+
+
+def far_distance(args: argparse.Namespace, units: str) -> float:
+    """``args.far``, or 1 cm on a task in cm and 0.01 m otherwise; a clear error unless positive and finite."""
+    far = getattr(args, "far", None)
+    far = (1.0 if units == "cm" else 0.01) if far is None else float(far)
+    if not np.isfinite(far) or far <= 0:
+        raise ValueError(f"far must be a positive distance in {units}; got {far!r}")
+    return far
+
+
+def write_table(run: RunFolder, name: str, lines: list[str], out: str | Path | None) -> str:
+    """Join a markdown table's ``lines``, write it to ``out`` (default ``RUN_FOLDER/figures/<name>.md``), print
+    it and return it."""
+    table = "\n".join(lines) + "\n"
+    path = Path(out) if out else run.path / "figures" / f"{name}.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(table)
+    print(table)
+    return table
 
 
 def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> Path:

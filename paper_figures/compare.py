@@ -6,12 +6,11 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from bdi_ppl.report import mean_std, welch_p
-from paper_figures._common import RunFolder, parser
+from paper_figures._common import RunFolder, parser, write_table
 
 #: the thesis's robot tables report 10 (or 20) test executions; the studies run 100 and report both
 FIRST = 10
@@ -34,6 +33,11 @@ def _p(a: list[float], b: list[float]) -> str:
     return f"{p:.2g}" if np.isfinite(p) else "—"
 
 
+def _ref_name(ref: str | None, method: str) -> str:
+    """The p-value column's reference: the label found, or the proposed method named as missing."""
+    return ref if ref is not None else f"{method} (none in this folder yet)"
+
+
 def main(args) -> dict:
     run = RunFolder(args.run_folder)
     thesis = run.cfg.get("thesis", {})
@@ -41,7 +45,7 @@ def main(args) -> dict:
     if run.cfg["loop"] == "onpolicy":
         ref = run.find("DP-OnIL_UCB")
         head = ("| method | on-policy demo success % (measured) | thesis | robot-autonomous % (measured) | thesis | "
-                f"interventions | p vs {ref} (demo / auto) |\n|---|---|---|---|---|---|---|")
+                f"interventions | p vs {_ref_name(ref, 'DP-OnIL_UCB')} (demo / auto) |\n|---|---|---|---|---|---|---|")
         for label in run.labels:
             rs = run.by_label[label]
             demo, auto = [r["onpolicy_success"] for r in rs], [r["autonomous_success"] for r in rs]
@@ -64,7 +68,8 @@ def main(args) -> dict:
         ref = run.find("MHGP-BDI")
         ref_ok = [r for r in run.by_label.get(ref, []) if not r["learning_failure"]]
         head = ("| method | demo success % (final, 10 attempts) | task performance % | task performance %, first "
-                f"{FIRST} tests | learning failures | p vs {ref} (demo / task) |\n|---|---|---|---|---|---|")
+                f"{FIRST} tests | learning failures | p vs {_ref_name(ref, 'MHGP-BDI')} (demo / task) |\n"
+                "|---|---|---|---|---|---|")
         for label in run.labels:
             rs = run.by_label[label]
             ok = [r for r in rs if not r["learning_failure"]]
@@ -79,10 +84,7 @@ def main(args) -> dict:
     table = head + "\n" + "\n".join(rows)
     if "summary" in thesis:
         table += f"\n\nThesis: {thesis['summary']}."
-    print(table)
-    out = Path(args.out) if args.out else run.path / "figures" / "compare.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(table + "\n")
+    write_table(run, "compare", [table], args.out)
     data["table"] = table
     return data
 

@@ -16,7 +16,6 @@ change in ``log Pre``, mean over seeds) and returns the rows.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +23,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.methods import get_method
 from bdi_ppl.models.precision import PrecisionEstimator
-from paper_figures._common import RunFolder, parser
+from paper_figures._common import RunFolder, parser, write_table
 
 
 def _shuffle_effect(pe: PrecisionEstimator, S: np.ndarray, cols: list[int], seed: int) -> tuple[float, float]:
@@ -75,11 +74,7 @@ def main(args) -> list[dict[str, Any]]:
         cells = [np.mean([r[k] for r in rs]) if k in rs[0] else float("nan")
                  for k in ("pos_corr", "pos_change", "vel_corr", "vel_change")]
         lines.append(f"| {name} | {len(rs)} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
-    table = "\n".join(lines) + "\n"
-    out = Path(args.out) if args.out else run.path / "figures" / "precision_inputs.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(table)
-    print(table)
+    write_table(run, "precision_inputs", lines, args.out)
     return rows
 
 

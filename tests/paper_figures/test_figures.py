@@ -81,6 +81,22 @@ def test_compare_table(quick_study, tmp_path, study):
     folder = quick_study(study)
     data = compare.main(argparse.Namespace(run_folder=str(folder), out=None))  # default: beside the figures
     assert (folder / "figures" / "compare.md").read_text() == data["table"] + "\n"
+    # a folder without the proposed method yet (a study still running) names it as missing, with no p-values
+    ref = "DP-OnIL_UCB" if study == "ch3_aperture" else "MHGP-BDI"
+    data = compare.main(argparse.Namespace(run_folder=str(_without(folder, ref, tmp_path)), out=str(out)))
+    assert f"p vs {ref} (none in this folder yet)" in data["table"] and f"| {ref} |" not in data["table"]
+
+
+def _without(folder, method, tmp_path):
+    """A copy of run folder ``folder`` without ``method``'s results."""
+    import shutil
+
+    copy = tmp_path / f"without_{method}"
+    shutil.copytree(folder, copy)
+    shutil.rmtree(copy / "results" / method)
+    for p in (copy / "results").glob(f"{method}*.json"):
+        p.unlink()
+    return copy
 
 
 def test_calibration_table(quick_study, tmp_path):
@@ -194,6 +210,25 @@ def test_routes_table(quick_study, tmp_path):
     assert "| MHGP-BDI |" in out.read_text()
 
 
+def test_routes_table_on_a_robot_task(quick_study, tmp_path):
+    """No 2-D layout: the registry's route hook names the target each stored test ended at, or 'neither'."""
+    from paper_figures import routes
+    from paper_figures._common import npz_list
+
+    folder = quick_study("ur5e_shaft_reach")
+    out = tmp_path / "routes.md"
+    data = routes.main(argparse.Namespace(run_folder=str(folder), out=str(out)))
+    run = routes.RunFolder(folder)
+    for label, count in data.items():
+        assert set(count) <= {"target 0", "target 1", "neither"}
+        stored = sum(len(npz_list(run.artifact(label, r["seed"], "test_trajectories.npz")))
+                     for r in run.by_label[label])
+        assert sum(count.values()) == stored > 0
+    assert "route hook" in out.read_text()
+    with pytest.raises(ValueError, match="neither a 2-D layout nor a route hook"):
+        routes.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out)))
+
+
 def test_subjects_report(quick_study, tmp_path):
     """Table 4.5 on the quick four-subjects study: one value per (method, subject), mean ± std over subjects
     (population std), the thesis's numbers beside them, a PNG."""
@@ -233,6 +268,54 @@ def test_handovers_on_a_robot_task(quick_study, tmp_path):
     with pytest.raises(ValueError, match="far must be a positive distance in m"):
         handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out),
                                           margin=1.0, far=-1.0))
+
+
+def test_handovers_counts_the_gate_s_stretches(quick_study, tmp_path):
+    from paper_figures import handovers
+
+    np.testing.assert_array_equal(handovers.expert_stretches(np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)), [2, 1, 3])
+    assert handovers.expert_stretches(np.zeros(4, bool)).size == 0
+    np.testing.assert_array_equal(handovers.expert_stretches(np.ones(3, bool)), [3])
+    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")),
+                                             out=str(tmp_path / "h.md"), margin=1.0, far=None))
+    for r in rows:
+        if r["label"].startswith("BC"):  # BC's episodes are all expert-driven: one hand-over, one long stretch
+            assert r["handovers_per_episode"] == 1.0 and r["short_stretch_share"] == 0.0
+        else:
+            assert r["handovers_per_episode"] >= 0.0
+            assert np.isnan(r["short_stretch_share"]) or 0.0 <= r["short_stretch_share"] <= 1.0
+    assert "hand-overs per episode" in (tmp_path / "h.md").read_text()
+
+
+@pytest.mark.parametrize("name", ["ur5e_shaft_reach_ch3", "ur5e_shaft_reach"])
+def test_test_ends_table(quick_study, tmp_path, name):
+    """Both loops: the final test's terminations add up to its episodes; the stored tests split into ended and
+    timed out, each trajectory judged against the task's time limit."""
+    from bdi_ppl.study import load_results
+    from paper_figures import test_ends
+    from paper_figures._common import npz_list
+
+    folder = quick_study(name)
+    out = tmp_path / "test_ends.md"
+    rows = test_ends.main(argparse.Namespace(run_folder=str(folder), out=str(out), margin=1.0, far=None))
+    cfg, results = load_results(folder)
+    assert rows and {r["label"] for r in rows} == {r["label"] for r in results}
+    for r in rows:
+        mine = [x for x in results if x["label"] == r["label"]]
+        tests = sum(next(it["test"]["num_episodes"] for it in reversed(x["iterations"]) if it.get("test"))
+                    for x in mine)
+        assert sum(r["terminations"].values()) == tests
+        assert r["ended"] + r["timed_out"] == r["kept"] > 0
+        assert 0 <= r["ended_near"] <= r["ended"] and 0 <= r["timed_out_far"] <= r["timed_out"]
+    run = test_ends.RunFolder(folder)
+    label = rows[0]["label"]
+    limit = test_ends._max_steps(run, label)
+    assert limit == {"ur5e_shaft_reach_ch3": 150, "ur5e_shaft_reach": 400}[name]
+    trajs = [t for x in run.by_label[label] for t in npz_list(run.artifact(label, x["seed"], "test_trajectories.npz"))]
+    assert rows[0]["timed_out"] == sum(len(t) > limit for t in trajs)
+    assert "timed out" in out.read_text()
+    with pytest.raises(ValueError, match="far must be a positive distance"):
+        test_ends.main(argparse.Namespace(run_folder=str(folder), out=str(out), margin=1.0, far=0.0))
 
 
 def test_fig3_9_on_policy_modes_on_a_robot_task(quick_study, tmp_path):
