@@ -128,7 +128,7 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
     thesis = bool(p.pop("thesis_config", False))
     if thesis:  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
-        for key in ("warm_start", "select", "warm_lengthscales"):
+        for key in ("warm_start", "select", "warm_lengthscales", "episode_gate"):
             p.pop(key, None)
         assignments = "transition"
     return p, thesis, assignments
@@ -194,6 +194,10 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # warm start: the same objective, 4-5x less fit time per pair; MHGP-BDI at kappa = 0.4, 3 seeds, in the loop: the same
 # demonstration success, task performance and near-aperture disturbance as fresh fits (README, "Continuing each
 # iteration's fit").
+# episode_gate (the mixtures' rows): a test episode keeps to the components its own steps so far support (one
+# assignment per demonstration: an episode is a new demonstration, one z* throughout; MHGP docstring); per state
+# the table sweep's two orders alias after the first gear falls, and MHGP-BDI swept both gears in 2.2 % of its tests
+# (README, "Table 4.4, table sweep"); False: every action chosen per state (before 2026-12-22).
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
            lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration",
@@ -202,12 +206,13 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
-ADDED_LATER = {"continue_fits": False, "warm_unimodal": False}
+ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
-    single = {"warm_unimodal": True} if m == 1 else {}  # the uni-modal rows only: the mixtures are unchanged
-    return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject, **single}
+    # the uni-modal rows only warm-start their single GP; only the mixtures gate an episode (one component: no choice)
+    own = {"warm_unimodal": True} if m == 1 else {"episode_gate": True}
+    return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject, **own}
 
 
 # ----------------------------------------------------------------------------- chapter 3 methods

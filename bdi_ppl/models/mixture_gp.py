@@ -145,6 +145,17 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         task of ``tests/models/test_mixture_gp_policy.py`` where (4.34) succeeds on 3, and it is best or
         tied on ``wall_complex``; README, "MHGP as a policy"). ``MHGP.thesis_defaults()`` keeps (4.34).
     :param select_k: neighbours of ``select="local"`` / ``"gated"``.
+    :param episode_gate: with one assignment per demonstration (``fit(groups=...)``), a policy episode is a new
+        group whose one ``z*`` holds for the whole episode: before each action the policy restricts its choice
+        to the components whose posterior given the episode so far, ``p(z* = m | s_{<t}, a_{<t}) ∝
+        Π_τ N(a_τ; μ*_m(s_τ), σ²*_m(s_τ))`` ((4.31), (4.32) at the visited states, the actions it took), is at
+        least ``select_min_resp``, and applies ``select`` among them (where the ``"gated"`` neighbourhood
+        allows none of them, (4.34) among them alone). So an episode keeps to the way it started where two
+        ways' states nearly coincide (the table sweep's "first gear pushed, second on the table" and "second
+        gear pushed, first fallen"; README, "Table 4.4, table sweep"). The prior weights ``E_q[π]`` are left
+        out: under C.2.1's β = 100 with per-demonstration counts they put ≈ 0.9 on the last stick, which
+        would decide the first steps. The first action of an episode is ``select``'s alone; :meth:`predict`
+        is per state and never gated by an episode. ``False`` (default): every action is chosen per state.
     :param select_min_resp: the local-responsibility share a component needs under ``select="gated"``.
     :param min_component_mass: components with ``Σ_n r_nm`` below this are never selected.
     :param init_lengthscales: also initialise user kernels' lengthscales (RBF-like kernels, or their
@@ -199,6 +210,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         select: str = "gated",
         select_k: int = 16,
         select_min_resp: float = 0.1,
+        episode_gate: bool = False,
         min_component_mass: float = 1.0,
         init_lengthscales: bool = False,
         lengthscale_init: float = 1.0,
@@ -216,6 +228,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             lr=lr, prune_tol=prune_tol, max_points=max_points, rank_tol=rank_tol, max_rank=max_rank,
             lowrank_min_points=lowrank_min_points, restarts=restarts, init=init, num_threads=num_threads,
             lambda_fixed_point=lambda_fixed_point, select=select, select_k=select_k, select_min_resp=select_min_resp,
+            episode_gate=episode_gate,
             min_component_mass=min_component_mass, init_lengthscales=init_lengthscales,
             lengthscale_init=lengthscale_init, mu0_init=mu0_init, warm_start=warm_start,
             warm_lengthscales=warm_lengthscales, warm_max_points=warm_max_points, progress=progress)
@@ -315,6 +328,9 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         if S.shape[0] < 2:
             raise ValueError(f"S must hold at least 2 points; got N = {S.shape[0]}")
         groups = None if groups is None else _as_groups(groups, S.shape[0])
+        if self.episode_gate and groups is None:
+            raise ValueError("episode_gate needs one assignment per demonstration: pass groups (the demonstration "
+                             "ids) to fit, or set episode_gate=False")
         if self.max_points is not None and S.shape[0] > self.max_points:
             keep = _evenly_spaced(S.shape[0], self.max_points)
             S, A = S[keep], A[keep]

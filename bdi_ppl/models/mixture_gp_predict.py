@@ -211,6 +211,7 @@ class MHGPPredictor:
         min_mass = model.min_component_mass
         self.active = Nm >= min_mass if np.any(Nm >= min_mass) else np.ones(self.M, bool)
         self.select, self.select_k, self.select_min_resp = model.select, model.select_k, model.select_min_resp
+        self.episode_gate = model.episode_gate
         self.resp = r.numpy().copy()
         a, b = model.beta_a.numpy(), model.beta_b.numpy()
         ev = np.append(a / (a + b), 1.0)
@@ -330,6 +331,30 @@ class MHGPPredictor:
         ok = self.active & (self._local_resp(x) >= self.select_min_resp)
         return ok if ok.any() else self.active
 
+    def episode_act(self, state: np.ndarray, loglik: np.ndarray) -> np.ndarray:
+        """One action of an episode under ``episode_gate`` (see :class:`~bdi_ppl.models.MHGP`): ``loglik [M]``
+        holds ``log Π_τ N(a_τ; μ*_m(s_τ), σ²*_m(s_τ))`` over the episode's earlier steps (zeros at its start)
+        and is updated in place with this step's action."""
+        with _blas1():
+            x = self._check(state)
+            mean, c2 = self.components(x)
+            g_mean, g_var = self.disturbance(x)
+            mean, var = mean[:, 0], c2[:, 0] + np.exp(g_mean + 0.5 * g_var)  # [M, D] (4.31), (4.32)
+            logl = np.where(self.active, loglik, -np.inf)
+            share = np.exp(logl - logl.max())
+            share /= share.sum()
+            plausible = self.active & ((share >= self.select_min_resp) | (share == share.max()))
+            if self.select == "local":
+                m = int(np.argmax(np.where(plausible, self._local_resp(x[0]), -np.inf)))
+            else:
+                both = plausible & self._allowed(x[0]) if self.select == "gated" else plausible
+                allowed = both if both.any() else plausible
+                m = int(np.argmin(np.where(allowed, var.sum(-1), np.inf)))  # (4.34)
+            action = mean[m]
+            loglik += np.where(self.active, -0.5 * (np.log(2 * np.pi * var) + (action - mean) ** 2 / var).sum(-1),
+                               -np.inf)
+            return action.copy()
+
     def _act(self, state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=np.float64).reshape(1, -1)
         if self.select == "local":
@@ -360,12 +385,18 @@ class MHGPPolicy:
 
     def __init__(self, predictor: MHGPPredictor) -> None:
         self._p = predictor
+        self._loglik = np.zeros(predictor.M)  # the episode's log-likelihood per component (``episode_gate``)
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        """No per-episode latent: a no-op."""
+        """A new episode: under ``episode_gate`` its components' log-likelihoods start at zero; otherwise a
+        no-op."""
+        self._loglik = np.zeros(self._p.M)
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        """Action ``[D]``: the selected component's predictive mean (4.31, 4.34)."""
+        """Action ``[D]``: the selected component's predictive mean (4.31, 4.34); under ``episode_gate``
+        selected among the components the episode so far supports (:meth:`MHGPPredictor.episode_act`)."""
+        if self._p.episode_gate:
+            return self._p.episode_act(state, self._loglik)
         return self._p.act(state)
 
     def mixture(self, states: np.ndarray) -> MHGPPrediction:

@@ -310,6 +310,23 @@ def test_the_registry_warm_starts_its_uni_modal_rows_and_keeps_old_folders_reada
     assert ADDED_LATER["warm_unimodal"] is False
 
 
+def test_the_registry_gates_the_mixtures_episodes_and_keeps_old_folders_readable():
+    """The mixture rows record ``episode_gate=True`` and pass it to MHGP with one assignment per demonstration;
+    the uni-modal rows and the thesis configuration (one assignment per transition) do not gate; a pair recorded
+    before has no ``episode_gate`` and ran with ``False`` (``ADDED_LATER``)."""
+    from bdi_ppl.methods import ADDED_LATER, get_method, split_gp_params
+
+    for name in ("MGP-BC", "MGP-BDI", "MHGP-BDI"):
+        params = get_method("disturbance", name).resolve()
+        kw, thesis, assignments = split_gp_params(params)
+        assert params["episode_gate"] is True and kw["episode_gate"] is True and assignments == "demonstration"
+        kw, thesis, assignments = split_gp_params({**params, "thesis_config": True})
+        assert thesis and assignments == "transition" and "episode_gate" not in kw
+    for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI"):
+        assert "episode_gate" not in get_method("disturbance", name).resolve()
+    assert ADDED_LATER["episode_gate"] is False
+
+
 def test_warm_start_on_a_subset_keeps_the_noise_it_finds():
     """``warm_max_points``: the uni-modal start fitted on evenly spaced rows gives every row a λ whose
     μ_g (4.24) matches the start fitted on all rows (the density-ratio scaling of λ − ½)."""

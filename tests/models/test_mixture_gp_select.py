@@ -82,3 +82,57 @@ def test_local_rule_skips_near_empty_components():
 def test_bad_select():
     with pytest.raises(ValueError, match="select"):
         MHGP(2, select="nearest")
+
+
+def two_ways(episode_gate: bool) -> MHGP:
+    """Two demonstrations of opposite ways on 1-D data, one component each (hand-set, no fit): way A (13 points,
+    ``s ∈ [0, 1.2]``, ``a = +1``) and way B (200 points, ``s ∈ [0.8, 2]``, ``a = −1``) overlap on
+    ``[0.8, 1.2]``, where B's many points hold the local responsibility and the least variance, as the table
+    sweep's two orders do where their states nearly coincide."""
+    n0, n1 = 13, 200
+    s0, s1 = np.linspace(0, 1.2, n0), np.linspace(0.8, 2.0, n1)
+    S = np.r_[s0, s1][:, None]
+    A = np.r_[np.ones(n0), -np.ones(n1)][:, None]
+    groups = np.r_[np.zeros(n0, int), np.ones(n1, int)]
+    m = MHGP(2, kernel=MHGP.unit_rbf(), noise_kernel=MHGP.unit_rbf(), select="gated", rank_tol=0.0, seed=0,
+             episode_gate=episode_gate)
+    m.setup(S, A, groups=groups)
+    with torch.no_grad():
+        for k in m.kernel_f:
+            k.lengthscale = 0.4
+        m.r = torch.tensor(np.c_[1.0 - groups, groups].astype(float))
+        m.beta_a, m.beta_b = update_sticks(m.r, m.beta.detach())
+    return m
+
+
+def roll(policy, s0: float = 0.1, steps: int = 60, dt: float = 0.05) -> np.ndarray:
+    """States of ``s_{t+1} = s_t + dt · a_t`` under ``policy`` from ``s0``."""
+    policy.reset()
+    s = [s0]
+    for _ in range(steps):
+        s.append(s[-1] + dt * float(policy.act(np.array([s[-1]]))[0]))
+    return np.array(s)
+
+
+def test_episode_gate_keeps_an_episode_on_the_way_it_started():
+    """Per state, the episode started on way A turns back where B's data begins and chatters there; under
+    ``episode_gate`` B is implausible given the episode's first steps (it would have moved the other way),
+    so the episode goes on through the overlap to A's end."""
+    per_state = roll(two_ways(False).as_policy())
+    assert per_state.max() < 1.0, per_state.max()  # the premise: B takes over in the overlap
+    gated = two_ways(True)
+    pol = gated.as_policy()
+    s = roll(pol)
+    assert s.max() > 1.3 and np.all(np.diff(s[:25]) > 0), s
+    assert np.allclose(roll(pol), s)  # reset() starts a new episode: the same states again
+    # the first action is the per-state rule's; predict() stays per state
+    assert np.allclose(gated.as_policy().act(np.array([0.1])), two_ways(False).as_policy().act(np.array([0.1])))
+    assert gated.predict(np.array([[1.0]])).selected[0] == 1
+
+
+def test_episode_gate_needs_groups_and_a_bool():
+    S = np.linspace(0, 1, 10)[:, None]
+    with pytest.raises(ValueError, match="episode_gate needs one assignment per demonstration"):
+        MHGP(2, episode_gate=True).setup(S, S)
+    with pytest.raises(ValueError, match="episode_gate must be True or False"):
+        MHGP(2, episode_gate="yes")
