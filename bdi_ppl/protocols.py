@@ -20,7 +20,8 @@ class Policy(Protocol):
     """A (possibly stochastic) state → action map."""
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        """Start an episode (a latent-variable policy draws its per-episode latent here; others no-op)."""
+        """Start an episode (a latent-variable policy draws its per-episode latent here, or, as MHGP's
+        ``episode_gate``, forgets what it inferred of the last one; others no-op)."""
 
     def act(self, state: np.ndarray) -> np.ndarray:
         """Action ``[D]`` for one state ``[Q]``."""

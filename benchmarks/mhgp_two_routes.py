@@ -37,11 +37,14 @@ def configs() -> dict:
         "registry_demo_ls01": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True,
                                                 warm_lengthscales=(1.0, 0.1)),
         "thesis_demo": lambda m, s: t(num_components=m, seed=s),
+        # the registry's (methods._GP): registry_demo_ls01 whose episodes keep to the components they started on
+        "registry_gate": lambda m, s: MHGP(num_components=m, seed=s, warm_start=True, warm_lengthscales=(1.0, 0.1),
+                                           episode_gate=True),
     }
 
 
 #: configurations fitted with one assignment per demonstration
-GROUPED = ("registry_demo", "registry_demo_ls01", "thesis_demo")
+GROUPED = ("registry_demo", "registry_demo_ls01", "thesis_demo", "registry_gate")
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -12,8 +12,10 @@ CONFIGS = {
     "thesis": lambda m, seed: MHGP.thesis_defaults(num_components=m, seed=seed),
     "default": lambda m, seed: MHGP(num_components=m, seed=seed),
     "warm": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True),  # the warm start, per-point z
-    # methods._GP: the warm start from the bound-chosen lengthscale, one assignment per demonstration
-    "registry": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True, warm_lengthscales=(1.0, 0.1)),
+    # methods._GP: the warm start from the bound-chosen lengthscale, one assignment per demonstration, episodes
+    # that keep to the components they started on
+    "registry": lambda m, seed: MHGP(num_components=m, seed=seed, warm_start=True, warm_lengthscales=(1.0, 0.1),
+                                     episode_gate=True),
 }
 #: configurations fitted with one assignment per demonstration (fit(..., groups=episode ids))
 GROUPED = {"registry"}
@@ -22,12 +24,17 @@ STARTS = [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]
 #: seeds 0–3 × fit seeds 0–2): the default (cold start, gated selection) 12/12; the thesis's configuration
 #: ((4.34) follows the flat component of the straight stretch after the wall) 9/12; the warm start
 #: (one component keeps most points, and its mean averages the routes) 8/12; the registry's (warm start, one
-#: assignment per demonstration) 12/12 (``benchmarks/mhgp_two_routes.py --configs registry_demo_ls01``).
+#: assignment per demonstration) 12/12 (``benchmarks/mhgp_two_routes.py --configs registry_demo_ls01``), and
+#: 12/12 with its episodes kept to the components they started on (``--configs registry_gate``, 2026-12-22).
 MIN_SUCCESSES = {"default": 4, "thesis": 2, "warm": 2, "registry": 4}
 
 
 def succeeds(policy) -> bool:
-    return all(two_routes_outcome(policy.act, s) == "goal" for s in STARTS)
+    def outcome(start) -> str:
+        policy.reset()  # each start is an episode of its own (``episode_gate`` keeps per-episode state)
+        return two_routes_outcome(policy.act, start)
+
+    return all(outcome(s) == "goal" for s in STARTS)
 
 
 @pytest.fixture(scope="module")
