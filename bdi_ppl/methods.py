@@ -194,6 +194,10 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # warm start: the same objective, 4-5x less fit time per pair; MHGP-BDI at kappa = 0.4, 3 seeds, in the loop: the same
 # demonstration success, task performance and near-aperture disturbance as fresh fits (README, "Continuing each
 # iteration's fit").
+# continue_resp="predictive" (the mixtures' rows): a continued fit starts each new demonstration's q(Z) at its
+# posterior under the previous fit's predictive; "uniform" (before 2026-12-22) put the table sweep's two new
+# demonstrations of opposite orders into one empty component, where EM kept them (MHGP docstring; README,
+# "Table 4.4, table sweep").
 # episode_gate (the mixtures' rows): a test episode keeps to the components its own steps so far support (one
 # assignment per demonstration: an episode is a new demonstration, one z* throughout; MHGP docstring); per state
 # the table sweep's two orders alias after the first gear falls, and MHGP-BDI swept both gears in 2.2 % of its tests
@@ -206,12 +210,13 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
-ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False}
+ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform"}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
-    # the uni-modal rows only warm-start their single GP; only the mixtures gate an episode (one component: no choice)
-    own = {"warm_unimodal": True} if m == 1 else {"episode_gate": True}
+    # the uni-modal rows only warm-start their single GP; only the mixtures gate an episode and start a continued
+    # fit's new demonstrations from the predictive (one component: no choice, no assignment)
+    own = {"warm_unimodal": True} if m == 1 else {"episode_gate": True, "continue_resp": "predictive"}
     return {**_GP, "num_components": m, "heteroscedastic": hetero, "inject": inject, **own}
 
 

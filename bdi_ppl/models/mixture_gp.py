@@ -145,6 +145,12 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         task of ``tests/models/test_mixture_gp_policy.py`` where (4.34) succeeds on 3, and it is best or
         tied on ``wall_complex``; README, "MHGP as a policy"). ``MHGP.thesis_defaults()`` keeps (4.34).
     :param select_k: neighbours of ``select="local"`` / ``"gated"``.
+    :param continue_resp: where a continued fit (``fit(init_from=prev)``) starts the new rows' q(Z):
+        ``"predictive"`` (default) each new group (or row) at its posterior under ``prev``'s predictive,
+        ``r ∝ exp(E log π_m + Σ_n log N(a_n; μ*_m(s_n), σ²*_m(s_n)))`` ((4.31), (4.32)): a new demonstration
+        starts in the component that already explains its way; ``"uniform"`` (before 2026-12-22) uniform, from
+        which the first E-step put two new demonstrations of opposite ways into the same empty component on the
+        table sweep, where EM kept them (:meth:`continue_from`).
     :param episode_gate: with one assignment per demonstration (``fit(groups=...)``), a policy episode is a new
         group whose one ``z*`` holds for the whole episode: before each action the policy restricts its choice
         to the components whose posterior given the episode so far, ``p(z* = m | s_{<t}, a_{<t}) ∝
@@ -211,6 +217,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
         select_k: int = 16,
         select_min_resp: float = 0.1,
         episode_gate: bool = False,
+        continue_resp: str = "predictive",
         min_component_mass: float = 1.0,
         init_lengthscales: bool = False,
         lengthscale_init: float = 1.0,
@@ -228,7 +235,7 @@ class MHGP(MHGPAlgebra, MHGPStarts, MHGPProgram, PyroModule):
             lr=lr, prune_tol=prune_tol, max_points=max_points, rank_tol=rank_tol, max_rank=max_rank,
             lowrank_min_points=lowrank_min_points, restarts=restarts, init=init, num_threads=num_threads,
             lambda_fixed_point=lambda_fixed_point, select=select, select_k=select_k, select_min_resp=select_min_resp,
-            episode_gate=episode_gate,
+            episode_gate=episode_gate, continue_resp=continue_resp,
             min_component_mass=min_component_mass, init_lengthscales=init_lengthscales,
             lengthscale_init=lengthscale_init, mu0_init=mu0_init, warm_start=warm_start,
             warm_lengthscales=warm_lengthscales, warm_max_points=warm_max_points, progress=progress)

@@ -27,7 +27,7 @@ def _is_int(value, minimum: int) -> bool:
 def fit_settings(*, max_iter, tol, e_tol, max_e_sweeps, m_steps, optimizer, lr, prune_tol, max_points, rank_tol,
                  max_rank, lowrank_min_points, restarts, init, num_threads, lambda_fixed_point, select, select_k,
                  select_min_resp, min_component_mass, init_lengthscales, lengthscale_init, mu0_init, warm_start,
-                 warm_lengthscales, warm_max_points, progress, episode_gate=False) -> dict:
+                 warm_lengthscales, warm_max_points, progress, episode_gate=False, continue_resp="predictive") -> dict:
     """:class:`~bdi_ppl.models.MHGP`'s fitting settings (its constructor's keywords of the same names), validated
     and normalised; a bad value raises ``ValueError`` naming the keyword."""
     if optimizer not in ("lbfgs", "adam"):
@@ -42,6 +42,8 @@ def fit_settings(*, max_iter, tol, e_tol, max_e_sweeps, m_steps, optimizer, lr, 
         raise ValueError(f"select must be 'variance', 'local' or 'gated'; got {select!r}")
     if not 0.0 <= select_min_resp <= 1.0:
         raise ValueError(f"select_min_resp must lie in [0, 1]; got {select_min_resp!r}")
+    if continue_resp not in ("predictive", "uniform"):
+        raise ValueError(f"continue_resp must be 'predictive' or 'uniform'; got {continue_resp!r}")
     if episode_gate not in (False, True):
         raise ValueError(f"episode_gate must be True or False; got {episode_gate!r}")
     if int(select_k) < 1:
@@ -64,6 +66,7 @@ def fit_settings(*, max_iter, tol, e_tol, max_e_sweeps, m_steps, optimizer, lr, 
         max_rank=None if max_rank is None else int(max_rank), lowrank_min_points=int(lowrank_min_points),
         restarts=int(restarts), init=init, num_threads=num_threads, lambda_fixed_point=bool(lambda_fixed_point),
         select=select, select_k=int(select_k), select_min_resp=float(select_min_resp), episode_gate=bool(episode_gate),
+        continue_resp=continue_resp,
         min_component_mass=float(min_component_mass), init_lengthscales=bool(init_lengthscales),
         lengthscale_init=float(lengthscale_init), mu0_init=float(mu0_init), warm_start=warm_start,
         warm_lengthscales=tuple(float(c) for c in factors),

@@ -128,12 +128,32 @@ class MHGPStarts:
             return "init_from's groups must be the groups of the first rows (both None, or the same labels)"
         return None
 
+    def _predictive_resp(self, prev, N0: int) -> torch.Tensor:
+        """``[N − N₀, M]``: the new rows' q(Z) under ``prev``'s predictive (see :meth:`continue_from`)."""
+        from bdi_ppl.inference.mhgp_terms import expected_log_pi
+
+        S, A = self._S.numpy()[N0:], self._A.numpy()[N0:]
+        pred = prev.predict(S)  # mean, var [M, n, D] (4.31), (4.32)
+        ll = -0.5 * (np.log(2 * np.pi * pred.var) + (A[None] - pred.mean) ** 2 / pred.var).sum(-1).T  # [n, M]
+        ll = torch.as_tensor(ll, dtype=_DT)
+        if self._groups is not None:
+            ids, inv = torch.unique(self._groups[N0:], return_inverse=True)
+            ll = ll.new_zeros(len(ids), ll.shape[1]).index_add_(0, inv, ll)[inv]  # each row: its group's sum
+        with torch.no_grad():
+            return torch.softmax(expected_log_pi(prev.beta_a, prev.beta_b) + ll, dim=1)
+
     def continue_from(self, prev) -> None:
         """The *continued* start (``MHGP.fit(init_from=prev)``): ``prev`` is a fitted MHGP whose data are the first
         ``N₀`` rows of this model's (Algorithm 4 adds demonstrations to ``D`` each iteration). Every kernel, ``μ0``,
         the noise and the hyper-guide take ``prev``'s values, the first ``N₀`` rows its ``Λ`` and q(Z); the new rows
-        start at ``λ = ½`` (so ``μ_g`` there is ``prev``'s prediction, (4.24)) and a uniform q(Z), which the first
-        E-step replaces (one closed-form q(Z) update per group). The objective is unchanged; only EM's start is.
+        start at ``λ = ½`` (so ``μ_g`` there is ``prev``'s prediction, (4.24)) and, with ``continue_resp=
+        "predictive"``, each new group (each new row without groups) at its posterior under ``prev``,
+        ``r_em ∝ exp(E_q log π_m + Σ_{n∈e} log N(a_n; μ*_m(s_n), σ²*_m(s_n)))`` ((4.31), (4.32); the update
+        (B.8)–(B.10) with ``prev``'s predictive in place of q(f) there), or (``"uniform"``) uniformly; the first
+        E-step then updates them. From a uniform start an empty component's q(f) is fitted to every new
+        demonstration at once, so two new demonstrations of opposite ways went into the same empty component
+        and stayed there (measured on the table sweep: README, "Table 4.4, table sweep"). The objective is
+        unchanged; only EM's start is.
 
         :raises ValueError: ``prev`` is not a fitted MHGP of the same shape, or its data (and groups) are not
             the first rows of this model's.
@@ -167,6 +187,8 @@ class MHGPStarts:
         M = self.num_components
         self.r = torch.full((N, M), 1.0 / M, dtype=_DT)
         self.r[:N0] = prev.r
+        if self.continue_resp == "predictive" and N > N0:
+            self.r[N0:] = self._predictive_resp(prev, N0)
         with torch.no_grad(), self._hyper_values():
             self.beta_a, self.beta_b = update_sticks(self.r, self.beta.detach(), self._z_weights)
         self._predictor = None

@@ -322,9 +322,11 @@ def test_the_registry_gates_the_mixtures_episodes_and_keeps_old_folders_readable
         assert params["episode_gate"] is True and kw["episode_gate"] is True and assignments == "demonstration"
         kw, thesis, assignments = split_gp_params({**params, "thesis_config": True})
         assert thesis and assignments == "transition" and "episode_gate" not in kw
-    for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI"):
-        assert "episode_gate" not in get_method("disturbance", name).resolve()
-    assert ADDED_LATER["episode_gate"] is False
+        assert params["continue_resp"] == kw["continue_resp"] == "predictive"
+    for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI"):  # so the uni-modal rows of older folders still resume
+        params = get_method("disturbance", name).resolve()
+        assert "episode_gate" not in params and "continue_resp" not in params
+    assert ADDED_LATER["episode_gate"] is False and ADDED_LATER["continue_resp"] == "uniform"
 
 
 def test_warm_start_on_a_subset_keeps_the_noise_it_finds():
@@ -415,7 +417,7 @@ def _interleaved_two_routes():
 
 def test_continued_fit_starts_from_the_earlier_fit_on_the_first_rows():
     """``fit(init_from=prev)``: kernels, μ0, Λ and q(Z) of the first rows are ``prev``'s, the new rows start at
-    λ = ½ with a uniform q(Z); EM then runs from there and the policy takes both routes."""
+    λ = ½ with q(Z) from prev's predictive (or uniform); EM then runs from there and the policy takes both routes."""
     from bdi_ppl.envs.two_routes import two_routes_outcome
 
     S, A, E, n0 = _interleaved_two_routes()
@@ -426,7 +428,20 @@ def test_continued_fit_starts_from_the_earlier_fit_on_the_first_rows():
     for mine, theirs in zip(m.kernel_f, prev.kernel_f, strict=True):
         assert torch.equal(mine.base_kernel.raw_lengthscale, theirs.base_kernel.raw_lengthscale)
     assert torch.equal(m.Lambda.detach()[:n0], prev.Lambda.detach()) and bool((m.Lambda.detach()[n0:] == 0.5).all())
-    assert torch.equal(m.r[:n0], prev.r) and torch.allclose(m.r[n0:], torch.full_like(m.r[n0:], 1 / 3))
+    assert torch.equal(m.r[:n0], prev.r)
+    # continue_resp="predictive" (the default): each new demonstration starts in the component of the earlier one of
+    # its route (demonstrations 0-2 take one route, 3-5 the other), where prev's predictive explains it
+    old_comp = {e: int(prev.r[E[:n0] == e].mean(0).argmax()) for e in (0, 3)}
+    assert old_comp[0] != old_comp[3]
+    for e in (1, 2, 4, 5):
+        r_e = m.r[torch.as_tensor(E == e)]
+        assert torch.allclose(r_e, r_e[:1].expand_as(r_e))  # one row per demonstration
+        assert int(r_e[0].argmax()) == old_comp[0 if e < 3 else 3] and float(r_e[0].max()) > 0.99, (e, r_e[0])
+    uniform = MHGP(**kw, continue_resp="uniform").setup(S, A, groups=E)
+    uniform.continue_from(prev)
+    assert torch.allclose(uniform.r[n0:], torch.full_like(uniform.r[n0:], 1 / 3))  # the start before 2026-12-22
+    with pytest.raises(ValueError, match="continue_resp"):
+        MHGP(continue_resp="random")
     assert torch.equal(m.mu0.detach(), prev.mu0.detach())
     cont = MHGP(**kw).fit(S, A, groups=E, init_from=prev)
     assert cont.start_names == ["continued"] and np.isfinite(cont.elbo())
