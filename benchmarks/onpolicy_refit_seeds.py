@@ -1,0 +1,81 @@
+"""How much a chapter-3 policy's robot-autonomous success depends on the fit itself: refit the ensemble policy on
+the training data one on-policy pair had after iteration ``k`` (its initial demonstrations and, of each later
+iteration, the expert-mode pairs within the budget, as ``loops/onpolicy.py`` keeps them) with several seeds, and
+test each fit autonomously.
+
+The pair's folder must hold its per-iteration episodes (``iter<k>_episodes.npz``; the ring-sim study does not commit
+them, so re-run the pair first, e.g. ``bdi-ppl run experiments/ur5e_ring_threading_sim.toml --methods DP-OnIL_UCB
+--seeds 1 --out /tmp/ucb_s1``):
+
+    .venv/bin/python benchmarks/onpolicy_refit_seeds.py /tmp/ucb_s1/results/DP-OnIL_UCB/seed1 --iter 3 \
+        --fit-seeds 0 1 2 --test 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def training_data(folder: Path, k: int, budget: int):
+    """The data the loop's fit after iteration ``k`` saw: ``iter0_demos`` and each later iteration's expert-mode
+    pairs, cut at ``budget`` expert actions per iteration (``loops.onpolicy``)."""
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.loops.onpolicy import _cut
+
+    parts = [Demonstrations.load(folder / "iter0_demos.npz")]
+    for j in range(1, k + 1):
+        ep = Demonstrations.load(folder / f"iter{j}_episodes.npz")
+        got = 0
+        for e in np.unique(ep.episode):
+            if got >= budget:
+                break
+            cut = _cut(ep.select(ep.episode == e), budget - got)
+            if cut.expert_mode.any():
+                parts.append(cut.expert_only())
+                got += int(cut.expert_mode.sum())
+    return Demonstrations.concatenate(parts)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.loops.common import evaluate_policy
+    from bdi_ppl.methods import get_method
+    from bdi_ppl.models.ensemble import EnsemblePolicy
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
+    ap.add_argument("--iter", type=int, required=True, help="refit on the data after this iteration")
+    ap.add_argument("--fit-seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--test", type=int, default=30, help="autonomous test episodes per fit")
+    ap.add_argument("--test-seed", type=int, default=123)
+    args = ap.parse_args(argv)
+    run = args.pair.parents[2]
+    cfg = json.loads((run / "config.json").read_text())
+    method = args.pair.parent.name
+    budget = int(cfg["loop_config"]["pairs_per_iteration"])
+    data = training_data(args.pair, args.iter, budget)
+    params = get_method("onpolicy", method).resolve(cfg.get("hyperparameters", {}).get(method, {}))
+    kw = dict(heads=params["num_heads"], hidden=tuple(params["hidden"]), activation=params["activation"],
+              lr=params["lr"], weight_decay=params["weight_decay"], batch_size=params["batch_size"],
+              max_epochs=params["max_epochs"])  # as methods._nn builds the method's ensemble
+    env = make_task(cfg["task"])
+    rows = []
+    for s in args.fit_seeds:
+        t0 = time.process_time()
+        pi = EnsemblePolicy(seed=s, **kw).fit(data.states, data.actions)
+        ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed))
+        rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
+                     "fit_cpu_s": time.process_time() - t0})
+        print(json.dumps(rows[-1]), flush=True)
+    print(f"{method} iteration {args.iter} ({data.num_transitions} transitions): success per fit seed "
+          f"{[r['success'] for r in rows]}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
