@@ -113,7 +113,8 @@ class NeuralBC:
 def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     """A chapter-4 GP row's hyperparameters as ``(MHGP keywords, thesis_config, assignments)``: without the
     loop's ``inject``; with ``thesis_config`` the keywords :meth:`MHGP.thesis_defaults` sets itself are dropped
-    and the assignments are the thesis's, one per transition (4.16). Benchmarks fit the registry's model with it.
+    and the assignments are the thesis's, one per transition (4.16); with one assignment per transition the row's
+    ``episode_gate`` is dropped (it needs one per demonstration). Benchmarks fit the registry's model with it.
 
     >>> kw, thesis, assignments = split_gp_params(get_method("disturbance", "MHGP-BDI").resolve())
     >>> thesis, assignments, "inject" in kw
@@ -131,6 +132,8 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
         for key in ("warm_start", "select", "warm_lengthscales", "episode_gate"):
             p.pop(key, None)
         assignments = "transition"
+    if assignments == "transition":  # one z per point: a test episode has no z* of its own to keep to
+        p.pop("episode_gate", None)
     return p, thesis, assignments
 
 

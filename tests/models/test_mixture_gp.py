@@ -322,6 +322,8 @@ def test_the_registry_gates_the_mixtures_episodes_and_keeps_old_folders_readable
         assert params["episode_gate"] is True and kw["episode_gate"] is True and assignments == "demonstration"
         kw, thesis, assignments = split_gp_params({**params, "thesis_config": True})
         assert thesis and assignments == "transition" and "episode_gate" not in kw
+        kw, thesis, assignments = split_gp_params({**params, "assignments": "transition"})
+        assert not thesis and assignments == "transition" and "episode_gate" not in kw
         assert params["continue_resp"] == kw["continue_resp"] == "predictive"
     for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI"):  # so the uni-modal rows of older folders still resume
         params = get_method("disturbance", name).resolve()
