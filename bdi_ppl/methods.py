@@ -129,7 +129,7 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
     thesis = bool(p.pop("thesis_config", False))
     if thesis:  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
-        for key in ("warm_start", "select", "warm_lengthscales", "episode_gate"):
+        for key in ("warm_start", "select", "warm_lengthscales"):
             p.pop(key, None)
         assignments = "transition"
     if assignments == "transition":  # one z per point: a test episode has no z* of its own to keep to

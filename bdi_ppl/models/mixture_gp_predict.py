@@ -180,6 +180,12 @@ def _rbf_params(kernel) -> tuple[np.ndarray, float] | None:
     return k.lengthscale.detach().numpy().reshape(-1).copy(), scale
 
 
+def predictive_loglik(mean: np.ndarray, var: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``[M, N]``: ``Σ_d log N(a_nd; μ*_md, σ²*_md)`` of actions ``A [N, D]`` under each component's predictive
+    ``mean, var [M, N, D]`` ((4.31), (4.32)): what ``episode_gate`` and the predictive continued start weigh."""
+    return -0.5 * (np.log(2 * np.pi * var) + (A[None] - mean) ** 2 / var).sum(-1)
+
+
 class MHGPPredictor:
     """Cached predictive factors of a fitted :class:`MHGP` (numpy)."""
 
@@ -339,7 +345,7 @@ class MHGPPredictor:
             x = self._check(state)
             mean, c2 = self.components(x)
             g_mean, g_var = self.disturbance(x)
-            mean, var = mean[:, 0], c2[:, 0] + np.exp(g_mean + 0.5 * g_var)  # [M, D] (4.31), (4.32)
+            var = c2 + np.exp(g_mean + 0.5 * g_var)[None]  # [M, 1, D] (4.31), (4.32)
             logl = np.where(self.active, loglik, -np.inf)
             share = np.exp(logl - logl.max())
             share /= share.sum()
@@ -349,10 +355,9 @@ class MHGPPredictor:
             else:
                 both = plausible & self._allowed(x[0]) if self.select == "gated" else plausible
                 allowed = both if both.any() else plausible
-                m = int(np.argmin(np.where(allowed, var.sum(-1), np.inf)))  # (4.34)
-            action = mean[m]
-            loglik += np.where(self.active, -0.5 * (np.log(2 * np.pi * var) + (action - mean) ** 2 / var).sum(-1),
-                               -np.inf)
+                m = int(np.argmin(np.where(allowed, var[:, 0].sum(-1), np.inf)))  # (4.34)
+            action = mean[m, 0]
+            loglik += np.where(self.active, predictive_loglik(mean, var, action[None])[:, 0], -np.inf)
             return action.copy()
 
     def _act(self, state: np.ndarray) -> np.ndarray:

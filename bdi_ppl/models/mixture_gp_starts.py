@@ -131,11 +131,10 @@ class MHGPStarts:
     def _predictive_resp(self, prev, N0: int) -> torch.Tensor:
         """``[N − N₀, M]``: the new rows' q(Z) under ``prev``'s predictive (see :meth:`continue_from`)."""
         from bdi_ppl.inference.mhgp_terms import expected_log_pi
+        from bdi_ppl.models.mixture_gp_predict import predictive_loglik
 
-        S, A = self._S.numpy()[N0:], self._A.numpy()[N0:]
-        pred = prev.predict(S)  # mean, var [M, n, D] (4.31), (4.32)
-        ll = -0.5 * (np.log(2 * np.pi * pred.var) + (A[None] - pred.mean) ** 2 / pred.var).sum(-1).T  # [n, M]
-        ll = torch.as_tensor(ll, dtype=_DT)
+        pred = prev.predict(self._S.numpy()[N0:])  # mean, var [M, n, D] (4.31), (4.32)
+        ll = torch.as_tensor(predictive_loglik(pred.mean, pred.var, self._A.numpy()[N0:]).T, dtype=_DT)  # [n, M]
         if self._groups is not None:
             ids, inv = torch.unique(self._groups[N0:], return_inverse=True)
             ll = ll.new_zeros(len(ids), ll.shape[1]).index_add_(0, inv, ll)[inv]  # each row: its group's sum
