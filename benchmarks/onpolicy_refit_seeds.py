@@ -53,6 +53,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--fit-seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--test", type=int, default=30, help="autonomous test episodes per fit")
     ap.add_argument("--test-seed", type=int, default=123)
+    ap.add_argument("--constant-actions", choices=["exact", "fit"], default=None,
+                    help="override the registry's constant_actions (BatchedPolicy)")
     args = ap.parse_args(argv)
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
@@ -62,7 +64,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     params = get_method("onpolicy", method).resolve(cfg.get("hyperparameters", {}).get(method, {}))
     kw = dict(heads=params["num_heads"], hidden=tuple(params["hidden"]), activation=params["activation"],
               lr=params["lr"], weight_decay=params["weight_decay"], batch_size=params["batch_size"],
-              max_epochs=params["max_epochs"])  # as methods._nn builds the method's ensemble
+              max_epochs=params["max_epochs"],
+              constant_actions=args.constant_actions or params["constant_actions"])  # as methods._nn builds it
     env = make_task(cfg["task"])
     rows = []
     for s in args.fit_seeds:
@@ -72,7 +75,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
                      "fit_cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
-    print(f"{method} iteration {args.iter} ({data.num_transitions} transitions): success per fit seed "
+    print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
+          f"{kw['constant_actions']}): success per fit seed "
           f"{[r['success'] for r in rows]}")
     return rows
 

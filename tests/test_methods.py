@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from bdi_ppl.methods import get_method, list_methods
@@ -36,6 +37,20 @@ def test_neural_hyperparameters_follow_the_tables():
     assert dp["chi_quantile"] == 0.8 and dp["chi"] is None
 
 
+@pytest.mark.parametrize("loop, name, value", [("onpolicy", n, "exact") for n in list_methods("onpolicy")]
+                         + [("disturbance", "BC", "fit"), ("disturbance", "DART", "fit")])
+def test_constant_action_dimensions_are_exact_in_chapter_3_and_reach_the_policy(loop, name, value):
+    """Chapter 3 pins an action dimension its demonstrations hold constant (the ring sim's rotation rates);
+    chapter 4 (no such task) keeps "fit", the behaviour its finished folders ran with (``ADDED_LATER``)."""
+    from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
+
+    p = get_method(loop, name).defaults
+    assert p["constant_actions"] == value and ADDED_LATER["constant_actions"] == "fit"
+    rng = np.random.default_rng(0)
+    built = _ensemble(p, rng) if "num_heads" in p else _mlp(p, rng)
+    assert built.constant_actions == value
+
+
 def test_unknown_names_and_keys_are_named():
     with pytest.raises(ValueError, match="unknown onpolicy method 'DAGGER'"):
         get_method("onpolicy", "DAGGER")
@@ -48,7 +63,6 @@ def test_unknown_names_and_keys_are_named():
 
 @pytest.fixture(scope="module")
 def wide_demos():
-    import numpy as np
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert
@@ -64,7 +78,6 @@ FAST_GP = {"max_iter": 2, "max_points": 120}
 
 @pytest.mark.parametrize("name", list_methods("disturbance"))
 def test_every_chapter4_method_fits_acts_and_sets_a_disturbance(name, wide_demos):
-    import numpy as np
 
     from bdi_ppl.methods import build_method
 
@@ -88,7 +101,6 @@ def test_every_chapter4_method_fits_acts_and_sets_a_disturbance(name, wide_demos
 def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_demos):
     """The registry fits the mixtures with one assignment per demonstration (``groups=demos.episode``);
     ``assignments="transition"`` and ``thesis_config`` keep the thesis's one per point (4.16)."""
-    import numpy as np
 
     from bdi_ppl.methods import build_method
 
@@ -109,7 +121,6 @@ def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_dem
 def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeypatch):
     """``continue_fits`` (the default): the second iteration's fit is ``MHGP.fit(init_from=<first fit>)``; a fit on
     data that do not extend the last fit's starts afresh."""
-    import numpy as np
 
     from bdi_ppl.methods import build_method
     from bdi_ppl.models.mixture_gp import MHGP
@@ -132,7 +143,6 @@ def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeyp
 
 @pytest.mark.parametrize("name", list_methods("onpolicy"))
 def test_every_chapter3_method_fits_and_gates(name):
-    import numpy as np
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.experts import make_expert

@@ -18,6 +18,14 @@ averaged over each minibatch. The policy's action is the head mean and
 the per-dimension across-head variance. States and actions are standardised inside the model
 (``x_scaler``, ``y_scaler``).
 
+**Constant action dimensions** (``constant_actions="exact"``, the default): an action dimension that every
+training pair holds at one value (an expert that never rotates the tool, ``ur5e_ring_threading_sim``'s ω_y, ω_z) is
+predicted as exactly that value, with zero across-head variance. That is the maximum-likelihood fit of the model
+above (the targets' variance is 0), which a finite gradient fit only approaches: a residual of 10⁻³ rad/s turns the
+tool by 10⁻² rad in 200 steps, and the joint angles then leave the three-dimensional manifold the demonstrations lie
+on, along directions with ≈ 10⁻⁴ of the training spread, where the heads extrapolate freely (README, "Figure 3.7 …
+constant action dimensions"). ``"fit"`` fits those dimensions like the others (before 2026-12-22).
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -52,8 +60,12 @@ from bdi_ppl.models.nets import (
     train_elbo,
 )
 
-__all__ = ["BatchedPolicy", "EnsemblePolicy"]
+__all__ = ["CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy"]
 
+#: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
+#: ``CONSTANT_TOL`` (the floor at which :class:`~bdi_ppl.models.nets.Scaler` stops scaling) is constant.
+CONSTANT_ACTIONS = ("exact", "fit")
+CONSTANT_TOL = 1e-8
 _OBS_SCALE = math.sqrt(0.5)  # N(f, ½) ⇒ −log p = squared error + const
 _LOG_NORM = math.log(_OBS_SCALE) + 0.5 * math.log(2 * math.pi)
 
@@ -73,6 +85,8 @@ class BatchedPolicy(NeuralModel):
     :param bootstrap: each head trains on its own bootstrap resample (else on a reshuffle of all data).
     :param warm_start: keep the previous fit's weights instead of re-initialising.
     :param seed: seed of the model's ``torch.Generator``.
+    :param constant_actions: ``"exact"``: an action dimension constant in the training data is predicted as that
+        constant (module docstring); ``"fit"``: fitted like the others.
     """
 
     def __init__(
@@ -88,8 +102,11 @@ class BatchedPolicy(NeuralModel):
         bootstrap: bool,
         warm_start: bool = False,
         seed: int = 0,
+        constant_actions: str = "exact",
     ):
         super().__init__(seed)
+        if constant_actions not in CONSTANT_ACTIONS:
+            raise ValueError(f"constant_actions must be one of {CONSTANT_ACTIONS}; got {constant_actions!r}")
         if not isinstance(heads, (int, np.integer)) or heads < 1:
             raise ValueError(f"heads must be a positive int; got {heads!r}")
         if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1:
@@ -99,6 +116,8 @@ class BatchedPolicy(NeuralModel):
         self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
         self.max_epochs, self.patience = int(max_epochs), int(patience)
         self.bootstrap, self.warm_start = bool(bootstrap), bool(warm_start)
+        self.constant_actions = constant_actions
+        self._out_std: np.ndarray | None = None  # y_scaler.std, 0 on the pinned constant dimensions
         self.state_dim: int | None = None
         self.action_dim: int | None = None
         self.x_scaler: Scaler | None = None
@@ -160,7 +179,9 @@ class BatchedPolicy(NeuralModel):
                                          max_epochs=self.max_epochs, patience=self.patience,
                                          fast_loss=self._nll if self._guide is empty_guide else None)
             self._weights = snapshot(self.net, self._guide)
-        self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self.y_scaler.std,
+        pinned = (a.std(axis=0) < CONSTANT_TOL) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
+        self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
+        self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self._out_std,
                            single_input_weights(self._weights), ACTIVATIONS[self.net.activation][1])
         return self
 
@@ -173,7 +194,7 @@ class BatchedPolicy(NeuralModel):
         self._check_fitted()
         s = as_float_array("states", states, 2, self.state_dim)
         out = numpy_mlp(self._weights, self.net.activation, self.x_scaler.transform(s))
-        return self.y_scaler.inverse(out)
+        return out * self._out_std + self.y_scaler.mean
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Head mean ``[N, D]`` and per-dimension across-head variance ``[N, D]`` (original units)."""
@@ -238,6 +259,7 @@ class EnsemblePolicy(BatchedPolicy):
         bootstrap: bool = True,
         warm_start: bool = False,
         seed: int = 0,
+        constant_actions: str = "exact",
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap, warm_start, seed)
+                         bootstrap, warm_start, seed, constant_actions)

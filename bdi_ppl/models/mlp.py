@@ -43,9 +43,10 @@ class MLPPolicy(BatchedPolicy):
         patience: int = 30,
         warm_start: bool = False,
         seed: int = 0,
+        constant_actions: str = "exact",
     ):
         super().__init__(1, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap=False, warm_start=warm_start, seed=seed)
+                         bootstrap=False, warm_start=warm_start, seed=seed, constant_actions=constant_actions)
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Action ``[N, D]`` and a zero variance ``[N, D]`` (a deterministic point-estimate policy)."""

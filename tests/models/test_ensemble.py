@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from pyro.infer import Trace_ELBO
 
@@ -53,3 +54,35 @@ def test_defaults_follow_table_a1():
     pi = EnsemblePolicy()
     assert (pi.heads, pi.hidden, pi.activation, pi.lr, pi.weight_decay, pi.batch_size) == (
         5, (64, 64), "hardswish", 1e-3, 1e-5, 100)
+
+
+def _with_constant_column():
+    s, a = toy_data(60)
+    return s, np.column_stack([a, np.full(len(a), 0.25)])  # a third action dimension the expert never varies
+
+
+def test_a_constant_action_dimension_is_predicted_exactly():
+    s, a = _with_constant_column()
+    far = np.vstack([s[:5], s[:5] + 50.0])  # also far from the data, where the heads extrapolate
+    pi = EnsemblePolicy(max_epochs=10, seed=0).fit(s, a)
+    heads = pi.heads_predict(far)
+    assert np.all(heads[..., 2] == 0.25)
+    mean, var = pi.predict(far)
+    assert np.all(mean[:, 2] == 0.25) and np.all(var[:, 2] == 0.0)
+    assert np.all(var[:, :2] > 0)
+    np.testing.assert_allclose(pi.uncertainty(far), var[:, :2].sum(1) / 3)
+    for x, m, u in zip(far, mean, pi.uncertainty(far), strict=True):  # the one-state numpy path agrees
+        assert pi.act(x)[2] == 0.25
+        np.testing.assert_allclose(pi.act(x), m)
+        np.testing.assert_allclose(pi.uncertainty_one(x), u)
+
+
+def test_constant_actions_fit_keeps_the_fitted_value_and_bad_values_are_rejected():
+    s, a = _with_constant_column()
+    fitted = EnsemblePolicy(max_epochs=10, seed=0, constant_actions="fit").fit(s, a)
+    exact = EnsemblePolicy(max_epochs=10, seed=0).fit(s, a)
+    out = fitted.heads_predict(s[:5])
+    assert not np.all(out[..., 2] == 0.25)  # a gradient fit only approaches the constant
+    np.testing.assert_allclose(out[..., :2], exact.heads_predict(s[:5])[..., :2])  # the other dims are the same fit
+    with pytest.raises(ValueError, match="constant_actions"):
+        EnsemblePolicy(constant_actions="pin")
