@@ -51,6 +51,7 @@ from bdi_ppl.envs.arm.expert_common import (
     smoothstep,
     with_motor_noise,
 )
+from bdi_ppl.envs.arm.model import FINGER_STROKE
 from bdi_ppl.envs.arm.ring_scene import (
     GOAL_RING,
     PEG_RADIUS,
@@ -67,7 +68,9 @@ from bdi_ppl.envs.arm.ring_scene import (
     SIM_PEG_TOP,
     SIM_PEG_XY,
     SIM_PEGS,
+    SIM_RING_START,
     SIM_SAFE_Z,
+    SIM_START_TCP,
     TARGET_XY,
     ring_clearance,
     scene_clearance,
@@ -346,6 +349,7 @@ class RingThreadingSimExpertConfig(RingThreadingExpertConfig):
     grasp_tol: float = 0.002  # tcp–grasp-point distance (m) at which the fingers close
     grasp_align_tol: float = 0.005  # the grasp column's e_tol (m): the open fingers straddle the tab with ±3.7 cm
     pregrasp_height: float = 0.04  # the pre-grasp point above the grasp point (m)
+    closing_tol: float = 0.004  # would_intervene: fingers closing farther than this (m) from the grasp point
 
 
 class RingThreadingSimExpert(RingThreadingExpert):
@@ -362,10 +366,20 @@ class RingThreadingSimExpert(RingThreadingExpert):
     is slow within ``grasp_slow`` of the grasp point (before it) or ``slow_clearance`` of the peg (holding), fast beyond
     ``grasp_fast`` / ``fast_clearance`` (defaults 0.03 / 0.18 m/s = 0.17). Motor noise ``N(0, (κ‖u‖)² I₃)`` on
     the translation only; the rotation commands are 0 (the ring lies flat with its tab towards +x, no rotation is
-    needed) and the gripper command is exact. ``would_intervene``: before the grasp, within 2 cm of the grasp
-    point but more than ``4·grasp_tol`` off its column (the fingers would hit the tab); holding the ring, the 3.6
-    rule for the peg (within ``min_clearance`` of it and more than 1 mm off its axis); at any time more than
-    0.4 m from both the ring and the peg.
+    needed) and the gripper command is exact.
+
+    **HG-DAgger oracle** (``would_intervene``; 3.5: its "timing of the intervention is also specified to prevent
+    failure during interactions"). Take over, before the grasp, iff the tcp is more than ``max_deviation`` from the
+    nominal path ``tcp_0 → P → G`` (``tcp_0`` the tcp at ``reset``, ``P`` the pre-grasp point, ``G`` the grasp
+    point of the ring where it lies now), or the fingers are closing (more than 1 mm shut) farther than
+    ``closing_tol`` from ``G`` (they would close on nothing), or the tcp is within 2 cm of ``G`` but more than
+    ``4·grasp_tol`` off its column (the fingers would hit the tab); holding the ring, iff the 3.6 rule for the peg
+    holds (within ``min_clearance`` of it and more than 1 mm off its axis); at any time iff more than 0.4 m from
+    both the ring and the peg. Keep control (hysteresis, as the 3.6 oracles) until the tcp is back within
+    ``max_deviation / 2`` of the path, the fingers are open again and no other rule holds. Stateful: query once per
+    step, in order; ``reset`` clears it. (Before 2026-12-22 the oracle had only the column, peg and 0.4 m rules,
+    without hysteresis; it took over on 0.6 % of the steps away from a clearance, and HG-DAgger's on-policy
+    episodes succeeded 7 % of the time: README, "Figure 3.7".)
     """
 
     def __init__(self, env: Any, rng: np.random.Generator, *, config: RingThreadingSimExpertConfig | None = None,
@@ -384,7 +398,9 @@ class RingThreadingSimExpert(RingThreadingExpert):
         self.max_speed = float(inner.max_speed)
         self.dt = float(inner.controller.config.control_dt)
         self.rng = rng
-        self._path = np.zeros((2, 3))
+        self._start = SIM_START_TCP.copy()  # until reset: the nominal start and ring
+        g = SIM_RING_START + SIM_GRASP_OFFSET
+        self._path = np.array([self._start, g + np.array([0.0, 0.0, self.config.pregrasp_height]), g])
         self._last_query, self._intervening = None, False
 
     def _decode(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -400,8 +416,10 @@ class RingThreadingSimExpert(RingThreadingExpert):
         return self._decode(state)[1]
 
     def reset(self, state: np.ndarray) -> None:
-        """Start an episode (the expert is stateless; clears the oracle's memory)."""
-        self._decode(state)
+        """Start an episode at ``state`` (the controller is stateless): the oracle's path starts at its tcp, and its
+        memory is cleared."""
+        self._start = self._decode(state)[0].copy()
+        self._path = self.grasp_path(state)
         self._last_query, self._intervening = None, False
 
     def speed(self, state: np.ndarray) -> float:
@@ -466,21 +484,35 @@ class RingThreadingSimExpert(RingThreadingExpert):
         peg_top = np.r_[SIM_PEG_XY, SIM_PEG_TOP]
         return float(min(np.linalg.norm(tcp - ring), np.linalg.norm(ring - peg_top)))
 
-    def would_intervene(self, state: np.ndarray) -> bool:
-        """HG-DAgger's oracle (class docstring)."""
+    def grasp_path(self, state: np.ndarray) -> np.ndarray:
+        """The oracle's nominal path before the grasp ``[3, 3]`` (m): the tcp at ``reset``, the pre-grasp point and
+        the grasp point of the ring where ``state`` has it (:attr:`nominal_path`: the one at ``reset``)."""
+        g = self._decode(state)[1] + SIM_GRASP_OFFSET
+        return np.array([self._start, g + np.array([0.0, 0.0, self.config.pregrasp_height]), g])
+
+    def _risky(self, state: np.ndarray, slack: float) -> bool:
+        """The oracle's take-over test (class docstring) with the path tolerance ``slack · max_deviation``."""
         tcp, ring, held = self._decode(state)
         c = self.config
-        self._last_query = tcp.copy()
         peg_top = np.r_[SIM_PEG_XY, SIM_PEG_TOP]
-        risky = min(np.linalg.norm(tcp - ring), np.linalg.norm(tcp - peg_top)) > 0.4
+        if min(np.linalg.norm(tcp - ring), np.linalg.norm(tcp - peg_top)) > 0.4:
+            return True
         if held:
-            risky |= (float(ring_clearance(ring, SIM_PEGS)) < c.min_clearance
-                      and float(np.linalg.norm(ring[:2] - SIM_PEG_XY)) > 0.001)
-        else:
-            g = ring + SIM_GRASP_OFFSET
-            risky |= (float(np.linalg.norm(tcp - g)) < 0.02
-                      and float(np.linalg.norm(tcp[:2] - g[:2])) > 4 * c.grasp_tol)
-        self._intervening = bool(risky)
+            return (float(ring_clearance(ring, SIM_PEGS)) < c.min_clearance
+                    and float(np.linalg.norm(ring[:2] - SIM_PEG_XY)) > 0.001)
+        path = self.grasp_path(state)
+        g = path[-1]
+        to_g = float(np.linalg.norm(tcp - g))
+        dev = min(segment_distance(tcp, a, b) for a, b in zip(path[:-1], path[1:], strict=True))
+        closing = float(state[9]) < FINGER_STROKE - 0.001 and to_g > c.closing_tol
+        off_column = to_g < 0.02 and float(np.linalg.norm(tcp[:2] - g[:2])) > 4 * c.grasp_tol
+        return dev > slack * c.max_deviation or closing or off_column
+
+    def would_intervene(self, state: np.ndarray) -> bool:
+        """HG-DAgger's oracle (class docstring)."""
+        tcp = self._decode(state)[0]
+        self._last_query = tcp.copy()
+        self._intervening = self._risky(state, 0.5 if self._intervening else 1.0)
         return self._intervening
 
 

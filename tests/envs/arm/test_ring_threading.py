@@ -13,7 +13,7 @@ import pytest
 
 from bdi_ppl.envs import get_task, make_task
 from bdi_ppl.envs.arm.grasp import WeldGrasp
-from bdi_ppl.envs.arm.model import build_arm_spec
+from bdi_ppl.envs.arm.model import FINGER_STROKE, build_arm_spec
 from bdi_ppl.envs.arm.ring_scene import (
     GOAL_RING,
     NEIGHBOUR_TOP,
@@ -394,3 +394,37 @@ def test_sim_oracle() -> None:
     assert ex.would_intervene(s)
     s[6:9] = np.array([0.2, 0.5, 0.5])
     assert ex.would_intervene(s)
+
+
+def test_sim_oracle_takes_over_off_the_path_and_when_closing_on_nothing_with_hysteresis() -> None:
+    """3.5: the algorithmic expert's intervention timing "prevent[s] failure": it takes over where the fingers close
+    short of the tab or the tcp strays from the path to it, and hands back only once it is clearly back on course."""
+    env = RingThreadingSimEnv()
+    ex = make_expert(env, np.random.default_rng(0))
+    obs, _ = env.reset(seed=5)
+    ex.reset(obs)
+    start, pre, g = ex.grasp_path(obs)
+    np.testing.assert_allclose(start, obs[6:9])
+    np.testing.assert_allclose(g, obs[10:13] + SIM_GRASP_OFFSET)
+    np.testing.assert_allclose(ex.nominal_path, [start, pre, g])
+    s = obs.copy()
+    s[6:9] = pre + np.array([0.0, 0.0, 0.007])  # on the column, 7 mm above the pre-grasp point
+    assert not ex.would_intervene(s)
+    s[9] = FINGER_STROKE - 0.01  # the fingers closing there: on nothing
+    assert ex.would_intervene(s)
+    s[9] = FINGER_STROKE - 0.0005  # open again (within 1 mm)
+    assert not ex.would_intervene(s)
+    at_g = obs.copy()
+    at_g[6:9], at_g[9] = g + np.array([0.0, 0.0, 0.002]), 0.02  # closing at the grasp point: the expert's own grasp
+    assert not ex.would_intervene(at_g)
+    mid = 0.5 * (start + pre)
+    s = obs.copy()
+    s[6:9] = mid + np.array([0.0, 0.04, 0.0])  # 4 cm off the path (max_deviation 3 cm)
+    assert ex.would_intervene(s)
+    s[6:9] = mid + np.array([0.0, 0.02, 0.0])  # 2 cm: fine for a robot in control ...
+    assert ex.would_intervene(s)  # ... but not yet back for the expert in control (hysteresis: 1.5 cm)
+    s[6:9] = mid + np.array([0.0, 0.01, 0.0])
+    assert not ex.would_intervene(s)
+    assert not ex.would_intervene(s.copy() + np.r_[np.zeros(6), 0.0, 0.02, 0.0, np.zeros(7)])  # 2 cm, not in control
+    ex.reset(obs)
+    assert not ex._intervening
