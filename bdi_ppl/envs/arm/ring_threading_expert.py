@@ -349,7 +349,7 @@ class RingThreadingSimExpertConfig(RingThreadingExpertConfig):
     grasp_tol: float = 0.002  # tcp–grasp-point distance (m) at which the fingers close
     grasp_align_tol: float = 0.005  # the grasp column's e_tol (m): the open fingers straddle the tab with ±3.7 cm
     pregrasp_height: float = 0.04  # the pre-grasp point above the grasp point (m)
-    closing_tol: float = 0.004  # would_intervene: fingers closing farther than this (m) from the grasp point
+    closing_tol: float = 0.0025  # would_intervene: fingers closing farther than this (m) from the grasp point
 
 
 class RingThreadingSimExpert(RingThreadingExpert):
@@ -376,8 +376,10 @@ class RingThreadingSimExpert(RingThreadingExpert):
     ``4·grasp_tol`` off its column (the fingers would hit the tab); holding the ring, iff the 3.6 rule for the peg
     holds (within ``min_clearance`` of it and more than 1 mm off its axis); at any time iff more than 0.4 m from
     both the ring and the peg. Keep control (hysteresis, as the 3.6 oracles) until the tcp is back within
-    ``max_deviation / 2`` of the path, the fingers are open again and no other rule holds. Stateful: query once per
-    step, in order; ``reset`` clears it. (Before 2026-12-22 the oracle had only the column, peg and 0.4 m rules,
+    ``max_deviation / 2`` of the path, the fingers are open again and no other rule holds; having taken over within
+    2 cm of the grasp point, until the ring is held (it completes the grasp). ``closing_tol`` (2.5 mm) is above the
+    expert's own farthest closing state (1.95 mm over 30 demonstrations). Stateful: query once per step, in order;
+    ``reset`` clears it. (Before 2026-12-22 the oracle had only the column, peg and 0.4 m rules,
     without hysteresis; it took over on 0.6 % of the steps away from a clearance, and HG-DAgger's on-policy
     episodes succeeded 7 % of the time: README, "Figure 3.7".)
     """
@@ -490,8 +492,8 @@ class RingThreadingSimExpert(RingThreadingExpert):
         g = self._decode(state)[1] + SIM_GRASP_OFFSET
         return np.array([self._start, g + np.array([0.0, 0.0, self.config.pregrasp_height]), g])
 
-    def _risky(self, state: np.ndarray, slack: float) -> bool:
-        """The oracle's take-over test (class docstring) with the path tolerance ``slack · max_deviation``."""
+    def _risky(self, state: np.ndarray, in_control: bool) -> bool:
+        """The oracle's take-over test (class docstring); ``in_control``: the expert has control (hysteresis)."""
         tcp, ring, held = self._decode(state)
         c = self.config
         peg_top = np.r_[SIM_PEG_XY, SIM_PEG_TOP]
@@ -504,15 +506,17 @@ class RingThreadingSimExpert(RingThreadingExpert):
         g = path[-1]
         to_g = float(np.linalg.norm(tcp - g))
         dev = min(segment_distance(tcp, a, b) for a, b in zip(path[:-1], path[1:], strict=True))
+        if in_control and to_g < 0.02:
+            return True  # it completes the grasp it stepped in for
         closing = float(state[9]) < FINGER_STROKE - 0.001 and to_g > c.closing_tol
         off_column = to_g < 0.02 and float(np.linalg.norm(tcp[:2] - g[:2])) > 4 * c.grasp_tol
-        return dev > slack * c.max_deviation or closing or off_column
+        return dev > (0.5 if in_control else 1.0) * c.max_deviation or closing or off_column
 
     def would_intervene(self, state: np.ndarray) -> bool:
         """HG-DAgger's oracle (class docstring)."""
         tcp = self._decode(state)[0]
         self._last_query = tcp.copy()
-        self._intervening = self._risky(state, 0.5 if self._intervening else 1.0)
+        self._intervening = self._risky(state, self._intervening)
         return self._intervening
 
 

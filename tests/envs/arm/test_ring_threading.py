@@ -415,8 +415,16 @@ def test_sim_oracle_takes_over_off_the_path_and_when_closing_on_nothing_with_hys
     s[9] = FINGER_STROKE - 0.0005  # open again (within 1 mm)
     assert not ex.would_intervene(s)
     at_g = obs.copy()
-    at_g[6:9], at_g[9] = g + np.array([0.0, 0.0, 0.002]), 0.02  # closing at the grasp point: the expert's own grasp
+    at_g[6:9], at_g[9] = g + np.array([0.0, 0.0, 0.0015]), 0.02  # closing at the grasp point: the expert's own grasp
     assert not ex.would_intervene(at_g)
+    short = at_g.copy()
+    short[6:9] = g + np.array([0.0, 0.002, 0.002])  # 2.8 mm off it, the fingers half shut: hovering short of the tab
+    assert ex.would_intervene(short)
+    open_again = short.copy()
+    open_again[9] = FINGER_STROKE
+    assert ex.would_intervene(open_again)  # having stepped in there, it completes the grasp
+    assert ex.would_intervene(at_g)
+    ex.reset(obs)
     mid = 0.5 * (start + pre)
     s = obs.copy()
     s[6:9] = mid + np.array([0.0, 0.04, 0.0])  # 4 cm off the path (max_deviation 3 cm)
