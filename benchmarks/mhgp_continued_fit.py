@@ -44,6 +44,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--episodes", type=int, default=20, help="test episodes per noise mode (0: no test)")
     ap.add_argument("--test-noise", nargs="+", default=["train", "test"], choices=("train", "test"))
     ap.add_argument("--json", type=Path, help="write the record here")
+    ap.add_argument("--trace", action="store_true",
+                    help="print each used component's f lengthscale and outputscale, and for each failed test where it "
+                         "ended (the task's position coordinates), its speed over its last 20 steps and its distance "
+                         "from the nearest demonstrated state")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
 
     folder = result_path(args.run, args.method, args.seed).with_suffix("")
@@ -74,13 +78,59 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"{f.name}: demonstration -> component {comp}, first-action signs {signs}, bound {row['elbo']:.1f} "
               f"({row['fit_s']:.0f} s)", flush=True)
     env = make_task(task)
+    if args.trace:
+        record["components"] = component_scales(method.model)
     for noise in args.test_noise if args.episodes > 0 else []:
-        res = evaluate_policy(env, policy, args.episodes, np.random.default_rng(0), noise=noise)
+        res = evaluate_policy(env, policy, args.episodes, np.random.default_rng(0), noise=noise,
+                              keep_trajectories=args.episodes if args.trace else 0)
         record[f"success_{noise}"] = res.success_rate
         print(f"final policy, {noise} noise: success {res.success_rate:.2f} {res.terminations}", flush=True)
+        if args.trace:
+            record[f"failures_{noise}"] = trace_failures(task, demos, res)
     if args.json is not None:
         args.json.write_text(json.dumps(record, indent=1))
     return record
+
+
+def component_scales(model) -> list[dict]:
+    """Each component holding data: its mass ``Σ_n r_nm``, f lengthscale(s) and outputscale (default kernels)."""
+    import torch
+
+    mass = model.posterior().resp.sum(0)
+    rows = []
+    with torch.no_grad():
+        for m, k in enumerate(model.kernel_f):
+            if mass[m] < 1.0:
+                continue
+            base = getattr(k, "base_kernel", k)
+            row = {"component": m, "mass": float(mass[m]),
+                   "lengthscale": [float(v) for v in base.lengthscale.reshape(-1)],
+                   "outputscale": float(getattr(k, "outputscale", float("nan")))}
+            rows.append(row)
+            print(f"component {m}: mass {row['mass']:.0f}, f lengthscale {np.round(row['lengthscale'], 4).tolist()}, "
+                  f"outputscale {row['outputscale']:.3g}", flush=True)
+    return rows
+
+
+def trace_failures(task: str, demos, res) -> list[dict]:
+    """For each failed test of ``res``: its end, its position coordinates there, its mean speed (per step) over the
+    last 20 steps, and the distance from there to the nearest demonstrated state (all in the task's units)."""
+    from bdi_ppl.envs import get_task
+
+    pos = list(get_task(task).pos_dims)
+    train = demos.states[:, pos]
+    rows = []
+    for i, (traj, ok) in enumerate(zip(res.trajectories, res.outcomes, strict=True)):
+        if ok:
+            continue
+        end = traj[-1, pos]
+        speed = float(np.linalg.norm(np.diff(traj[-21:, pos], axis=0), axis=1).mean())
+        off = float(np.min(np.linalg.norm(train - end[None], axis=1)))
+        rows.append({"episode": i, "length": len(traj) - 1, "end": end.tolist(), "speed_per_step": speed,
+                     "off_demos": off})
+        print(f"  failed test {i}: {len(traj) - 1} steps, ends at {np.round(end, 3).tolist()}, "
+              f"{speed:.2g} per step over the last 20, {off:.3g} from the nearest demonstrated state", flush=True)
+    return rows
 
 
 if __name__ == "__main__":
