@@ -60,7 +60,7 @@ class MethodSpec:
 def _nn(p: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
     return dict(hidden=tuple(p["hidden"]), activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], constant_actions=p["constant_actions"],
-                seed=_seed_of(rng))
+                binary_actions=p["binary_actions"], seed=_seed_of(rng))
 
 
 def _mlp(p: dict[str, Any], rng: np.random.Generator) -> Policy:
@@ -175,10 +175,11 @@ class GPMethod:
         return lambda s, _p=policy: _p.variance(np.asarray(s, float)[None, :])[0]  # type: ignore[attr-defined]
 
 
-# constant_actions="fit" (chapter 4): no chapter-4 task has an action dimension the demonstrations hold constant, so
-# "exact" (the chapter-3 rows) would change nothing there; "fit" keeps their finished folders resumable
+# constant_actions="fit", binary_actions="fit" (chapter 4): no chapter-4 task has an action dimension the
+# demonstrations hold constant, so "exact" would change nothing there; the metaworld insertion's gripper is two-valued,
+# and "fit" keeps the finished chapter-4 folders' behaviour (and their resumability)
 _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
-              dart_scale=1.0, constant_actions="fit")
+              dart_scale=1.0, constant_actions="fit", binary_actions="fit")
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
 # max_points=None: every demonstrated point enters the fit, as in the thesis; max_rank=256: a rank budget for each
 # factor of the low-rank path (a valid, looser bound), which keeps a fit on ≈ 10,000 wall_complex points at ≈ 3 min
@@ -217,7 +218,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
-               "constant_actions": "fit"}
+               "constant_actions": "fit", "binary_actions": "fit"}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -293,9 +294,13 @@ class OnPolicyRecipe:
 # constant_actions="exact": an action dimension every demonstration holds constant is predicted as that constant
 # (BatchedPolicy docstring); "fit" (before 2026-12-22) let the ring sim's never-used rotation rates drift the tool off
 # the demonstrations' joint-angle manifold, where the heads extrapolate: DP-OnIL_UCB seed 1's iteration-3 refits
-# succeeded 53 / 0 / 100 % for fit seeds 0 / 1 / 2 (README, "Figure 3.7 ... constant action dimensions")
+# succeeded 53 / 0 / 100 % for fit seeds 0 / 1 / 2 (README, "Figure 3.7 ... constant action dimensions");
+# binary_actions="threshold": a two-valued action dimension (a gripper open or closed: the ring sim, metaworld
+# assembly) acts as the more probable of its two values; "fit" (before 2026-12-22) executed the regressed value,
+# which half-shut the ring sim's gripper short of the tab: DP-OnIL_UCB seed 1's iteration-5 refits succeeded
+# 17 / 97 / 100 / 100 % regressed, 100 % each thresholded (README, "Figure 3.7 ... two-valued gripper")
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
-              max_epochs=300, constant_actions="exact")
+              max_epochs=300, constant_actions="exact", binary_actions="threshold")
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--test-seed", type=int, default=123)
     ap.add_argument("--constant-actions", choices=["exact", "fit"], default=None,
                     help="override the registry's constant_actions (BatchedPolicy)")
+    ap.add_argument("--binary-actions", choices=["threshold", "fit"], default=None,
+                    help="override the registry's binary_actions (BatchedPolicy)")
     args = ap.parse_args(argv)
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
@@ -65,7 +67,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     kw = dict(heads=params["num_heads"], hidden=tuple(params["hidden"]), activation=params["activation"],
               lr=params["lr"], weight_decay=params["weight_decay"], batch_size=params["batch_size"],
               max_epochs=params["max_epochs"],
-              constant_actions=args.constant_actions or params["constant_actions"])  # as methods._nn builds it
+              constant_actions=args.constant_actions or params["constant_actions"],
+              binary_actions=args.binary_actions or params["binary_actions"])  # as methods._nn builds it
     env = make_task(cfg["task"])
     rows = []
     for s in args.fit_seeds:
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                      "fit_cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
     print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
-          f"{kw['constant_actions']}): success per fit seed "
+          f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}): success per fit seed "
           f"{[r['success'] for r in rows]}")
     return rows
 

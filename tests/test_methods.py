@@ -39,16 +39,19 @@ def test_neural_hyperparameters_follow_the_tables():
 
 @pytest.mark.parametrize("loop, name, value", [("onpolicy", n, "exact") for n in list_methods("onpolicy")]
                          + [("disturbance", "BC", "fit"), ("disturbance", "DART", "fit")])
-def test_constant_action_dimensions_are_exact_in_chapter_3_and_reach_the_policy(loop, name, value):
-    """Chapter 3 pins an action dimension its demonstrations hold constant (the ring sim's rotation rates);
-    chapter 4 (no such task) keeps "fit", the behaviour its finished folders ran with (``ADDED_LATER``)."""
+def test_constant_and_two_valued_action_dimensions_in_chapter_3_reach_the_policy(loop, name, value):
+    """Chapter 3 pins an action dimension its demonstrations hold constant (the ring sim's rotation rates) and
+    thresholds a two-valued one (a gripper); chapter 4 keeps "fit", the behaviour its finished folders ran with
+    (``ADDED_LATER``)."""
     from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
 
     p = get_method(loop, name).defaults
+    binary = "threshold" if value == "exact" else "fit"
     assert p["constant_actions"] == value and ADDED_LATER["constant_actions"] == "fit"
+    assert p["binary_actions"] == binary and ADDED_LATER["binary_actions"] == "fit"
     rng = np.random.default_rng(0)
     built = _ensemble(p, rng) if "num_heads" in p else _mlp(p, rng)
-    assert built.constant_actions == value
+    assert (built.constant_actions, built.binary_actions) == (value, binary)
 
 
 def test_unknown_names_and_keys_are_named():

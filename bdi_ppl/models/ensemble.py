@@ -26,6 +26,15 @@ tool by 10⁻² rad in 200 steps, and the joint angles then leave the three-dime
 on, along directions with ≈ 10⁻⁴ of the training spread, where the heads extrapolate freely (README, "Figure 3.7 …
 constant action dimensions"). ``"fit"`` fits those dimensions like the others (before 2026-12-22).
 
+**Two-valued action dimensions** (``binary_actions="threshold"``, the default): an action dimension whose training
+values are exactly two, ``lo < hi`` (a gripper commanded open or closed), is still regressed, but the action
+(:meth:`~BatchedPolicy.act`, the mean of :meth:`~BatchedPolicy.predict`) is the nearer of the two: ``hi`` where the
+head mean exceeds ``(lo + hi) / 2``. The regression estimates ``E[a | s] = lo + (hi − lo) P(hi | s)``, so that is the
+more probable command, the Bayes action under 0–1 loss, where a regressed value in between commands neither (on
+``ur5e_ring_threading_sim`` a half-shut gripper hovering short of the tab; README, "Figure 3.7 … two-valued
+gripper"). The across-head variance (σ²_θ) and :meth:`~BatchedPolicy.heads_predict` keep the regressed values.
+``"fit"`` executes the regressed value (before 2026-12-22).
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -60,12 +69,27 @@ from bdi_ppl.models.nets import (
     train_elbo,
 )
 
-__all__ = ["CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy"]
+__all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
 
 #: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
 #: ``CONSTANT_TOL`` (the floor at which :class:`~bdi_ppl.models.nets.Scaler` stops scaling) is constant.
 CONSTANT_ACTIONS = ("exact", "fit")
 CONSTANT_TOL = 1e-8
+#: ``binary_actions`` values (:class:`BatchedPolicy`)
+BINARY_ACTIONS = ("threshold", "fit")
+
+
+def two_valued(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The dimensions of ``actions [N, D]`` that take exactly two values, with the lower and the higher value:
+    ``(dims [k], lo [k], hi [k])``."""
+    dims, lo, hi = [], [], []
+    for d in range(actions.shape[1]):
+        values = np.unique(actions[:, d])
+        if values.size == 2:
+            dims.append(d)
+            lo.append(values[0])
+            hi.append(values[1])
+    return np.array(dims, dtype=int), np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
 _OBS_SCALE = math.sqrt(0.5)  # N(f, ½) ⇒ −log p = squared error + const
 _LOG_NORM = math.log(_OBS_SCALE) + 0.5 * math.log(2 * math.pi)
 
@@ -87,6 +111,8 @@ class BatchedPolicy(NeuralModel):
     :param seed: seed of the model's ``torch.Generator``.
     :param constant_actions: ``"exact"``: an action dimension constant in the training data is predicted as that
         constant (module docstring); ``"fit"``: fitted like the others.
+    :param binary_actions: ``"threshold"``: an action dimension with two training values acts as the nearer of them
+        (module docstring); ``"fit"``: acts as its regressed value.
     """
 
     def __init__(
@@ -103,10 +129,13 @@ class BatchedPolicy(NeuralModel):
         warm_start: bool = False,
         seed: int = 0,
         constant_actions: str = "exact",
+        binary_actions: str = "threshold",
     ):
         super().__init__(seed)
         if constant_actions not in CONSTANT_ACTIONS:
             raise ValueError(f"constant_actions must be one of {CONSTANT_ACTIONS}; got {constant_actions!r}")
+        if binary_actions not in BINARY_ACTIONS:
+            raise ValueError(f"binary_actions must be one of {BINARY_ACTIONS}; got {binary_actions!r}")
         if not isinstance(heads, (int, np.integer)) or heads < 1:
             raise ValueError(f"heads must be a positive int; got {heads!r}")
         if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1:
@@ -116,8 +145,9 @@ class BatchedPolicy(NeuralModel):
         self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
         self.max_epochs, self.patience = int(max_epochs), int(patience)
         self.bootstrap, self.warm_start = bool(bootstrap), bool(warm_start)
-        self.constant_actions = constant_actions
+        self.constant_actions, self.binary_actions = constant_actions, binary_actions
         self._out_std: np.ndarray | None = None  # y_scaler.std, 0 on the pinned constant dimensions
+        self._binary: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (dims, lo, hi) of two-valued dims
         self.state_dim: int | None = None
         self.action_dim: int | None = None
         self.x_scaler: Scaler | None = None
@@ -181,6 +211,7 @@ class BatchedPolicy(NeuralModel):
             self._weights = snapshot(self.net, self._guide)
         pinned = (a.std(axis=0) < CONSTANT_TOL) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
         self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
+        self._binary = two_valued(a) if self.binary_actions == "threshold" else None
         self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self._out_std,
                            single_input_weights(self._weights), ACTIVATIONS[self.net.activation][1])
         return self
@@ -197,9 +228,19 @@ class BatchedPolicy(NeuralModel):
         return out * self._out_std + self.y_scaler.mean
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Head mean ``[N, D]`` and per-dimension across-head variance ``[N, D]`` (original units)."""
+        """Head mean ``[N, D]`` (two-valued dimensions thresholded, as :meth:`act`) and per-dimension across-head
+        variance ``[N, D]`` of the regressed values (original units)."""
         out = self.heads_predict(states)
-        return out.mean(axis=0), out.var(axis=0)
+        return self._snap(out.mean(axis=0)), out.var(axis=0)
+
+    def _snap(self, mean: np.ndarray) -> np.ndarray:
+        """``mean [..., D]`` with each two-valued dimension set to the nearer of its two values (a copy)."""
+        if not self._binary or not self._binary[0].size:
+            return mean
+        dims, lo, hi = self._binary
+        mean = np.array(mean, dtype=np.float64)
+        mean[..., dims] = np.where(mean[..., dims] > 0.5 * (lo + hi), hi, lo)
+        return mean
 
     def uncertainty(self, states: np.ndarray) -> np.ndarray:
         """``σ²_θ(s)`` ``[N]``: across-head variance averaged over action dimensions (3.4)."""
@@ -226,7 +267,7 @@ class BatchedPolicy(NeuralModel):
         if self._weights is None:
             self._check_fitted()
         _, _, ym, ys, _, _ = self._act_cache
-        return self._heads_one(state).mean(axis=0) * ys + ym
+        return self._snap(self._heads_one(state).mean(axis=0) * ys + ym)
 
     def to_inference_data(self, states: np.ndarray, actions: np.ndarray, num_samples: int = 100, chains: int = 4,
                           seed: int | None = None):
@@ -260,6 +301,7 @@ class EnsemblePolicy(BatchedPolicy):
         warm_start: bool = False,
         seed: int = 0,
         constant_actions: str = "exact",
+        binary_actions: str = "threshold",
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap, warm_start, seed, constant_actions)
+                         bootstrap, warm_start, seed, constant_actions, binary_actions)

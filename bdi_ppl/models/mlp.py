@@ -44,11 +44,14 @@ class MLPPolicy(BatchedPolicy):
         warm_start: bool = False,
         seed: int = 0,
         constant_actions: str = "exact",
+        binary_actions: str = "threshold",
     ):
         super().__init__(1, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap=False, warm_start=warm_start, seed=seed, constant_actions=constant_actions)
+                         bootstrap=False, warm_start=warm_start, seed=seed, constant_actions=constant_actions,
+                         binary_actions=binary_actions)
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Action ``[N, D]`` and a zero variance ``[N, D]`` (a deterministic point-estimate policy)."""
+        """Action ``[N, D]`` (as :meth:`act`) and a zero variance ``[N, D]`` (a deterministic point-estimate
+        policy)."""
         mean = self.heads_predict(states)[0]
-        return mean, np.zeros_like(mean)
+        return self._snap(mean), np.zeros_like(mean)

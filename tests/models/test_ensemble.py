@@ -86,3 +86,32 @@ def test_constant_actions_fit_keeps_the_fitted_value_and_bad_values_are_rejected
     np.testing.assert_allclose(out[..., :2], exact.heads_predict(s[:5])[..., :2])  # the other dims are the same fit
     with pytest.raises(ValueError, match="constant_actions"):
         EnsemblePolicy(constant_actions="pin")
+
+
+def test_a_two_valued_action_dimension_acts_as_the_nearer_value():
+    """A gripper commanded open (-1) or closed (+1): the regressed head mean is thresholded at 0 in act() and in
+    predict()'s mean; the variance and heads_predict keep the regressed values."""
+    s, a = toy_data(80)
+    g = np.where(s[:, 0] > 0, 1.0, -1.0)
+    a = np.column_stack([a, g])
+    pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
+    heads = pi.heads_predict(s)
+    assert not np.all(np.isin(heads[..., 2], (-1.0, 1.0)))  # regressed
+    mean, var = pi.predict(s)
+    np.testing.assert_array_equal(mean[:, 2], np.where(heads[..., 2].mean(0) > 0, 1.0, -1.0))
+    np.testing.assert_allclose(mean[:, :2], heads[..., :2].mean(0))
+    np.testing.assert_allclose(var, heads.var(0))
+    for x, m in zip(s[:10], mean[:10], strict=True):
+        np.testing.assert_allclose(pi.act(x), m)
+    fitted = EnsemblePolicy(max_epochs=20, seed=0, binary_actions="fit").fit(s, a)
+    np.testing.assert_allclose(fitted.predict(s)[0], heads.mean(0))
+    with pytest.raises(ValueError, match="binary_actions"):
+        EnsemblePolicy(binary_actions="round")
+
+
+def test_two_valued_finds_exactly_the_two_valued_dimensions():
+    from bdi_ppl.models.ensemble import two_valued
+
+    a = np.array([[0.0, 2.0, 5.0, 1.0], [1.0, 2.0, -5.0, 2.0], [0.5, 2.0, 5.0, 1.0]])
+    dims, lo, hi = two_valued(a)
+    assert dims.tolist() == [2, 3] and lo.tolist() == [-5.0, 1.0] and hi.tolist() == [5.0, 2.0]

@@ -32,3 +32,14 @@ def test_bad_constructor_arguments():
         MLPPolicy(activation="gelu").fit(*toy_data(10))
     with pytest.raises(ValueError, match="lr"):
         MLPPolicy(lr=0.0)
+
+
+def test_mlp_pins_constant_and_thresholds_two_valued_action_dimensions():
+    s, a = toy_data(60)
+    a = np.column_stack([a, np.full(len(a), 0.5), np.where(s[:, 0] > 0, 1.0, -1.0)])
+    pi = MLPPolicy(max_epochs=20, seed=0).fit(s, a)
+    mean, var = pi.predict(s)
+    assert np.all(mean[:, 2] == 0.5) and np.all(np.isin(mean[:, 3], (-1.0, 1.0))) and np.all(var == 0.0)
+    np.testing.assert_allclose(pi.act(s[0]), mean[0])
+    old = MLPPolicy(max_epochs=20, seed=0, constant_actions="fit", binary_actions="fit").fit(s, a)
+    assert not np.all(np.isin(old.predict(s)[0][:, 3], (-1.0, 1.0)))
