@@ -101,7 +101,7 @@ def _register() -> None:
                                        "the neighbouring peg in the way, passed round"))
     # its simulation version (3.5.2): grasp the ring first; 6-D action; the tcp's xyz is the position
     register_task(TaskSpec(name="ur5e_ring_threading_sim", env="bdi_ppl.envs.arm.ring_threading:RingThreadingSimEnv",
-                           expert="bdi_ppl.envs.arm.ring_threading_expert:make_ring_threading_sim_expert",
+                           expert="bdi_ppl.envs.arm.ring_threading_sim_expert:make_ring_threading_sim_expert",
                            pos_dims=(6, 7, 8), near="bdi_ppl.envs.arm.ring_threading:near_sim",
                            description="UR5e ring threading, simulation (3.5.2): grasp then thread, 6-D action, "
                                        "200 steps, time limit the only failure"))

@@ -10,7 +10,8 @@ import pytest
 MODULES = ["bdi_ppl.envs.arm.kinematics", "bdi_ppl.envs.arm.model", "bdi_ppl.envs.arm.controller",
            "bdi_ppl.envs.arm.shaft_reach", "bdi_ppl.envs.arm.shaft_reach_expert", "bdi_ppl.envs.arm.table_sweep",
            "bdi_ppl.envs.arm.table_sweep_expert", "bdi_ppl.envs.arm.ring_threading",
-           "bdi_ppl.envs.arm.ring_threading_expert", "bdi_ppl.envs.arm.shaft_insertion",
+           "bdi_ppl.envs.arm.ring_threading_expert", "bdi_ppl.envs.arm.ring_threading_sim_expert",
+           "bdi_ppl.envs.arm.shaft_insertion",
            "bdi_ppl.envs.arm.shaft_insertion_expert"]
 
 

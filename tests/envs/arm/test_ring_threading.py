@@ -40,7 +40,8 @@ from bdi_ppl.envs.arm.ring_threading import (
     ring_from_state,
     sim_is_held,
 )
-from bdi_ppl.envs.arm.ring_threading_expert import RingThreadingExpert, RingThreadingSimExpert
+from bdi_ppl.envs.arm.ring_threading_expert import RingThreadingExpert
+from bdi_ppl.envs.arm.ring_threading_sim_expert import RingThreadingSimExpert
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metrics import task_speed_ratio
 from bdi_ppl.envs.rollout import collect
