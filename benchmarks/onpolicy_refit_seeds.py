@@ -44,7 +44,7 @@ def training_data(folder: Path, k: int, budget: int):
 def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import get_method
+    from bdi_ppl.methods import _nn, get_method
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -64,16 +64,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     budget = int(cfg["loop_config"]["pairs_per_iteration"])
     data = training_data(args.pair, args.iter, budget)
     params = get_method("onpolicy", method).resolve(cfg.get("hyperparameters", {}).get(method, {}))
-    kw = dict(heads=params["num_heads"], hidden=tuple(params["hidden"]), activation=params["activation"],
-              lr=params["lr"], weight_decay=params["weight_decay"], batch_size=params["batch_size"],
-              max_epochs=params["max_epochs"],
-              constant_actions=args.constant_actions or params["constant_actions"],
-              binary_actions=args.binary_actions or params["binary_actions"])  # as methods._nn builds it
+    params["constant_actions"] = args.constant_actions or params["constant_actions"]
+    params["binary_actions"] = args.binary_actions or params["binary_actions"]
+    kw = {**_nn(params, np.random.default_rng(0)), "heads": params["num_heads"]}  # the method's ensemble; seed below
     env = make_task(cfg["task"])
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()
-        pi = EnsemblePolicy(seed=s, **kw).fit(data.states, data.actions)
+        pi = EnsemblePolicy(**{**kw, "seed": s}).fit(data.states, data.actions)
         ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed))
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
                      "fit_cpu_s": time.process_time() - t0})

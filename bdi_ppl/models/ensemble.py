@@ -55,6 +55,7 @@ from pyro import poutine
 
 from bdi_ppl.models.nets import (
     ACTIVATIONS,
+    CONSTANT_STD,
     BatchedMLP,
     NeuralModel,
     Scaler,
@@ -72,9 +73,9 @@ from bdi_ppl.models.nets import (
 __all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
 
 #: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
-#: ``CONSTANT_TOL`` (the floor at which :class:`~bdi_ppl.models.nets.Scaler` stops scaling) is constant.
+#: :data:`~bdi_ppl.models.nets.CONSTANT_STD` (below which :class:`~bdi_ppl.models.nets.Scaler` does not scale) is
+#: constant.
 CONSTANT_ACTIONS = ("exact", "fit")
-CONSTANT_TOL = 1e-8
 #: ``binary_actions`` values (:class:`BatchedPolicy`)
 BINARY_ACTIONS = ("threshold", "fit")
 
@@ -147,7 +148,7 @@ class BatchedPolicy(NeuralModel):
         self.bootstrap, self.warm_start = bool(bootstrap), bool(warm_start)
         self.constant_actions, self.binary_actions = constant_actions, binary_actions
         self._out_std: np.ndarray | None = None  # y_scaler.std, 0 on the pinned constant dimensions
-        self._binary: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (dims, lo, hi) of two-valued dims
+        self._binary: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (dims, lo, hi); None: no such dim
         self.state_dim: int | None = None
         self.action_dim: int | None = None
         self.x_scaler: Scaler | None = None
@@ -209,9 +210,10 @@ class BatchedPolicy(NeuralModel):
                                          max_epochs=self.max_epochs, patience=self.patience,
                                          fast_loss=self._nll if self._guide is empty_guide else None)
             self._weights = snapshot(self.net, self._guide)
-        pinned = (a.std(axis=0) < CONSTANT_TOL) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
+        pinned = (a.std(axis=0) < CONSTANT_STD) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
         self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
-        self._binary = two_valued(a) if self.binary_actions == "threshold" else None
+        binary = two_valued(a) if self.binary_actions == "threshold" else None
+        self._binary = binary if binary is not None and binary[0].size else None
         self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self._out_std,
                            single_input_weights(self._weights), ACTIVATIONS[self.net.activation][1])
         return self
@@ -235,7 +237,7 @@ class BatchedPolicy(NeuralModel):
 
     def _snap(self, mean: np.ndarray) -> np.ndarray:
         """``mean [..., D]`` with each two-valued dimension set to the nearer of its two values (a copy)."""
-        if not self._binary or not self._binary[0].size:
+        if self._binary is None:
             return mean
         dims, lo, hi = self._binary
         mean = np.array(mean, dtype=np.float64)

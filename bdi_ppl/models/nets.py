@@ -143,9 +143,14 @@ def as_float_array(name: str, x: object, ndim: int, cols: int | None = None) -> 
     return arr
 
 
+#: a column whose std is below this is constant (:class:`Scaler` does not scale it)
+CONSTANT_STD = 1e-8
+
+
 @dataclass(frozen=True)
 class Scaler:
-    """Per-column standardisation ``z = (x − mean) / std`` (``std`` floored at 1e-8 → 1).
+    """Per-column standardisation ``z = (x − mean) / std`` (a ``std`` below ``CONSTANT_STD`` = 1e-8 → 1: the column is
+    constant).
 
     Models standardise inputs (and regression outputs) with a scaler fitted on their training data and
     undo it on prediction; the scaler is stored on the model (``model.x_scaler``, ``model.y_scaler``).
@@ -158,7 +163,7 @@ class Scaler:
     def fit(cls, x: np.ndarray) -> Scaler:
         x = np.asarray(x, dtype=np.float64)
         std = x.std(axis=0)
-        std = np.where(std < 1e-8, 1.0, std)
+        std = np.where(std < CONSTANT_STD, 1.0, std)
         return cls(mean=x.mean(axis=0), std=std)
 
     def transform(self, x: np.ndarray) -> np.ndarray:
