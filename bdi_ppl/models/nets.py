@@ -53,6 +53,7 @@ from pyro.poutine.util import site_is_subsample
 
 __all__ = [
     "ACTIVATIONS",
+    "CONSTANT_STD",
     "BatchedLinear",
     "BatchedMLP",
     "Scaler",
