@@ -13,6 +13,7 @@ grasp phase, speed law, column rule and HG-DAgger oracle (:class:`RingThreadingS
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -49,6 +50,8 @@ class RingThreadingSimExpertConfig(RingThreadingExpertConfig):
     grasp_align_tol: float = 0.005  # the grasp column's e_tol (m): the open fingers straddle the tab with ±3.7 cm
     pregrasp_height: float = 0.04  # the pre-grasp point above the grasp point (m)
     closing_tol: float = 0.0025  # would_intervene: fingers closing farther than this (m) from the grasp point
+    stall_steps: int = 5  # would_intervene: a stall is a tcp displacement below stall_distance over this many steps …
+    stall_distance: float = 0.001  # … (m), before the grasp with the fingers open
 
 
 class RingThreadingSimExpert(RingThreadingExpert):
@@ -72,15 +75,19 @@ class RingThreadingSimExpert(RingThreadingExpert):
     nominal path ``tcp_0 → P → G`` (``tcp_0`` the tcp at ``reset``, ``P`` the pre-grasp point, ``G`` the grasp
     point of the ring where it lies now), or the fingers are closing (more than 1 mm shut) farther than
     ``closing_tol`` from ``G`` (they would close on nothing), or the tcp is within 2 cm of ``G`` but more than
-    ``4·grasp_tol`` off its column (the fingers would hit the tab); holding the ring, iff the 3.6 rule for the peg
-    holds (within ``min_clearance`` of it and more than 1 mm off its axis); at any time iff more than 0.4 m from
-    both the ring and the peg. Keep control (hysteresis, as the 3.6 oracles) until the tcp is back within
-    ``max_deviation / 2`` of the path, the fingers are open again and no other rule holds; having taken over within
-    2 cm of the grasp point, until the ring is held (it completes the grasp). ``closing_tol`` (2.5 mm) is above the
-    expert's own farthest closing state (1.95 mm over 30 demonstrations). Stateful: query once per step, in order;
-    ``reset`` clears it. (Before 2026-12-22 the oracle had only the column, peg and 0.4 m rules,
-    without hysteresis; it took over on 0.6 % of the steps away from a clearance, and HG-DAgger's on-policy
-    episodes succeeded 7 % of the time: README, "Figure 3.7".)
+    ``4·grasp_tol`` off its column (the fingers would hit the tab), or the fingers are open and the tcp has moved
+    less than ``stall_distance`` over the last ``stall_steps`` steps (a stall, which the 200-step limit would end);
+    holding the ring, iff the 3.6 rule for the peg holds (within ``min_clearance`` of it and more than 1 mm off its
+    axis); at any time iff more than 0.4 m from both the ring and the peg. Keep control (hysteresis, as the 3.6
+    oracles) until the tcp is back within ``max_deviation / 2`` of the path, the fingers are open again and no other
+    rule holds; having taken over within 2 cm of the grasp point, until the ring is held (it completes the grasp).
+    ``closing_tol`` (2.5 mm) is above the expert's own farthest closing state (1.95 mm over 30 demonstrations);
+    ``stall_distance`` (1 mm over 5 steps) is below the expert's own least 5-step displacement with the fingers
+    open before the grasp (2.9 mm over 30 demonstrations). Stateful: query once per step, in order; ``reset``
+    clears it. (Before 2026-12-22 the oracle had only the column, peg and 0.4 m rules, without hysteresis; it took
+    over on 0.6 % of the steps away from a clearance, and HG-DAgger's on-policy episodes succeeded 7 % of the time.
+    Before 2026-12-23 it had no stall rule; with the gripper thresholded (``binary_actions``), HG-DAgger's policy
+    then came to rest near the grasp point with the fingers open: README, "Figure 3.7".)
     """
 
     def __init__(self, env: Any, rng: np.random.Generator, *, config: RingThreadingSimExpertConfig | None = None,
@@ -96,12 +103,15 @@ class RingThreadingSimExpert(RingThreadingExpert):
             raise TypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
         cfg = config or RingThreadingSimExpertConfig()
         self.config = replace(cfg, **overrides) if overrides else cfg
+        if not (isinstance(self.config.stall_steps, int) and self.config.stall_steps >= 1):
+            raise ValueError(f"stall_steps must be a positive int; got {self.config.stall_steps!r}")
         self.max_speed = float(inner.max_speed)
         self.dt = float(inner.controller.config.control_dt)
         self.rng = rng
         self._start = SIM_START_TCP.copy()  # until reset: the nominal start and ring
         self._path = self._grasp_path(SIM_RING_START)
         self._last_query, self._intervening = None, False
+        self._recent: deque[np.ndarray] = deque(maxlen=self.config.stall_steps + 1)
 
     def _decode(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         from bdi_ppl.envs.arm.ring_threading import sim_is_held, sim_ring_from_state
@@ -122,6 +132,7 @@ class RingThreadingSimExpert(RingThreadingExpert):
         self._start = tcp.copy()
         self._path = self._grasp_path(ring)
         self._last_query, self._intervening = None, False
+        self._recent.clear()
 
     def speed(self, state: np.ndarray) -> float:
         """Nominal speed (m/s): slow near the grasp point before the grasp and near the peg while holding."""
@@ -198,6 +209,7 @@ class RingThreadingSimExpert(RingThreadingExpert):
         """HG-DAgger's oracle (class docstring)."""
         tcp, ring, held = self._decode(state)
         self._last_query = tcp.copy()
+        self._recent.append(tcp.copy())
         self._intervening = self._risky(tcp, ring, held, float(state[9]), self._intervening)
         return self._intervening
 
@@ -219,7 +231,9 @@ class RingThreadingSimExpert(RingThreadingExpert):
         dev = min(segment_distance(tcp, a, b) for a, b in zip(path[:-1], path[1:], strict=True))
         closing = opening < FINGER_STROKE - 0.001 and to_g > c.closing_tol
         off_column = to_g < 0.02 and float(np.linalg.norm(tcp[:2] - g[:2])) > 4 * c.grasp_tol
-        return dev > (0.5 if in_control else 1.0) * c.max_deviation or closing or off_column
+        stalled = (len(self._recent) == self._recent.maxlen and opening >= FINGER_STROKE - 0.001
+                   and float(np.linalg.norm(self._recent[-1] - self._recent[0])) < c.stall_distance)
+        return dev > (0.5 if in_control else 1.0) * c.max_deviation or closing or off_column or stalled
 
 
 def make_ring_threading_sim_expert(env: Any, rng: np.random.Generator, **kw: Any) -> RingThreadingSimExpert:

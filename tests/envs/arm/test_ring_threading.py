@@ -437,3 +437,27 @@ def test_sim_oracle_takes_over_off_the_path_and_when_closing_on_nothing_with_hys
     assert not ex.would_intervene(s.copy() + np.r_[np.zeros(6), 0.0, 0.02, 0.0, np.zeros(7)])  # 2 cm, not in control
     ex.reset(obs)
     assert not ex._intervening
+
+
+def test_sim_oracle_takes_over_a_stall_before_the_grasp_and_completes_the_grasp() -> None:
+    """A policy that comes to rest short of the tab with the fingers open would time out: after ``stall_steps``
+    steps with less than ``stall_distance`` of motion the oracle steps in, and (within 2 cm) keeps control until
+    the ring is held. Motion of more than 1 mm over 5 steps, or closing fingers at the grasp point, is no stall."""
+    env = RingThreadingSimEnv()
+    ex = make_expert(env, np.random.default_rng(0))
+    obs, _ = env.reset(seed=5)
+    ex.reset(obs)
+    g = ex.grasp_path(obs)[-1]
+    rest = obs.copy()
+    rest[6:9] = g + np.array([0.0, 0.0, 0.004])  # 4 mm above the grasp point, on the column, fingers open
+    assert [ex.would_intervene(rest) for _ in range(6)] == [False] * 5 + [True]
+    assert ex.would_intervene(rest + np.r_[np.zeros(8), 0.002, np.zeros(7)])  # moving again: it completes the grasp
+    ex.reset(obs)
+    creeping = [rest + np.r_[np.zeros(8), 0.00025 * k, np.zeros(7)] for k in range(8)]  # 1.25 mm per 5 steps
+    assert not any(ex.would_intervene(s) for s in creeping)
+    ex.reset(obs)
+    closing = rest.copy()
+    closing[6:9], closing[9] = g + np.array([0.0, 0.0, 0.0015]), 0.03  # the expert's own grasp: at rest, closing
+    assert not any(ex.would_intervene(closing) for _ in range(8))
+    with pytest.raises(ValueError, match="stall_steps"):
+        make_expert(env, np.random.default_rng(0), stall_steps=0)
