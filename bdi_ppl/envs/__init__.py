@@ -70,6 +70,13 @@ def _register() -> None:
                            near="bdi_ppl.envs.metaworld_assembly:near_peg",
                            description="metaworld assembly-v3: a ring onto a peg (the skill of 3.6's ring threading), "
                                        "contact with the peg fails"))
+    # … with the ring's start drawn too (3.5.2: "the ring ... randomly initialized")
+    register_task(TaskSpec(name="assembly_v1", env="bdi_ppl.envs.metaworld_assembly:MetaworldAssemblyEnv",
+                           expert="bdi_ppl.envs.metaworld_assembly:make_assembly_expert", pos_dims=(0, 1, 2),
+                           env_kwargs={"ring_range": "random"},
+                           near="bdi_ppl.envs.metaworld_assembly:near_peg",
+                           description="metaworld assembly-v3 with the ring's start drawn (±5 cm in x and y): a ring "
+                                       "onto a peg, contact with the peg fails"))
     # the UR5e tasks (bdi_ppl.envs.arm): the tcp's xyz is the position; for the chapter-4 shaft reach the state's
     # first three coordinates (tcp − G_0) move exactly as the tcp (the shafts are fixed)
     for variant, name, pos, what in (("ch4", "ur5e_shaft_reach", (0, 1, 2), "chapter 4 (4.5.2): Q = 6, 400 steps"),

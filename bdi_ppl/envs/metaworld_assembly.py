@@ -20,7 +20,12 @@ collision shape is 8 tangential capsules of radius 1.9 cm, 4.8 cm (on its axes) 
 centre, so its hole's smallest radius is 2.9 cm: **9 mm** radial clearance to the peg (about 1.2 cm diagonally).
 
 **Tasks**: metaworld's reset range — the ring's start fixed at (0, 0.6, 0.02), the peg top at x ∈ [−0.1, 0.1],
-y ∈ [0.75, 0.85], z = 0.1; ``"none"`` is metaworld's default (peg top at (0.1, 0.8, 0.1)).
+y ∈ [0.75, 0.85], z = 0.1; ``"none"`` is metaworld's default (peg top at (0.1, 0.8, 0.1)). The ``assembly_v1``
+task (``ring_range="random"``, :data:`RANDOM_RING_RANGE`) also draws the ring's start, x ∈ [−0.05, 0.05],
+y ∈ [0.55, 0.65]: 3.5.2's ring "with the random initial positions" (the thesis's simulation randomises the ring and
+the robot; metaworld's hand start stays fixed). Metaworld's scripted path rises while it moves over to the peg, so
+a wider range (±10 cm in x) lets the ring sweep into the peg's side on long moves (2 of 30 expert episodes
+collided; ±5 cm: 0 of 30).
 
 **Ends**: ``"success"`` — metaworld's ``info["success"]`` (the ring's centre within 2 cm of the peg's axis and below
 its top: the ring is around the peg); ``"collision"`` — a contact of the peg with anything (the ring's rim
@@ -57,7 +62,8 @@ from bdi_ppl.envs.metaworld_insertion import (
 )
 
 __all__ = ["AssemblyExpert", "AssemblyExpertConfig", "MetaworldAssemblyEnv", "NOMINAL_TASK", "PEG_RADIUS",
-           "POS_DIMS", "RING_INNER_RADIUS", "STATE_DIM", "STATE_LAYOUT", "TASK_NAME", "TERMINATIONS",
+           "POS_DIMS", "RANDOM_RING_RANGE", "RING_INNER_RADIUS", "STATE_DIM", "STATE_LAYOUT", "TASK_NAME",
+           "TERMINATIONS",
            "full_observation_from_state", "make_assembly_expert", "near_peg", "ring_offset"]
 
 TASK_NAME = "assembly"  # the registry's name: bdi_ppl/assembly-v0
@@ -71,6 +77,8 @@ POS_DIMS = STATE_LAYOUT["hand"]
 NOMINAL_TASK = np.array([0.0, 0.6, 0.02, 0.1, 0.8, 0.1])
 PEG_RADIUS = 0.02
 RING_INNER_RADIUS = 0.048 - 0.019  # the on-axis capsules' distance minus their radius: 9 mm clearance to the peg
+#: ``assembly_v1``'s ring start (m): metaworld's (0, 0.6, 0.02) ± 5 cm in x and y (module docstring)
+RANDOM_RING_RANGE = (np.array([-0.05, 0.55, 0.02]), np.array([0.05, 0.65, 0.02]))
 
 
 def _check_state(state: Any, name: str = "state") -> np.ndarray:
@@ -105,6 +113,9 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
     :param camera_name: metaworld camera for rendering; None: ``render_camera`` (``"corner4"``).
     :param render_width: image width (pixels).
     :param render_height: image height (pixels).
+    :param ring_range: ``(low xyz, high xyz)`` (m) of the ring's start for the train and test tasks, or
+        ``"random"`` for :data:`RANDOM_RING_RANGE` (the ``assembly_v1`` task's; module docstring); None:
+        metaworld's fixed (0, 0.6, 0.02).
     """
 
     task_name = TASK_NAME
@@ -115,9 +126,14 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
     terminations = TERMINATIONS
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
-                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480) -> None:
+                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480,
+                 ring_range: tuple[Any, Any] | str | None = None) -> None:
+        if isinstance(ring_range, str):
+            if ring_range != "random":
+                raise ValueError(f"ring_range must be None, 'random' or (low xyz, high xyz); got {ring_range!r}")
+            ring_range = RANDOM_RING_RANGE
         super().__init__(max_steps=max_steps, render_mode=render_mode, camera_name=camera_name,
-                         render_width=render_width, render_height=render_height)
+                         render_width=render_width, render_height=render_height, object_range=ring_range)
         m = self._mw.model
         self._peg_geoms = np.flatnonzero(m.geom_bodyid == m.body("peg").id)
 

@@ -8,7 +8,8 @@ dtype); it is clipped to the Box and cast to float32 for metaworld; a wrong shap
 
 **Tasks.** Metaworld randomises the object start and the goal side (a box, a peg) per *task* (its
 ``rand_vec``). ``reset(options={"noise": ...})``: ``"none"`` uses the fixed ``nominal_task``; ``"train"``
-(default) / ``"test"`` draw a task uniformly from metaworld's reset range, from two disjoint child streams
+(default) / ``"test"`` draw a task uniformly from metaworld's reset range (``object_range`` replaces its object
+part), from two disjoint child streams
 ``SeedSequence(seed).spawn(2)`` (train = child 0, test = child 1) that are re-created whenever ``reset`` gets a
 ``seed``, so train and test tasks never share draws and the same seed gives the same task sequence.
 Metaworld's global-``np.random`` task sampling (``MT1``) is not used; tasks are installed with
@@ -62,6 +63,8 @@ class MetaworldTaskEnv(gym.Env):
         ``"behindGripper"``, ``"gripperPOV"``); None: the class's :attr:`render_camera`.
     :param render_width: image width (pixels), metaworld's ``width``.
     :param render_height: image height (pixels), metaworld's ``height`` (the same names as the UR5e envs').
+    :param object_range: ``(low xyz, high xyz)`` (m) of the object's start for the ``"train"`` / ``"test"`` tasks,
+        replacing metaworld's (e.g. assembly's fixed ring start); within ``object_workspace``. None: metaworld's.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
@@ -77,7 +80,8 @@ class MetaworldTaskEnv(gym.Env):
     render_camera: str | None = "corner4"
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
-                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480) -> None:
+                 camera_name: str | None = None, render_width: int = 480, render_height: int = 480,
+                 object_range: tuple[Any, Any] | None = None) -> None:
         if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
             raise ValueError(f"max_steps must be an int >= 1; got {max_steps!r}")
         for what, v in (("render_width", render_width), ("render_height", render_height)):
@@ -98,7 +102,10 @@ class MetaworldTaskEnv(gym.Env):
         self.observation_space = spaces.Box(low=lo, high=hi, dtype=np.float64)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(4,), dtype=np.float64)
         rs = self._mw._random_reset_space  # metaworld's rand_vec range: object xyz, goal-side xyz (m)
-        self.task_space = spaces.Box(low=rs.low, high=rs.high, dtype=np.float64)
+        low, high = np.array(rs.low, dtype=np.float64), np.array(rs.high, dtype=np.float64)
+        if object_range is not None:
+            low[:3], high[:3] = self._check_object_range(object_range)
+        self.task_space = spaces.Box(low=low, high=high, dtype=np.float64)
         self._streams: dict[str, np.random.Generator] | None = None
         self._task_vec = np.array(self.nominal_task, dtype=np.float64)
         self._full: np.ndarray | None = None
@@ -229,6 +236,18 @@ class MetaworldTaskEnv(gym.Env):
     def task(self) -> np.ndarray:
         """The current task ``rand_vec`` [6]: object start xyz, goal-side xyz (m)."""
         return self._task_vec.copy()
+
+    def _check_object_range(self, object_range: Any) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            lo, hi = (np.asarray(b, dtype=np.float64) for b in object_range)
+        except (TypeError, ValueError):
+            raise ValueError(f"object_range must be (low xyz, high xyz); got {object_range!r}") from None
+        wlo, whi = self.object_workspace
+        if (lo.shape != (3,) or hi.shape != (3,) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
+                or np.any(lo > hi) or np.any(lo < wlo) or np.any(hi > whi)):
+            raise ValueError(f"object_range must be finite (low xyz, high xyz) with low <= high inside the object "
+                             f"workspace {wlo.tolist()} … {whi.tolist()}; got {object_range!r}")
+        return lo, hi
 
     def _check_task(self, task: Any) -> np.ndarray:
         t = np.asarray(task, dtype=np.float64)

@@ -15,6 +15,7 @@ from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metaworld_assembly import (
     NOMINAL_TASK,
     PEG_RADIUS,
+    RANDOM_RING_RANGE,
     RING_INNER_RADIUS,
     STATE_DIM,
     AssemblyExpert,
@@ -182,3 +183,29 @@ def test_near_hook() -> None:
     s[0, 7:10] = [0.0, 0.8, 0.12]
     s[1, 7:10] = [0.0, 0.6, 0.02]
     assert near_peg(NAME, s).tolist() == [True, False]
+
+
+def test_assembly_v1_draws_the_ring_start_and_its_expert_succeeds() -> None:
+    """``assembly_v1`` (3.5.2's "random initial positions" of the ring): the train and test tasks draw the ring's
+    start from ``RANDOM_RING_RANGE`` (the peg's as metaworld's), the ring lies there at reset, and the expert
+    succeeds from the drawn starts (benchmarks/arm_experts.py-style seeding: 100/100 measured, docs/envs.md)."""
+    env = make_task("assembly_v1")
+    lo, hi = RANDOM_RING_RANGE
+    np.testing.assert_array_equal(env.task_space.low[:3], lo)
+    np.testing.assert_array_equal(env.task_space.high[:3], hi)
+    np.testing.assert_array_equal(env.task_space.low[3:], MetaworldAssemblyEnv().task_space.low[3:])
+    starts = []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed, options={"noise": "test" if seed % 2 else "train"})
+        assert np.all(env.task[:3] >= lo) and np.all(env.task[:3] <= hi)
+        np.testing.assert_allclose(obs[7:9], env.task[:2], atol=2e-3)  # the ring's centre lies at its start
+        starts.append(env.task[:2])
+    assert np.ptp(np.array(starts), axis=0).min() > 0.01  # the start varies in x and y
+    demos = collect(env, make_expert(env, np.random.default_rng(0)), 5, np.random.default_rng(1))
+    assert demos.success.all()
+    env.reset(seed=0, options={"noise": "none"})
+    np.testing.assert_array_equal(env.task, NOMINAL_TASK)  # the nominal task is metaworld's default
+    for bad in ("uniform", ((0.0, 0.6), (0.1, 0.7)), ((0.1, 0.6, 0.02), (0.0, 0.7, 0.02)),
+                ((0.0, 0.6, 0.02), (0.0, 5.0, 0.02))):
+        with pytest.raises(ValueError, match="ring_range|object_range"):
+            MetaworldAssemblyEnv(ring_range=bad)
