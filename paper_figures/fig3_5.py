@@ -1,7 +1,8 @@
-"""Figure 3.5: (a) box plot of on-policy demonstration success and robot-autonomous success vs number of
-expert actions (Welch t-test markers against DP-OnIL_UCB); (b) for a χ sweep, both performances vs χ with
-the squared correlation r² between log10 χ and each performance, and (``quantile_table``) the share of
-training states above each χ for each method: the quantile of that method's own risk the value means.
+"""Figure 3.5 (and 3.7, which has the same two panels): (a) box plot of on-policy demonstration success and
+robot-autonomous success vs number of expert actions (Welch t-test markers against DP-OnIL_UCB); (b) for a χ sweep,
+both performances vs χ with the squared correlation r² between log10 χ and each performance, and
+(``quantile_table``) the share of training states above each χ for each method: the quantile of that method's own
+risk the value means.
 
 >>> # python -m paper_figures.fig3_5 runs/ch3_aperture --out fig3_5.png
 """
@@ -106,7 +107,7 @@ def main(args) -> dict:
     b.set_xlabel("number of expert actions")
     b.set_ylabel("robot-autonomous success [%]")
     b.legend(fontsize=7)
-    fig.suptitle(f"Figure 3.5 (a) — {run.cfg['name']}")
+    fig.suptitle(f"Figure 3.5 (a) / 3.7 (the same two panels) — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig3_5", args.out)
     return data
 
