@@ -42,6 +42,7 @@ def training_data(folder: Path, k: int, budget: int):
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
+    from bdi_ppl.config import parse_overrides
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import _nn, get_method
@@ -57,13 +58,16 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     help="override the registry's constant_actions (BatchedPolicy)")
     ap.add_argument("--binary-actions", choices=["threshold", "fit"], default=None,
                     help="override the registry's binary_actions (BatchedPolicy)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one of the method's hyperparameters (a TOML literal), e.g. lr=1e-2; repeatable")
     args = ap.parse_args(argv)
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
     method = args.pair.parent.name
     budget = int(cfg["loop_config"]["pairs_per_iteration"])
     data = training_data(args.pair, args.iter, budget)
-    params = get_method("onpolicy", method).resolve(cfg.get("hyperparameters", {}).get(method, {}))
+    overrides = {**cfg.get("hyperparameters", {}).get(method, {}), **parse_overrides(args.set)}
+    params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
     params["constant_actions"] = args.constant_actions or params["constant_actions"]
     params["binary_actions"] = args.binary_actions or params["binary_actions"]
     kw = {**_nn(params, np.random.default_rng(0)), "heads": params["num_heads"]}  # the method's ensemble; seed below
@@ -77,7 +81,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                      "fit_cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
     print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
-          f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}): success per fit seed "
+          f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}, lr={kw['lr']}"
+          f"{', ' + ', '.join(args.set) if args.set else ''}): success per fit seed "
           f"{[r['success'] for r in rows]}")
     return rows
 
