@@ -81,8 +81,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                      "fit_cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
     print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
-          f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}, lr={kw['lr']}"
-          f"{', ' + ', '.join(args.set) if args.set else ''}): success per fit seed "
+          f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}, lr={kw['lr']}, "
+          f"weight_decay={kw['weight_decay']}): success per fit seed "
           f"{[r['success'] for r in rows]}")
     return rows
 
