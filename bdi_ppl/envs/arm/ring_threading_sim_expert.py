@@ -110,8 +110,8 @@ class RingThreadingSimExpert(RingThreadingExpert):
         self.rng = rng
         self._start = SIM_START_TCP.copy()  # until reset: the nominal start and ring
         self._path = self._grasp_path(SIM_RING_START)
-        self._last_query, self._intervening = None, False
-        self._recent: deque[np.ndarray] = deque(maxlen=self.config.stall_steps + 1)
+        self._intervening = False
+        self._recent: deque[np.ndarray] = deque(maxlen=self.config.stall_steps + 1)  # the oracle's last tcps
 
     def _decode(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         from bdi_ppl.envs.arm.ring_threading import sim_is_held, sim_ring_from_state
@@ -131,7 +131,7 @@ class RingThreadingSimExpert(RingThreadingExpert):
         tcp, ring, _ = self._decode(state)
         self._start = tcp.copy()
         self._path = self._grasp_path(ring)
-        self._last_query, self._intervening = None, False
+        self._intervening = False
         self._recent.clear()
 
     def speed(self, state: np.ndarray) -> float:
@@ -208,7 +208,6 @@ class RingThreadingSimExpert(RingThreadingExpert):
     def would_intervene(self, state: np.ndarray) -> bool:
         """HG-DAgger's oracle (class docstring)."""
         tcp, ring, held = self._decode(state)
-        self._last_query = tcp.copy()
         self._recent.append(tcp.copy())
         self._intervening = self._risky(tcp, ring, held, float(state[9]), self._intervening)
         return self._intervening
@@ -229,9 +228,10 @@ class RingThreadingSimExpert(RingThreadingExpert):
         if in_control and to_g < 0.02:
             return True  # it completes the grasp it stepped in for
         dev = min(segment_distance(tcp, a, b) for a, b in zip(path[:-1], path[1:], strict=True))
-        closing = opening < FINGER_STROKE - 0.001 and to_g > c.closing_tol
+        fingers_open = opening >= FINGER_STROKE - 0.001
+        closing = not fingers_open and to_g > c.closing_tol
         off_column = to_g < 0.02 and float(np.linalg.norm(tcp[:2] - g[:2])) > 4 * c.grasp_tol
-        stalled = (len(self._recent) == self._recent.maxlen and opening >= FINGER_STROKE - 0.001
+        stalled = (fingers_open and len(self._recent) == self._recent.maxlen
                    and float(np.linalg.norm(self._recent[-1] - self._recent[0])) < c.stall_distance)
         return dev > (0.5 if in_control else 1.0) * c.max_deviation or closing or off_column or stalled
 
