@@ -66,10 +66,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     method = args.pair.parent.name
     budget = int(cfg["loop_config"]["pairs_per_iteration"])
     data = training_data(args.pair, args.iter, budget)
-    overrides = {**cfg.get("hyperparameters", {}).get(method, {}), **parse_overrides(args.set)}
+    flags = {k: v for k, v in (("constant_actions", args.constant_actions), ("binary_actions", args.binary_actions))
+             if v is not None}
+    overrides = {**cfg.get("hyperparameters", {}).get(method, {}), **parse_overrides(args.set), **flags}
     params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
-    params["constant_actions"] = args.constant_actions or params["constant_actions"]
-    params["binary_actions"] = args.binary_actions or params["binary_actions"]
     kw = {**_nn(params, np.random.default_rng(0)), "heads": params["num_heads"]}  # the method's ensemble; seed below
     env = make_task(cfg["task"])
     rows = []
