@@ -60,7 +60,7 @@ class MethodSpec:
 def _nn(p: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
     return dict(hidden=tuple(p["hidden"]), activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], constant_actions=p["constant_actions"],
-                binary_actions=p["binary_actions"], seed=_seed_of(rng))
+                binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"], seed=_seed_of(rng))
 
 
 def _mlp(p: dict[str, Any], rng: np.random.Generator) -> Policy:
@@ -177,9 +177,10 @@ class GPMethod:
 
 # constant_actions="fit", binary_actions="fit" (chapter 4): no chapter-4 task has an action dimension the
 # demonstrations hold constant, so "exact" would change nothing there; the metaworld insertion's gripper is two-valued,
-# and "fit" keeps the finished chapter-4 folders' behaviour (and their resumability)
+# and "fit" keeps the finished chapter-4 folders' behaviour (and their resumability); input_std_floor=0.0: plain
+# standardisation (the table sweep's gear-relative coordinates vary by ≈ 1 mm while a gear is pushed, and are meant)
 _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
-              dart_scale=1.0, constant_actions="fit", binary_actions="fit")
+              dart_scale=1.0, constant_actions="fit", binary_actions="fit", input_std_floor=0.0)
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
 # max_points=None: every demonstrated point enters the fit, as in the thesis; max_rank=256: a rank budget for each
 # factor of the low-rank path (a valid, looser bound), which keeps a fit on ≈ 10,000 wall_complex points at ≈ 3 min
@@ -218,7 +219,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
-               "constant_actions": "fit", "binary_actions": "fit"}
+               "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -249,7 +250,8 @@ class OnPolicyRecipe:
             dims = p["precision_dims"]
             self.precision = PrecisionEstimator(lr=p["precision_lr"], weight_decay=p["precision_weight_decay"],
                                                 max_epochs=p["precision_max_epochs"], seed=_seed_of(rng),
-                                                input_dims=None if dims is None else tuple(dims))
+                                                input_dims=None if dims is None else tuple(dims),
+                                                input_std_floor=p["input_std_floor"])
             self.precision.fit(demos.states, demos.speeds)
         if self.gate_kind == "thrifty":
             from bdi_ppl.models.qfunction import QFunction
@@ -259,7 +261,8 @@ class OnPolicyRecipe:
             if robot_rollouts is None:
                 self.offline = demos
             data = self.offline if robot_rollouts is None else self.offline.concat(robot_rollouts)
-            self.qfunction = QFunction(gamma=p["q_gamma"], batch_size=p["q_batch_size"], seed=_seed_of(rng))
+            self.qfunction = QFunction(gamma=p["q_gamma"], batch_size=p["q_batch_size"], seed=_seed_of(rng),
+                                       input_std_floor=p["input_std_floor"])
             self.qfunction.fit_demos(data, policy)
         return policy
 
@@ -298,9 +301,14 @@ class OnPolicyRecipe:
 # binary_actions="threshold": a two-valued action dimension (a gripper open or closed: the ring sim, metaworld
 # assembly) acts as the more probable of its two values; "fit" (before 2026-12-22) executed the regressed value,
 # which half-shut the ring sim's gripper short of the tab: DP-OnIL_UCB seed 1's iteration-5 refits succeeded
-# 17 / 97 / 100 / 100 % regressed, 100 % each thresholded (README, "Figure 3.7 ... two-valued gripper")
+# 17 / 97 / 100 / 100 % regressed, 100 % each thresholded (README, "Figure 3.7 ... two-valued gripper");
+# input_std_floor=0.01 (state units: 1 cm, 0.57°): every chapter-3 network (policy, precision, Thrifty's Q) standardises
+# a varying state column by at least this scale (BatchedPolicy docstring); 0.0 (before 2026-12-24) stretched the
+# UR5e's wrist joint, held at −π/2 with a 10⁻⁴ rad spread, to unit spread: on ur5e_ring_threading_v1 DP-OnIL_UCB's
+# robot-autonomous success was 45.0 ± 34.9 % over the four subjects, with the floor 85.0 ± 21.1 % (README,
+# "Chapter 3 ... an input-scale floor")
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
-              max_epochs=300, constant_actions="exact", binary_actions="threshold")
+              max_epochs=300, constant_actions="exact", binary_actions="threshold", input_std_floor=0.01)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

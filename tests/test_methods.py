@@ -54,6 +54,32 @@ def test_constant_and_two_valued_action_dimensions_in_chapter_3_reach_the_policy
     assert (built.constant_actions, built.binary_actions) == (value, binary)
 
 
+@pytest.mark.parametrize("loop, name", [("onpolicy", n) for n in list_methods("onpolicy")]
+                         + [("disturbance", "BC"), ("disturbance", "DART")])
+def test_input_std_floor_reaches_every_chapter_3_network(loop, name):
+    """Chapter 3 floors the state's standardisation scale at 0.01 in the policy, the precision net and Thrifty's
+    Q-function; chapter 4 keeps plain standardisation, the behaviour its finished folders ran with (``ADDED_LATER``)."""
+    from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
+
+    p = get_method(loop, name).defaults
+    value = 0.01 if loop == "onpolicy" else 0.0
+    assert p["input_std_floor"] == value and ADDED_LATER["input_std_floor"] == 0.0
+    rng = np.random.default_rng(0)
+    built = _ensemble(p, rng) if "num_heads" in p else _mlp(p, rng)
+    assert built.input_std_floor == value
+
+
+def test_precision_and_q_function_get_the_floor():
+    from bdi_ppl.models.precision import PrecisionEstimator
+    from bdi_ppl.models.qfunction import QFunction
+
+    assert PrecisionEstimator(input_std_floor=0.01).input_std_floor == 0.01
+    assert QFunction(input_std_floor=0.01).input_std_floor == 0.01
+    for cls in (PrecisionEstimator, QFunction):
+        with pytest.raises(ValueError, match="input_std_floor"):
+            cls(input_std_floor=float("nan"))
+
+
 def test_unknown_names_and_keys_are_named():
     with pytest.raises(ValueError, match="unknown onpolicy method 'DAGGER'"):
         get_method("onpolicy", "DAGGER")

@@ -35,6 +35,13 @@ more probable command, the Bayes action under 0–1 loss, where a regressed valu
 gripper"). The across-head variance (σ²_θ) and :meth:`~BatchedPolicy.heads_predict` keep the regressed values.
 ``"fit"`` executes the regressed value (before 2026-12-22).
 
+**An input-scale floor** (``input_std_floor``, state units; 0 by default, 0.01 in the chapter-3 registry): states are
+standardised with each varying column's scale floored, ``std ← max(std, input_std_floor)``
+(:class:`~bdi_ppl.models.nets.Scaler`). The UR5e's wrist joint (``state[4]``) is held at −π/2 by the orientation
+control, with a spread of ≈ 10⁻⁴ rad over the demonstrations; standardised plainly, the few mrad it drifts when the
+policy drives the arm are inputs 10–20 spreads out, where the heads extrapolate (README, "Chapter 3 ... an
+input-scale floor").
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -67,6 +74,7 @@ from bdi_ppl.models.nets import (
     numpy_mlp_single,
     single_input_weights,
     snapshot,
+    std_floor,
     train_elbo,
 )
 
@@ -114,6 +122,8 @@ class BatchedPolicy(NeuralModel):
         constant (module docstring); ``"fit"``: fitted like the others.
     :param binary_actions: ``"threshold"``: an action dimension with two training values acts as the nearer of them
         (module docstring); ``"fit"``: acts as its regressed value.
+    :param input_std_floor: a floor (state units) on the standardisation scale of each varying state column
+        (:class:`~bdi_ppl.models.nets.Scaler`; module docstring); 0: plain standardisation.
     """
 
     def __init__(
@@ -131,8 +141,10 @@ class BatchedPolicy(NeuralModel):
         seed: int = 0,
         constant_actions: str = "exact",
         binary_actions: str = "threshold",
+        input_std_floor: float = 0.0,
     ):
         super().__init__(seed)
+        self.input_std_floor = std_floor(input_std_floor)
         if constant_actions not in CONSTANT_ACTIONS:
             raise ValueError(f"constant_actions must be one of {CONSTANT_ACTIONS}; got {constant_actions!r}")
         if binary_actions not in BINARY_ACTIONS:
@@ -198,7 +210,7 @@ class BatchedPolicy(NeuralModel):
             g = self._generator(1)
             if not self.warm_start:
                 self._reinit(self.net, g)
-            self.x_scaler, self.y_scaler = Scaler.fit(s), Scaler.fit(a)
+            self.x_scaler, self.y_scaler = Scaler.fit(s, self.input_std_floor), Scaler.fit(a)
             x = torch.as_tensor(self.x_scaler.transform(s), dtype=torch.float32)
             y = torch.as_tensor(self.y_scaler.transform(a), dtype=torch.float32)
             n = x.shape[0]
@@ -304,6 +316,7 @@ class EnsemblePolicy(BatchedPolicy):
         seed: int = 0,
         constant_actions: str = "exact",
         binary_actions: str = "threshold",
+        input_std_floor: float = 0.0,
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap, warm_start, seed, constant_actions, binary_actions)
+                         bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor)

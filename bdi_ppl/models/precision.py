@@ -56,6 +56,7 @@ from bdi_ppl.models.nets import (
     numpy_mlp_single,
     single_input_weights,
     snapshot,
+    std_floor,
     train_elbo,
 )
 
@@ -87,6 +88,8 @@ class PrecisionEstimator(NeuralModel):
         target ``||Δs^pos||²`` is nearly a function of that velocity, and ``V_λ(v | s)`` on the full state
         reads the speed back from it instead of learning where the demonstrator slows down: pass the
         position dims (README, "Chapter 3 on aperture-v1").
+    :param input_std_floor: a floor (state units) on the standardisation scale of each varying input column
+        (:class:`~bdi_ppl.models.nets.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
     """
 
     def __init__(
@@ -103,8 +106,10 @@ class PrecisionEstimator(NeuralModel):
         warm_start: bool = False,
         seed: int = 0,
         input_dims: Sequence[int] | None = None,
+        input_std_floor: float = 0.0,
     ):
         super().__init__(seed)
+        self.input_std_floor = std_floor(input_std_floor)
         if input_dims is not None:
             input_dims = tuple(int(i) for i in input_dims)
             if not input_dims or min(input_dims) < 0 or len(set(input_dims)) != len(input_dims):
@@ -170,7 +175,7 @@ class PrecisionEstimator(NeuralModel):
                 self.state_dim = s.shape[1]
                 self.net = BatchedMLP(2, self.state_dim, 1, self.hidden, self.activation, self._generator())
             g = self._generator(1)
-            self.x_scaler = Scaler.fit(s)
+            self.x_scaler = Scaler.fit(s, self.input_std_floor)
             self.v_scale = float(v.max()) if v.max() > 0 else 1.0
             vs = v / self.v_scale
             if not self.warm_start:

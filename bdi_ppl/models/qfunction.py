@@ -43,6 +43,7 @@ from bdi_ppl.models.nets import (
     local_params,
     single_thread,
     snapshot,
+    std_floor,
 )
 from bdi_ppl.models.nets import numpy_mlp as _numpy_mlp
 
@@ -63,6 +64,8 @@ class QFunction(NeuralModel):
     :param pos_fraction: fraction of each minibatch drawn from success transitions (ThriftyDAgger: 0.1).
     :param target: ``"td"`` (ThriftyDAgger) or ``"mc"`` (Monte-Carlo returns).
     :param seed: seed of the model's ``torch.Generator``.
+    :param input_std_floor: a floor (state units) on the standardisation scale of each varying state column
+        (:class:`~bdi_ppl.models.nets.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
     """
 
     def __init__(
@@ -78,8 +81,10 @@ class QFunction(NeuralModel):
         pos_fraction: float = 0.1,
         target: str = "td",
         seed: int = 0,
+        input_std_floor: float = 0.0,
     ):
         super().__init__(seed)
+        self.input_std_floor = std_floor(input_std_floor)
         if target not in ("td", "mc"):
             raise ValueError(f"target must be 'td' or 'mc'; got {target!r}")
         if not 0 < gamma <= 1 or not 0 <= polyak < 1 or not 0 <= pos_fraction <= 1:
@@ -134,7 +139,9 @@ class QFunction(NeuralModel):
                                       self._generator())
             g = self._generator(1)
             self._reinit(self.net, g)
-            self.in_scaler = Scaler.fit(np.concatenate([s, a], axis=1))
+            # the floor on the state's columns only (the policy's and the precision net's inputs)
+            floor = np.r_[np.full(s.shape[1], self.input_std_floor), np.zeros(a.shape[1])]
+            self.in_scaler = Scaler.fit(np.concatenate([s, a], axis=1), floor)
             f32 = lambda z: torch.as_tensor(z, dtype=torch.float32)  # noqa: E731
             x = f32(self.in_scaler.transform(np.concatenate([s, a], axis=1)))
             rt, dt = f32(r), f32(d)

@@ -88,6 +88,24 @@ def test_constant_actions_fit_keeps_the_fitted_value_and_bad_values_are_rejected
         EnsemblePolicy(constant_actions="pin")
 
 
+def test_input_std_floor_keeps_a_near_constant_state_column_from_dominating():
+    """A state column that barely varies in training (the UR5e's wrist joint) drifts a little at test time: with the
+    floor the policy's output moves far less than with plain standardisation; the other columns are fitted alike."""
+    s, a = toy_data(120)
+    rng = np.random.default_rng(3)
+    s3 = np.column_stack([s, -1.5708 + 1e-4 * rng.standard_normal(len(s))])  # spread 1e-4, uninformative
+    plain = EnsemblePolicy(max_epochs=30, seed=0).fit(s3, a)
+    floored = EnsemblePolicy(max_epochs=30, seed=0, input_std_floor=0.01).fit(s3, a)
+    np.testing.assert_allclose(floored.x_scaler.std[:-1], plain.x_scaler.std[:-1])
+    assert plain.x_scaler.std[-1] < 2e-4 and floored.x_scaler.std[-1] == 0.01
+    drift = s3[:20].copy()
+    drift[:, -1] += 3e-3  # 3 mrad: 30 training spreads
+    moved = lambda pi: np.abs(pi.predict(drift)[0] - pi.predict(s3[:20])[0]).max()  # noqa: E731
+    assert moved(floored) < 0.2 * moved(plain)
+    with pytest.raises(ValueError, match="input_std_floor"):
+        EnsemblePolicy(input_std_floor=-0.01)
+
+
 def test_a_two_valued_action_dimension_acts_as_the_nearer_value():
     """A gripper commanded open (-1) or closed (+1): the regressed head mean is thresholded at 0 in act() and in
     predict()'s mean; the variance and heads_predict keep the regressed values."""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from bdi_ppl.models.nets import BatchedMLP, Scaler, local_params, numpy_mlp, snapshot, train_elbo
+from bdi_ppl.models.nets import BatchedMLP, Scaler, local_params, numpy_mlp, snapshot, std_floor, train_elbo
 
 
 @pytest.mark.parametrize("activation", ["hardswish", "tanh", "relu"])
@@ -57,6 +57,27 @@ def test_scaler_round_trip_and_constant_columns():
     sc = Scaler.fit(x)
     np.testing.assert_allclose(sc.transform(x), [[-1.0, 0.0], [1.0, 0.0]])
     np.testing.assert_allclose(sc.inverse(sc.transform(x)), x)
+
+
+def test_scaler_floor_bounds_the_scale_of_varying_columns_only():
+    x = np.array([[1.0, 5.0, 0.0], [3.0, 5.0, 1e-4]])  # spreads 1, 0 (constant), 5e-5
+    sc = Scaler.fit(x, min_std=0.01)
+    np.testing.assert_allclose(sc.std, [1.0, 1.0, 0.01])  # the constant column keeps scale 1, the tiny one 0.01
+    np.testing.assert_allclose(Scaler.fit(x).std, [1.0, 1.0, 5e-5])  # no floor: plain standardisation
+    np.testing.assert_allclose(Scaler.fit(x, min_std=[0.0, 0.0, 2.0]).std, [1.0, 1.0, 2.0])  # one per column
+    # a drift of 2e-3 in the tiny column: 40 spreads out plainly, 0.2 with the floor
+    assert abs(Scaler.fit(x).transform(x[:1] + [0, 0, 2e-3])[0, 2]) > 30
+    assert abs(sc.transform(x[:1] + [0, 0, 2e-3])[0, 2]) < 0.3
+    for bad in (-1.0, float("nan"), [0.1, 0.1]):
+        with pytest.raises(ValueError, match="min_std"):
+            Scaler.fit(x, min_std=bad)
+
+
+def test_std_floor_names_the_argument():
+    assert std_floor(0.01) == 0.01 and std_floor(0) == 0.0
+    for bad in (-0.1, float("inf"), True, "0.01", None):
+        with pytest.raises(ValueError, match="input_std_floor"):
+            std_floor(bad)
 
 
 def test_train_elbo_early_stopping_respects_patience():
