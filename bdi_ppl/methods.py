@@ -305,8 +305,8 @@ class OnPolicyRecipe:
 # input_std_floor=0.01 (state units: 1 cm, 0.57°): every chapter-3 network (policy, precision, Thrifty's Q) standardises
 # a varying state column by at least this scale (BatchedPolicy docstring); 0.0 (before 2026-12-24) stretched the
 # UR5e's wrist joint, held at −π/2 with a 10⁻⁴ rad spread, to unit spread: on ur5e_ring_threading_v1 DP-OnIL_UCB's
-# robot-autonomous success was 45.0 ± 34.9 % over the four subjects, with the floor 85.0 ± 21.1 % (README,
-# "Chapter 3 ... an input-scale floor")
+# robot-autonomous success was 51.2 ± 29.7 % over four subjects × three seeds, with the floor 81.2 ± 18.3 % (README,
+# "Chapter 3 on the simulated robot tasks", "With an input-scale floor")
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, constant_actions="exact", binary_actions="threshold", input_std_floor=0.01)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}

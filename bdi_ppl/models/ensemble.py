@@ -38,9 +38,9 @@ gripper"). The across-head variance (σ²_θ) and :meth:`~BatchedPolicy.heads_pr
 **An input-scale floor** (``input_std_floor``, state units; 0 by default, 0.01 in the chapter-3 registry): states are
 standardised with each varying column's scale floored, ``std ← max(std, input_std_floor)``
 (:class:`~bdi_ppl.models.nets.Scaler`). The UR5e's wrist joint (``state[4]``) is held at −π/2 by the orientation
-control, with a spread of ≈ 10⁻⁴ rad over the demonstrations; standardised plainly, the few mrad it drifts when the
-policy drives the arm are inputs 10–20 spreads out, where the heads extrapolate (README, "Chapter 3 ... an
-input-scale floor").
+control, with a spread of ≈ 10⁻⁴ rad over the demonstrations; standardised plainly, the 1.5–3.4 mrad it drifted when
+a learned policy drove the arm (shaft reach v1) were inputs 15–34 spreads out, where the heads extrapolate (README,
+"Chapter 3 on the simulated robot tasks", "With an input-scale floor").
 
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)

@@ -168,7 +168,7 @@ class Scaler:
     units: ``std ← max(std, min_std)``. A column that barely varies in the training data (the UR5e's wrist joint,
     held at −π/2 by the orientation control: a spread of 10⁻⁴ rad) is otherwise stretched to unit spread, and a
     drift of a few mrad at test time, which carries no information about the task, becomes an input many spreads out
-    (README, "Chapter 3 ... an input-scale floor").
+    (README, "Chapter 3 on the simulated robot tasks", "With an input-scale floor").
     """
 
     mean: np.ndarray
