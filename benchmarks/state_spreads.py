@@ -54,8 +54,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rows.append({"task": task, "below": below.tolist(), "spreads": sd[below].tolist(),
                      "next": float(above.min()) if above.size else None})
         cells = ", ".join(f"{i} ({sd[i]:.2g})" for i in below) or "none"
-        print(f"| {task} | {sd.size} | {cells} | {rows[-1]['next']:.3g} |" if above.size else
-              f"| {task} | {sd.size} | {cells} | — |", flush=True)
+        nxt = f"{rows[-1]['next']:.3g}" if above.size else "—"
+        print(f"| {task} | {sd.size} | {cells} | {nxt} |", flush=True)
     return rows
 
 

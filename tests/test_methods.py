@@ -57,8 +57,9 @@ def test_constant_and_two_valued_action_dimensions_in_chapter_3_reach_the_policy
 @pytest.mark.parametrize("loop, name", [("onpolicy", n) for n in list_methods("onpolicy")]
                          + [("disturbance", "BC"), ("disturbance", "DART")])
 def test_input_std_floor_reaches_every_chapter_3_network(loop, name):
-    """Chapter 3 floors the state's standardisation scale at 0.01 in the policy, the precision net and Thrifty's
-    Q-function; chapter 4 keeps plain standardisation, the behaviour its finished folders ran with (``ADDED_LATER``)."""
+    """Chapter 3 floors the policy's state standardisation scale at 0.01; chapter 4 keeps plain standardisation, the
+    behaviour its finished folders ran with (``ADDED_LATER``). That the recipe also hands the floor to the precision
+    net and Thrifty's Q-function is checked on the fitted method in ``test_every_chapter3_method_fits_and_gates``."""
     from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
 
     p = get_method(loop, name).defaults
@@ -187,6 +188,10 @@ def test_every_chapter3_method_fits_and_gates(name):
     policy = method.fit(demos, None, rng)
     if name == "ThriftyDAgger":  # the Q-function is refit on the robot's own episodes
         policy = method.fit(demos, demos, rng)
+    # the chapter-3 input-scale floor reaches every network the recipe builds
+    nets = [policy] + [m for m in (method.precision, method.qfunction) if m is not None]
+    assert len(nets) == 1 + ("DP-OnIL" in name) + (name == "ThriftyDAgger")
+    assert all(m.input_std_floor == 0.01 for m in nets)
     gate = method.gate(1, policy, demos, expert, rng)
     gate.reset()
     decisions = [bool(gate(s)) for s in demos.states[:20]]

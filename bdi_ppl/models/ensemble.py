@@ -37,7 +37,7 @@ gripper"). The across-head variance (σ²_θ) and :meth:`~BatchedPolicy.heads_pr
 
 **An input-scale floor** (``input_std_floor``, state units; 0 by default, 0.01 in the chapter-3 registry): states are
 standardised with each varying column's scale floored, ``std ← max(std, input_std_floor)``
-(:class:`~bdi_ppl.models.nets.Scaler`). The UR5e's wrist joint (``state[4]``) is held at −π/2 by the orientation
+(:class:`~bdi_ppl.models.scaling.Scaler`). The UR5e's wrist joint (``state[4]``) is held at −π/2 by the orientation
 control, with a spread of ≈ 10⁻⁴ rad over the demonstrations; standardised plainly, the 1.5–3.4 mrad it drifted when
 a learned policy drove the arm (shaft reach v1) were inputs 15–34 spreads out, where the heads extrapolate (README,
 "Chapter 3 on the simulated robot tasks", "With an input-scale floor").
@@ -81,7 +81,7 @@ from bdi_ppl.models.nets import (
 __all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
 
 #: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
-#: :data:`~bdi_ppl.models.nets.CONSTANT_STD` (below which :class:`~bdi_ppl.models.nets.Scaler` does not scale) is
+#: :data:`~bdi_ppl.models.scaling.CONSTANT_STD` (below which :class:`~bdi_ppl.models.scaling.Scaler` does not scale) is
 #: constant.
 CONSTANT_ACTIONS = ("exact", "fit")
 #: ``binary_actions`` values (:class:`BatchedPolicy`)
@@ -123,7 +123,7 @@ class BatchedPolicy(NeuralModel):
     :param binary_actions: ``"threshold"``: an action dimension with two training values acts as the nearer of them
         (module docstring); ``"fit"``: acts as its regressed value.
     :param input_std_floor: a floor (state units) on the standardisation scale of each varying state column
-        (:class:`~bdi_ppl.models.nets.Scaler`; module docstring); 0: plain standardisation.
+        (:class:`~bdi_ppl.models.scaling.Scaler`; module docstring); 0: plain standardisation.
     """
 
     def __init__(

@@ -89,7 +89,7 @@ class PrecisionEstimator(NeuralModel):
         reads the speed back from it instead of learning where the demonstrator slows down: pass the
         position dims (README, "Chapter 3 on aperture-v1").
     :param input_std_floor: a floor (state units) on the standardisation scale of each varying input column
-        (:class:`~bdi_ppl.models.nets.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
+        (:class:`~bdi_ppl.models.scaling.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
     """
 
     def __init__(

@@ -65,7 +65,7 @@ class QFunction(NeuralModel):
     :param target: ``"td"`` (ThriftyDAgger) or ``"mc"`` (Monte-Carlo returns).
     :param seed: seed of the model's ``torch.Generator``.
     :param input_std_floor: a floor (state units) on the standardisation scale of each varying state column
-        (:class:`~bdi_ppl.models.nets.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
+        (:class:`~bdi_ppl.models.scaling.Scaler`; the policy's ``input_std_floor``); 0: plain standardisation.
     """
 
     def __init__(
@@ -141,9 +141,10 @@ class QFunction(NeuralModel):
             self._reinit(self.net, g)
             # the floor on the state's columns only (the policy's and the precision net's inputs)
             floor = np.r_[np.full(s.shape[1], self.input_std_floor), np.zeros(a.shape[1])]
-            self.in_scaler = Scaler.fit(np.concatenate([s, a], axis=1), floor)
+            sa = np.concatenate([s, a], axis=1)
+            self.in_scaler = Scaler.fit(sa, floor)
             f32 = lambda z: torch.as_tensor(z, dtype=torch.float32)  # noqa: E731
-            x = f32(self.in_scaler.transform(np.concatenate([s, a], axis=1)))
+            x = f32(self.in_scaler.transform(sa))
             rt, dt = f32(r), f32(d)
             if self.target == "td":
                 a2 = np.asarray(policy.predict(s2)[0], dtype=np.float64)
