@@ -82,7 +82,9 @@ def _register() -> None:
     for variant, name, pos, what in (("ch4", "ur5e_shaft_reach", (0, 1, 2), "chapter 4 (4.5.2): Q = 6, 400 steps"),
                                      ("ch3", "ur5e_shaft_reach_ch3", (6, 7, 8), "chapter 3 (3.6): Q = 12, 150 steps"),
                                      ("ch3_post", "ur5e_shaft_reach_ch3_v1", (6, 7, 8),
-                                      "chapter 3 (3.6): Q = 12, 150 steps, free shafts behind a post")):
+                                      "chapter 3 (3.6): Q = 12, 150 steps, free shafts behind a post"),
+                                     ("ch3_gap", "ur5e_shaft_reach_ch3_v2", (6, 7, 8),
+                                      "chapter 3 (3.6): Q = 12, 150 steps, the target behind a gap between two posts")):
         register_task(TaskSpec(name=name, env="bdi_ppl.envs.arm.shaft_reach:ShaftReachEnv",
                                expert="bdi_ppl.envs.arm.shaft_reach_expert:make_shaft_reach_expert", pos_dims=pos,
                                env_kwargs={"variant": variant}, near="bdi_ppl.envs.arm.shaft_reach:near_clearance",

@@ -10,8 +10,9 @@ from bdi_ppl.envs import make_task
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.subjects import SUBJECTS, Subject, get_subject, subject_overrides
 
-ARM = ["ur5e_shaft_reach", "ur5e_shaft_reach_ch3", "ur5e_shaft_reach_ch3_v1", "ur5e_table_sweep",
-       "ur5e_ring_threading", "ur5e_ring_threading_v1", "ur5e_ring_threading_sim", "ur5e_shaft_insertion"]
+ARM = ["ur5e_shaft_reach", "ur5e_shaft_reach_ch3", "ur5e_shaft_reach_ch3_v1", "ur5e_shaft_reach_ch3_v2",
+       "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_v1", "ur5e_ring_threading_sim",
+       "ur5e_shaft_insertion"]
 
 
 def test_four_named_profiles_that_differ_in_both_numbers():

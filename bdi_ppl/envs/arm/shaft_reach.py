@@ -1,11 +1,11 @@
 """``ur5e_shaft_reach``: reach one of two shafts between fixed obstacles with the UR5e (thesis 3.6, 4.5.2).
 
 The scene (:mod:`~bdi_ppl.envs.arm.shaft_scene`): two shafts in pockets of black blocks (or, on the post
-scene, free-standing behind a post); the tcp starts above and in front of them and must descend (into a
-pocket) onto a shaft's grasp point. Units: **metres**,
+scene, free-standing behind a post; on the gap scene, behind a gap between two posts); the tcp starts above and
+in front of them and must descend (into a pocket) onto a shaft's grasp point. Units: **metres**,
 **seconds** (one step = one 20 Hz control period of :class:`~bdi_ppl.envs.arm.env.ArmEnv`).
 
-Three variants, one env class (``variant``), each a registered task (:data:`SHAFT_REACH_VARIANTS`):
+Four variants, one env class (``variant``), each a registered task (:data:`SHAFT_REACH_VARIANTS`):
 
 ===========================  ===============================================  ==========  ===========
 task / Gymnasium id           state (float64)                                  time limit  start noise
@@ -20,18 +20,24 @@ reach_ch3-v0``, chapter 3)    (3.6: "the robot's joint angles and the 3D
 ``ur5e_shaft_reach_ch3_v1``   as ``ur5e_shaft_reach_ch3``                      150 steps   U(±5 cm)³
 (``bdi_ppl/ur5e_shaft_
 reach_ch3-v1``, chapter 3)
+``ur5e_shaft_reach_ch3_v2``   as ``ur5e_shaft_reach_ch3``                      150 steps   U(±5 cm)³
+(``bdi_ppl/ur5e_shaft_
+reach_ch3-v2``, chapter 3)
 ===========================  ===============================================  ==========  ===========
 
 The first two stand on the ``"pockets"`` scene. ``"ch3_post"`` (the calibrated chapter-3 task) stands on the
 ``"post"`` scene: the shafts stand free, one post (2.4 cm square, 22.5 cm tall) stands on the target shaft's
 row between the start and the shaft, and the nominal start (:func:`~bdi_ppl.envs.arm.shaft_scene.post_start`)
 is 12 cm in front of the post, in line with it; touching the post is a collision like touching a block. Its
-expert is :class:`~bdi_ppl.envs.arm.shaft_reach_expert.PostShaftReachExpert`.
+expert is :class:`~bdi_ppl.envs.arm.shaft_reach_expert.PostShaftReachExpert`. ``"ch3_gap"`` stands on the
+``"gap"`` scene: two such posts stand either side of the target's row, their faces 17.5 mm from the fingers' box of
+a tcp on the row (:func:`~bdi_ppl.envs.arm.shaft_scene.gap_posts`), the start as on the post scene; the target is
+reached *through* the gap. Its expert is :class:`~bdi_ppl.envs.arm.shaft_reach_expert.GapShaftReachExpert`.
 
 ``G_j`` is shaft ``j``'s grasp point (m). The chapter-3 state names one target shaft (``target``, default
 0; the thesis's ch. 3 robot reaches "a shaft"), the chapter-4 state both (its demonstrator reaches "each
-shaft alternatively"). The start noise is added to the nominal start tcp (``START_TCP``; on the post scene
-``post_start(target)``) in x, y and z, the same for ``"train"`` and ``"test"`` (the thesis states one noise
+shaft alternatively"). The start noise is added to the nominal start tcp (``START_TCP``; on the post and gap
+scenes ``post_start(target)``) in x, y and z, the same for ``"train"`` and ``"test"`` (the thesis states one noise
 per task).
 
 **Action** ``[3]``: the tool velocity (m/s, world frame), ``±max_speed`` = 0.2 m/s per axis (clipped to
@@ -40,7 +46,7 @@ the Box; wrong shape / NaN raises, as :class:`~bdi_ppl.envs.arm.env.ArmEnv`); th
 
 **Ends**: ``"success"`` — the tcp within ``success_tol`` (1 cm) of either shaft's grasp point (the
 thesis: "whether the robot arm grasped the shaft"; the gripper is not part of the action, so reaching the
-grasp pose counts); ``"collision"`` — any contact of the robot with a block (or the post) or the table
+grasp pose counts); ``"collision"`` — any contact of the robot with a block (or a post) or the table
 (the thesis: "when the robot arm collides with an obstacle, it is considered a failure"); ``"timeout"`` —
 ``max_steps``.
 Touching a shaft is not a collision (it is the part to grasp). Replay: ``get_state`` / ``reset_to`` as
@@ -84,6 +90,8 @@ SHAFT_REACH_VARIANTS: dict[str, dict[str, Any]] = {
             "scene": "pockets"},
     "ch3_post": {"task_name": "ur5e_shaft_reach_ch3_v1", "max_steps": 150, "start_noise": 0.05, "state_dim": 12,
                  "scene": "post"},
+    "ch3_gap": {"task_name": "ur5e_shaft_reach_ch3_v2", "max_steps": 150, "start_noise": 0.05, "state_dim": 12,
+                "scene": "gap"},
 }
 #: the registry's "near a clearance" margin (m): the gripper within 3 cm of an obstacle or the table
 NEAR_MARGIN = 0.03
@@ -118,21 +126,21 @@ def target_from_state(variant: str, states: np.ndarray) -> np.ndarray:
 
 def near_clearance(name: str, states: np.ndarray) -> np.ndarray:
     """The registry's ``near`` hook: the gripper within ``NEAR_MARGIN`` (3 cm) of an obstacle of the task's scene
-    (the blocks, or the state's target's post) or the table."""
+    (the blocks, or the state's target's post or posts) or the table."""
     variant = next((v for v, row in SHAFT_REACH_VARIANTS.items() if row["task_name"] == name), None)
     if variant is None:
         raise ValueError(f"name must be a shaft-reach task "
                          f"{[row['task_name'] for row in SHAFT_REACH_VARIANTS.values()]}; got {name!r}")
     scene = SHAFT_REACH_VARIANTS[variant]["scene"]
-    target = target_from_state(variant, states) if scene == "post" else 0
+    target = target_from_state(variant, states) if scene != "pockets" else 0
     return scene_clearance(scene, tcp_from_state(variant, states), target) < NEAR_MARGIN
 
 
 class ShaftReachEnv(ArmEnv):
     """The shaft-reach task (module docstring).
 
-    :param variant: ``"ch4"`` (default; Q = 6, 400 steps, ±5 mm), ``"ch3"`` (Q = 12, 150 steps, ±5 cm) or
-        ``"ch3_post"`` (as ``"ch3"``, on the post scene).
+    :param variant: ``"ch4"`` (default; Q = 6, 400 steps, ±5 mm), ``"ch3"`` (Q = 12, 150 steps, ±5 cm),
+        ``"ch3_post"`` (as ``"ch3"``, on the post scene) or ``"ch3_gap"`` (as ``"ch3"``, on the gap scene).
     :param target: the chapter-3 state's target shaft (0 or 1); ignored by ``"ch4"``.
     :param max_steps: time limit (default the variant's).
     :param start_noise: half-width (m) of the uniform start noise in train and test (default the variant's).

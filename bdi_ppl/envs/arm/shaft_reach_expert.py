@@ -33,7 +33,8 @@ clearance. Stateful like the 2-D expert's: query once per step, in order; ``rese
 :meth:`~ShaftReachExpert.clearance`, :meth:`~ShaftReachExpert.too_close`, :meth:`~ShaftReachExpert.tcp` (the
 steered point from a state), ``column_z`` and ``config_class``, so another task with the same reach-then-descend
 structure subclasses it (:class:`~bdi_ppl.envs.arm.shaft_insertion_expert.ShaftInsertionExpert`, and the post
-scene's :class:`PostShaftReachExpert`, which the registry's factory picks for ``ur5e_shaft_reach_ch3_v1``).
+scene's :class:`PostShaftReachExpert`, which the registry's factory picks for ``ur5e_shaft_reach_ch3_v1``, and the
+gap scene's :class:`GapShaftReachExpert`, for ``ur5e_shaft_reach_ch3_v2``).
 
 >>> import numpy as np
 >>> from bdi_ppl.envs.arm.shaft_reach import ShaftReachEnv
@@ -72,8 +73,8 @@ from bdi_ppl.envs.arm.shaft_scene import (
     scene_clearance,
 )
 
-__all__ = ["PostShaftReachExpert", "PostShaftReachExpertConfig", "ShaftReachExpert", "ShaftReachExpertConfig",
-           "make_shaft_reach_expert"]
+__all__ = ["GapShaftReachExpert", "PostShaftReachExpert", "PostShaftReachExpertConfig", "ShaftReachExpert",
+           "ShaftReachExpertConfig", "make_shaft_reach_expert"]
 
 ROUTE_CHOICES = ("alternate", "random")
 
@@ -350,9 +351,34 @@ class PostShaftReachExpert(ShaftReachExpert):
                             c.lane_gap, c.goal_gain)
 
 
+class GapShaftReachExpert(PostShaftReachExpert):
+    """The risk-sensitive expert of the gap scene (``ur5e_shaft_reach_ch3_v2``): as :class:`PostShaftReachExpert`
+    with one lane, the target's row (the gap's centre line, ``lane_offset`` = 0): sideways onto it first, forward
+    through the gap only as fast as it is on it (the forward speed falls to 0 at ``lane_gap`` = 2 cm off the row),
+    slow where the gripper is near a post (the speed's clearance is to both posts and the table). Its config is the
+    post scene's (:class:`PostShaftReachExpertConfig`), unchanged.
+
+    :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.shaft_reach.ShaftReachEnv` on the ``"gap"`` scene.
+    """
+
+    def _check_env(self, inner: Any) -> None:
+        ShaftReachExpert._check_env(self, inner)
+        if getattr(inner, "scene", None) != "gap":
+            raise TypeError(f"env must be a ShaftReachEnv on the 'gap' scene; got scene "
+                            f"{getattr(inner, 'scene', None)!r}")
+
+    @property
+    def lane_offset(self) -> float:
+        return 0.0
+
+    def clearance(self, x: np.ndarray) -> float:
+        return float(scene_clearance("gap", x, self.route))
+
+
 def make_shaft_reach_expert(env: Any, rng: np.random.Generator, **kw: Any) -> ShaftReachExpert:
     """The registry's expert factory for the shaft-reach variants: a :class:`PostShaftReachExpert` on the
-    ``"post"`` scene, else a :class:`ShaftReachExpert`."""
+    ``"post"`` scene, a :class:`GapShaftReachExpert` on the ``"gap"`` scene, else a :class:`ShaftReachExpert`."""
     inner = getattr(env, "unwrapped", env)
-    cls = PostShaftReachExpert if getattr(inner, "scene", None) == "post" else ShaftReachExpert
+    scene = getattr(inner, "scene", None)
+    cls = {"post": PostShaftReachExpert, "gap": GapShaftReachExpert}.get(scene, ShaftReachExpert)
     return cls(env, rng, **kw)

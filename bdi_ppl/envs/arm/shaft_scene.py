@@ -1,14 +1,18 @@
 """The shaft-reach scenes' geometry (thesis sections 3.6 and 4.5.2), shared by the env, its experts and
 the registry's ``near`` hook. All lengths in metres, in the robot base frame (z up, the table top z = 0).
 
-Two scenes (:data:`SCENES`), both with the same two shafts:
+Three scenes (:data:`SCENES`), all with the same two shafts:
 
 * ``"pockets"`` (the tasks ``ur5e_shaft_reach`` and ``ur5e_shaft_reach_ch3``): black blocks surround the
   shafts so that each sits in a pocket the gripper must descend into (the thesis: "two shafts and robot arm
   are placed at fixed positions between the obstacles (black blocks)");
 * ``"post"`` (``ur5e_shaft_reach_ch3_v1``): the shafts stand free; one post (:func:`post_box`) stands on the
   target shaft's row (its line along x, y = ``SHAFT_Y[target]``) between the start and the shaft, so the two
-  ways round it meet where the start is in line with it (a demonstration whose command jumps with the state).
+  ways round it meet where the start is in line with it (a demonstration whose command jumps with the state);
+* ``"gap"`` (``ur5e_shaft_reach_ch3_v2``): the shafts stand free; two posts (:func:`gap_posts`) stand where the
+  post scene has one, either side of the target's row, and leave a gap whose faces are ``GAP_CLEARANCE`` = 17.5 mm
+  from the fingers' box of a tcp on the row — the thesis's "a shaft between obstacles" (1.1), whose clearance
+  "narrows" (Figure 1.2). The clearance was set on the experts and the baselines only (README, "Shaft reach v2").
 
 The thesis gives no dimensions; ours (pockets):
 
@@ -34,13 +38,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["APPROACH_Z", "BLOCKS", "CENTRE_Y", "GRASP_POINTS", "GRIPPER_BOXES", "POST_HALF", "POST_HEIGHT",
-           "POST_SETBACK", "SCENES", "SHAFT_HEIGHT", "SHAFT_RADIUS", "SHAFT_X", "SHAFT_Y", "START_AHEAD", "START_TCP",
-           "WALL_TOP", "approach_point", "gripper_clearance", "post_box", "post_start", "scene_clearance",
-           "scene_obstacles"]
+__all__ = ["APPROACH_Z", "BLOCKS", "CENTRE_Y", "GAP_CLEARANCE", "GRASP_POINTS", "GRIPPER_BOXES", "POST_HALF",
+           "POST_HEIGHT", "POST_SETBACK", "SCENES", "SHAFT_HEIGHT", "SHAFT_RADIUS", "SHAFT_X", "SHAFT_Y", "START_AHEAD",
+           "START_TCP", "WALL_TOP", "approach_point", "gap_posts", "gripper_clearance", "post_box", "post_start",
+           "scene_clearance", "scene_obstacles"]
 
 #: the scenes of the shaft-reach variants
-SCENES = ("pockets", "post")
+SCENES = ("pockets", "post", "gap")
 
 SHAFT_X = -0.55
 CENTRE_Y = -0.13
@@ -74,6 +78,7 @@ POST_HALF = 0.012  # half the post's side (m): 2.4 cm square
 POST_HEIGHT = 0.225  # m
 POST_SETBACK = 0.10  # the post's axis in front of (+x) the target shaft's axis (m)
 START_AHEAD = 0.12  # the post scene's nominal start tcp in front of (+x) the post's axis (m)
+GAP_CLEARANCE = 0.0175  # the gap scene: the fingers' box to each post's face, centred in the gap (m)
 
 
 def approach_point(j: int) -> np.ndarray:
@@ -95,6 +100,19 @@ def post_box(target: int) -> tuple[np.ndarray, np.ndarray]:
     return np.r_[c - POST_HALF, 0.0], np.r_[c + POST_HALF, POST_HEIGHT]
 
 
+def gap_posts(target: int) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The two posts of the gap scene with target shaft ``target``: (lower, upper) corners (m) of the post at −y and
+    of the post at +y, ``POST_SETBACK`` in front of the shaft's axis, their inner faces ``GAP_CLEARANCE`` from the
+    fingers' box of a tcp on the target's row."""
+    t = _check_target(target)
+    off = float(GRIPPER_BOXES[0][1][1]) + GAP_CLEARANCE + POST_HALF
+    out = []
+    for sign in (-1.0, 1.0):
+        c = np.array([SHAFT_X + POST_SETBACK, SHAFT_Y[t] + sign * off])
+        out.append((np.r_[c - POST_HALF, 0.0], np.r_[c + POST_HALF, POST_HEIGHT]))
+    return out[0], out[1]
+
+
 def post_start(target: int) -> np.ndarray:
     """The post scene's nominal start tcp (m): ``START_AHEAD`` in front of the post's axis, in line with it, at
     the height of ``START_TCP`` (the gripper 8 cm above the post's top)."""
@@ -104,11 +122,15 @@ def post_start(target: int) -> np.ndarray:
 
 def scene_obstacles(scene: str, target: int = 0) -> tuple[tuple[str, np.ndarray, np.ndarray], ...]:
     """The obstacle boxes of ``scene`` as (name, lower corner, upper corner) (m): ``"pockets"``: :data:`BLOCKS`
-    (``target`` ignored); ``"post"``: the target's post (:func:`post_box`), named ``"post"``."""
+    (``target`` ignored); ``"post"``: the target's post (:func:`post_box`), named ``"post"``; ``"gap"``: the target's
+    two posts (:func:`gap_posts`), named ``"post_lo"`` (−y) and ``"post_hi"`` (+y)."""
     if scene not in SCENES:
         raise ValueError(f"scene must be one of {SCENES}; got {scene!r}")
     if scene == "pockets":
         return BLOCKS
+    if scene == "gap":
+        lo, hi = gap_posts(target)
+        return (("post_lo", *lo), ("post_hi", *hi))
     return (("post", *post_box(target)),)
 
 
@@ -143,10 +165,11 @@ def scene_clearance(scene: str, tcp: np.ndarray, target: int | np.ndarray = 0) -
     """The gripper's clearance (m) at ``tcp`` ``[..., 3]`` in ``scene`` (:data:`SCENES`): to the nearest
     obstacle of :func:`scene_obstacles` or the table top (0 where they overlap); shape ``tcp.shape[:-1]``.
 
-    :param scene: ``"pockets"`` (the blocks; ``target`` ignored) or ``"post"`` (the target's post).
+    :param scene: ``"pockets"`` (the blocks; ``target`` ignored), ``"post"`` (the target's post) or ``"gap"`` (the
+        target's two posts).
     :param tcp: tcp positions ``[..., 3]`` (m).
     :param target: the target shaft (0 or 1), or one per position (an int array broadcastable to
-        ``tcp.shape[:-1]``), for the post scene.
+        ``tcp.shape[:-1]``), for the post and gap scenes.
     """
     if scene not in SCENES:
         raise ValueError(f"scene must be one of {SCENES}; got {scene!r}")
