@@ -14,7 +14,8 @@ QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivi
          "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim",
          "ur5e_shaft_insertion", "metaworld_assembly", "tableC2_sensitivity", "ur5e_shaft_reach_ch3",
          "ur5e_shaft_insertion_subjects", "ch3_ring_threading_calibration", "metaworld_assembly_fig3_7",
-         "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2"]
+         "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2",
+         "metaworld_assembly_v2_fig3_7"]
 
 
 @pytest.mark.parametrize("name", QUICK)

@@ -77,6 +77,13 @@ def _register() -> None:
                            near="bdi_ppl.envs.metaworld_assembly:near_peg",
                            description="metaworld assembly-v3 with the ring's start drawn (±5 cm in x and y): a ring "
                                        "onto a peg, contact with the peg fails"))
+    # … and a wider peg, 4 mm of radial clearance in the ring's hole (metaworld's 9 mm; 3.6's ring threading 2 mm)
+    register_task(TaskSpec(name="assembly_v2", env="bdi_ppl.envs.metaworld_assembly:MetaworldAssemblyEnv",
+                           expert="bdi_ppl.envs.metaworld_assembly:make_assembly_expert", pos_dims=(0, 1, 2),
+                           env_kwargs={"ring_range": "random", "peg_radius": 0.025},  # NARROW_PEG_RADIUS
+                           near="bdi_ppl.envs.metaworld_assembly:near_peg",
+                           description="metaworld assembly-v3 with the ring's start drawn and a 2.5 cm peg (4 mm "
+                                       "radial clearance): a ring onto a peg, contact with the peg fails"))
     # the UR5e tasks (bdi_ppl.envs.arm): the tcp's xyz is the position; for the chapter-4 shaft reach the state's
     # first three coordinates (tcp − G_0) move exactly as the tcp (the shafts are fixed)
     for variant, name, pos, what in (("ch4", "ur5e_shaft_reach", (0, 1, 2), "chapter 4 (4.5.2): Q = 6, 400 steps"),

@@ -48,6 +48,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 from metaworld.envs import SawyerNutAssemblyEnvV3
 from metaworld.policies import SawyerAssemblyV3Policy
@@ -61,7 +62,8 @@ from bdi_ppl.envs.metaworld_insertion import (
     build_scripted_expert,
 )
 
-__all__ = ["AssemblyExpert", "AssemblyExpertConfig", "MetaworldAssemblyEnv", "NOMINAL_TASK", "PEG_RADIUS",
+__all__ = ["AssemblyExpert", "AssemblyExpertConfig", "DEFAULT_CLEARANCE", "MetaworldAssemblyEnv",
+           "NARROW_PEG_RADIUS", "NOMINAL_TASK", "PEG_RADIUS",
            "POS_DIMS", "RANDOM_RING_RANGE", "RING_INNER_RADIUS", "STATE_DIM", "STATE_LAYOUT", "TASK_NAME",
            "TERMINATIONS",
            "full_observation_from_state", "make_assembly_expert", "near_peg", "ring_offset"]
@@ -77,6 +79,11 @@ POS_DIMS = STATE_LAYOUT["hand"]
 NOMINAL_TASK = np.array([0.0, 0.6, 0.02, 0.1, 0.8, 0.1])
 PEG_RADIUS = 0.02
 RING_INNER_RADIUS = 0.048 - 0.019  # the on-axis capsules' distance minus their radius: 9 mm clearance to the peg
+#: metaworld's radial clearance between the ring's hole and its peg (m): 9 mm
+DEFAULT_CLEARANCE = RING_INNER_RADIUS - PEG_RADIUS
+#: ``assembly_v2``'s peg radius (m): 4 mm radial clearance, the narrowest at which the expert keeps a margin to the
+#: 300-step limit (docs/envs.md, "assembly_v2"; the thesis's ring threading has 2 mm, 3.6)
+NARROW_PEG_RADIUS = 0.025
 #: ``assembly_v1``'s ring start (m): metaworld's (0, 0.6, 0.02) ± 5 cm in x and y (module docstring)
 RANDOM_RING_RANGE = (np.array([-0.05, 0.55, 0.02]), np.array([0.05, 0.65, 0.02]))
 
@@ -116,6 +123,10 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
     :param ring_range: ``(low xyz, high xyz)`` (m) of the ring's start for the train and test tasks, or
         ``"random"`` for :data:`RANDOM_RING_RANGE` (the ``assembly_v1`` task's; module docstring); None:
         metaworld's fixed (0, 0.6, 0.02).
+    :param peg_radius: the peg's radius (m), ``0.01 ≤ r < RING_INNER_RADIUS`` (2.9 cm); None: metaworld's 2 cm (9 mm
+        radial clearance). The compiled model's cylinder is resized (its collision size and bounds, and so its
+        contacts and rendering); :attr:`clearance` is the radial clearance left. ``assembly_v2`` uses
+        :data:`NARROW_PEG_RADIUS` (4 mm).
     """
 
     task_name = TASK_NAME
@@ -127,7 +138,11 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
 
     def __init__(self, max_steps: int = 300, render_mode: str | None = None,
                  camera_name: str | None = None, render_width: int = 480, render_height: int = 480,
-                 ring_range: tuple[Any, Any] | str | None = None) -> None:
+                 ring_range: tuple[Any, Any] | str | None = None, peg_radius: float | None = None) -> None:
+        if peg_radius is not None and (isinstance(peg_radius, bool) or not isinstance(peg_radius, (int, float))
+                                       or not 0.01 <= peg_radius < RING_INNER_RADIUS):
+            raise ValueError(f"peg_radius must be a number in [0.01, {RING_INNER_RADIUS:.3f}) m (the ring's hole); "
+                             f"got {peg_radius!r}")
         if isinstance(ring_range, str):
             if ring_range != "random":
                 raise ValueError(f"ring_range must be None, 'random' or (low xyz, high xyz); got {ring_range!r}")
@@ -136,6 +151,20 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
                          render_width=render_width, render_height=render_height, object_range=ring_range)
         m = self._mw.model
         self._peg_geoms = np.flatnonzero(m.geom_bodyid == m.body("peg").id)
+        self.peg_radius = PEG_RADIUS if peg_radius is None else float(peg_radius)
+        if peg_radius is not None:
+            for g in self._peg_geoms:  # metaworld's peg: one cylinder (radius, half-height)
+                if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_CYLINDER:
+                    raise RuntimeError(f"metaworld's peg geom {g} is not a cylinder; cannot resize it")
+                m.geom_size[g, 0] = self.peg_radius
+                m.geom_rbound[g] = float(np.hypot(self.peg_radius, m.geom_size[g, 1]))
+                m.geom_aabb[g, 3:5] = self.peg_radius
+            mujoco.mj_forward(m, self._mw.data)
+
+    @property
+    def clearance(self) -> float:
+        """The radial clearance (m) between the ring's hole (:data:`RING_INNER_RADIUS`) and the peg."""
+        return RING_INNER_RADIUS - self.peg_radius
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         hand, goal = self._mw._HAND_SPACE, self._mw.goal_space
@@ -247,7 +276,16 @@ class AssemblyExpert(InsertionExpert):
 def make_assembly_expert(env: Any, rng: np.random.Generator, config: AssemblyExpertConfig | None = None,
                          **overrides: Any) -> AssemblyExpert:
     """The registry's expert factory: an :class:`AssemblyExpert` (reads the state alone); ``overrides`` are
-    :class:`AssemblyExpertConfig` fields."""
+    :class:`AssemblyExpertConfig` fields.
+
+    The two tolerances that are fractions of the clearance — ``descent_tol`` (4 of metaworld's 9 mm) and
+    ``align_tol`` (6 of 9) — scale with the env's :attr:`~MetaworldAssemblyEnv.clearance` (on a narrower peg the
+    expert lowers the ring only when it is closer to the axis), unless ``config`` or an override gives them; at
+    metaworld's peg they are the defaults exactly."""
+    scale = float(getattr(getattr(env, "unwrapped", env), "clearance", DEFAULT_CLEARANCE)) / DEFAULT_CLEARANCE
+    if config is None and scale != 1.0:
+        base = AssemblyExpertConfig()
+        overrides = {"descent_tol": base.descent_tol * scale, "align_tol": base.align_tol * scale, **overrides}
     return build_scripted_expert(AssemblyExpert, rng, config, overrides)
 
 

@@ -13,6 +13,8 @@ import pytest
 from bdi_ppl.envs import get_task, make_task
 from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.metaworld_assembly import (
+    DEFAULT_CLEARANCE,
+    NARROW_PEG_RADIUS,
     NOMINAL_TASK,
     PEG_RADIUS,
     RANDOM_RING_RANGE,
@@ -209,3 +211,55 @@ def test_assembly_v1_draws_the_ring_start_and_its_expert_succeeds() -> None:
                 ((0.0, 0.6, 0.02), (0.0, 5.0, 0.02))):
         with pytest.raises(ValueError, match="ring_range|object_range"):
             MetaworldAssemblyEnv(ring_range=bad)
+
+
+def _ring_around_the_peg_touches(env: MetaworldAssemblyEnv, off_x: float) -> bool:
+    """Whether the ring, placed (its free joint set, unrotated) around the peg at half its height with its centre
+    ``off_x`` (m) along +x from the axis, touches the peg; the state is restored after."""
+    import mujoco
+
+    m, d = env._mw.model, env._mw.data
+    qa = m.jnt_qposadr[m.body_jntadr[m.body("RoundNut").id]]
+    saved = d.qpos.copy()
+    d.qpos[qa:qa + 3] = d.xpos[m.body("peg").id] + np.array([off_x, 0.0, 0.0])
+    d.qpos[qa + 3:qa + 7] = (1.0, 0.0, 0.0, 0.0)
+    mujoco.mj_forward(m, d)
+    touching = env.peg_contact() is not None
+    d.qpos[:] = saved
+    mujoco.mj_forward(m, d)
+    return touching
+
+
+def test_assembly_v2_narrows_the_peg_and_its_expert_lowers_only_closer() -> None:
+    """``assembly_v2``: the peg's cylinder is resized in the compiled model (its contacts too: lowered further off the
+    axis than the narrow clearance but within metaworld's 9 mm, the ring lands on the narrow peg and passes the
+    default one), the expert's clearance-relative tolerances scale with it, and it succeeds from drawn starts."""
+    env = make_task("assembly_v2")
+    r = get_task("assembly_v2").env_kwargs["peg_radius"]
+    assert r == NARROW_PEG_RADIUS and env.clearance == pytest.approx(RING_INNER_RADIUS - r)
+    m = env._mw.model
+    peg = np.flatnonzero(m.geom_bodyid == m.body("peg").id)
+    assert m.geom_size[peg[0]][0] == pytest.approx(r) and m.geom_rbound[peg[0]] >= r
+    np.testing.assert_array_equal(env.task_space.low[:3], RANDOM_RING_RANGE[0])  # assembly_v1's ring starts
+    assert MetaworldAssemblyEnv().clearance == pytest.approx(DEFAULT_CLEARANCE)
+    ex = make_expert(env, np.random.default_rng(0))
+    base = AssemblyExpertConfig()
+    scale = env.clearance / DEFAULT_CLEARANCE
+    assert ex.config.descent_tol == pytest.approx(base.descent_tol * scale) and ex.config.descent_tol < env.clearance
+    assert ex.config.align_tol == pytest.approx(base.align_tol * scale) and ex.config.align_tol < env.clearance
+    assert make_expert(env, np.random.default_rng(0), descent_tol=0.001).config.descent_tol == 0.001
+    default_ex = make_expert(make_task("assembly_v1"), np.random.default_rng(0))
+    assert (default_ex.config.descent_tol, default_ex.config.align_tol) == (base.descent_tol, base.align_tol)
+    # the ring placed around the peg, its centre off the axis: 3 mm touches neither peg, 6 mm (within metaworld's
+    # 9 mm) touches only the narrow one, 12 mm both
+    wide = MetaworldAssemblyEnv(ring_range="random")
+    assert (env.clearance, wide.clearance) == (pytest.approx(0.004), pytest.approx(0.009))
+    for e, expected in ((env, [False, True, True]), (wide, [False, False, True])):
+        e.reset(seed=0)
+        assert [_ring_around_the_peg_touches(e, off) for off in (0.003, 0.006, 0.012)] == expected
+    demos = collect(env, ex, 3, np.random.default_rng(1))
+    assert demos.success.all()
+    with pytest.raises(ValueError, match="peg_radius"):
+        MetaworldAssemblyEnv(peg_radius=RING_INNER_RADIUS)
+    with pytest.raises(ValueError, match="peg_radius"):
+        MetaworldAssemblyEnv(peg_radius="wide")
