@@ -219,7 +219,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
-               "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0}
+               "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -268,6 +268,18 @@ class OnPolicyRecipe:
 
     def gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
              rng: np.random.Generator) -> Gate:
+        """The iteration's meta-policy gate; with ``gate_hold`` > 0 wrapped in a
+        :class:`~bdi_ppl.loops.gates.HoldGate` (a minimum expert stretch of that many steps)."""
+        from bdi_ppl.loops import gates
+
+        hold = self.params["gate_hold"]
+        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 0:
+            raise ValueError(f"gate_hold must be an int >= 0 (steps; 0: no hold); got {hold!r}")
+        gate = self._gate(iteration, policy, demos, expert, rng)
+        return gates.HoldGate(gate, int(hold)) if hold > 0 else gate
+
+    def _gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
+              rng: np.random.Generator) -> Gate:
         from bdi_ppl.loops import gates
         from bdi_ppl.models.risk import CollisionRisk, UncertaintyRisk
 
@@ -307,8 +319,11 @@ class OnPolicyRecipe:
 # UR5e's wrist joint, held at −π/2 with a 10⁻⁴ rad spread, to unit spread: on ur5e_ring_threading_v1 DP-OnIL_UCB's
 # robot-autonomous success was 51.2 ± 29.7 % over four subjects × three seeds, with the floor 81.2 ± 18.3 % (README,
 # "Chapter 3 on the simulated robot tasks", "With an input-scale floor")
+# gate_hold=0: the thesis's per-state gate (3.5); k > 0 keeps expert mode for at least k steps once the gate hands
+# over (loops.gates.HoldGate; an ablation of Table 3.2's intervention counts, README "A hold on the gate")
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
-              max_epochs=300, constant_actions="exact", binary_actions="threshold", input_std_floor=0.01)
+              max_epochs=300, constant_actions="exact", binary_actions="threshold", input_std_floor=0.01,
+              gate_hold=0)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bdi_ppl.loops.gates import HoldGate
 from bdi_ppl.methods import get_method, list_methods
 
 
@@ -79,6 +80,32 @@ def test_precision_and_q_function_get_the_floor():
     for cls in (PrecisionEstimator, QFunction):
         with pytest.raises(ValueError, match="input_std_floor"):
             cls(input_std_floor=float("nan"))
+
+
+@pytest.mark.parametrize("name", ["EnsembleDAgger", "DP-OnIL_UCB", "HG-DAgger"])
+def test_gate_hold_wraps_the_recipes_gate(name):
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.rollout import collect
+    from bdi_ppl.methods import ADDED_LATER, build_method
+
+    assert get_method("onpolicy", name).defaults["gate_hold"] == 0 and ADDED_LATER["gate_hold"] == 0
+    env = make_task("aperture")
+    expert = make_expert(env, np.random.default_rng(0))
+    demos = collect(env, expert, 2, np.random.default_rng(1))
+    method = build_method("onpolicy", name, {**FAST, "precision_max_epochs": 5, "gate_hold": 4}
+                          if "DP-OnIL" in name else {**FAST, "gate_hold": 4})
+    rng = np.random.default_rng(2)
+    policy = method.fit(demos, None, rng)
+    gate = method.gate(1, policy, demos, expert, rng)
+    assert isinstance(gate, HoldGate) and gate.hold == 4
+    gate.reset()
+    decisions = [gate(s) for s in demos.states[:60]]
+    starts = [t for t in range(len(decisions)) if decisions[t] and (t == 0 or not decisions[t - 1])]
+    assert all(all(decisions[t:t + 4]) for t in starts if t + 4 <= len(decisions))
+    for bad in (-1, 1.5):
+        with pytest.raises(ValueError, match="gate_hold"):
+            build_method("onpolicy", name, {**FAST, "gate_hold": bad}).gate(1, policy, demos, expert, rng)
 
 
 def test_unknown_names_and_keys_are_named():
@@ -192,6 +219,7 @@ def test_every_chapter3_method_fits_and_gates(name):
     nets = [policy] + [m for m in (method.precision, method.qfunction) if m is not None]
     assert len(nets) == 1 + ("DP-OnIL" in name) + (name == "ThriftyDAgger")
     assert all(m.input_std_floor == 0.01 for m in nets)
+    assert not isinstance(method.gate(1, policy, demos, expert, rng), HoldGate)  # the thesis's gate by default
     gate = method.gate(1, policy, demos, expert, rng)
     gate.reset()
     decisions = [bool(gate(s)) for s in demos.states[:20]]

@@ -9,6 +9,9 @@
 * :class:`ThriftyGate` — ThriftyDAgger (Hoque et al. 2021): novelty + Q-risk switching with a
   switch-back (hysteresis) rule.
 * :class:`AlwaysExpert` / :class:`NeverExpert` — BC data collection / pure robot roll-outs.
+* :class:`HoldGate` — any gate with a minimum expert stretch: once it hands control to the expert, the expert keeps
+  it for at least ``hold`` steps (not in the thesis, whose (3.5) decides per state; the registry's ``gate_hold``,
+  default 0 = off).
 
 All implement :class:`bdi_ppl.protocols.Gate` (``reset()``, ``__call__(state [Q]) -> bool``); gates
 that need randomness hold an explicit ``np.random.Generator``.
@@ -29,7 +32,7 @@ import numpy as np
 
 from bdi_ppl.seeding import SeedLike, as_generator
 
-__all__ = ["ThresholdGate", "RandomGate", "OracleGate", "ThriftyGate", "AlwaysExpert", "NeverExpert"]
+__all__ = ["ThresholdGate", "RandomGate", "OracleGate", "ThriftyGate", "AlwaysExpert", "NeverExpert", "HoldGate"]
 
 
 def _state(state: np.ndarray) -> np.ndarray:
@@ -263,3 +266,52 @@ class NeverExpert:
 
     def __call__(self, state: np.ndarray) -> bool:
         return False
+
+
+class HoldGate:
+    """A gate that, once it hands control to the expert, keeps it there for at least ``hold`` steps.
+
+    The thesis's gate (3.5) decides per state, so where ``Risk`` hovers about ``χ`` it hands over and back every
+    step or two; Table 3.2 counts each auto → expert switch as a burden on the person, who cannot take over for a
+    tenth of a second. With a hold, a switch to the expert at step ``t`` keeps expert mode through ``t + hold − 1``
+    whatever the wrapped gate says there; the wrapped gate is still asked at every step (its ``last_risk`` stays
+    current), and a new expert decision inside the stretch restarts it. ``hold = 1`` is the wrapped gate itself.
+    Any other attribute (``chi``, ``calibration``, ``risk_model``) is the wrapped gate's.
+
+    :param gate: a :class:`~bdi_ppl.protocols.Gate`.
+    :param hold: the minimum length (steps, an int ≥ 1) of an expert-mode stretch.
+
+    >>> class Flicker:
+    ...     def __init__(self): self.t = -1
+    ...     def reset(self): self.t = -1
+    ...     def __call__(self, s): self.t += 1; return self.t % 4 == 0
+    >>> g = HoldGate(Flicker(), hold=3)
+    >>> [g(np.zeros(1)) for _ in range(8)]
+    [True, True, True, False, True, True, True, False]
+    """
+
+    def __init__(self, gate: object, hold: int):
+        if not callable(gate):
+            raise TypeError(f"gate must be callable (state -> bool); got {type(gate).__name__}")
+        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 1:
+            raise ValueError(f"hold must be an int >= 1 (steps); got {hold!r}")
+        self.gate, self.hold = gate, int(hold)
+        self._left = 0
+
+    def __getattr__(self, name: str) -> object:
+        if name in ("gate", "hold", "_left"):
+            raise AttributeError(name)
+        return getattr(self.gate, name)
+
+    def reset(self) -> None:
+        """Resets the wrapped gate and ends any stretch in progress (call at each episode's start)."""
+        if callable(getattr(self.gate, "reset", None)):
+            self.gate.reset()
+        self._left = 0
+
+    def __call__(self, state: np.ndarray) -> bool:
+        if bool(self.gate(state)):
+            self._left = self.hold
+        expert = self._left > 0
+        self._left = max(self._left - 1, 0)
+        return expert

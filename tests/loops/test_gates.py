@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bdi_ppl.loops.gates import AlwaysExpert, NeverExpert, OracleGate, RandomGate, ThresholdGate, ThriftyGate
+from bdi_ppl.loops.gates import (
+    AlwaysExpert,
+    HoldGate,
+    NeverExpert,
+    OracleGate,
+    RandomGate,
+    ThresholdGate,
+    ThriftyGate,
+)
 from bdi_ppl.protocols import Gate
 
 STATES = np.linspace(0.0, 1.0, 11)[:, None]
@@ -202,3 +210,37 @@ class TestThriftyGate(GateContract):
             ThriftyGate(HandPolicy(), object())
         with pytest.raises(ValueError, match="novelty_quantile"):
             ThriftyGate(HandPolicy(), HandQ(), novelty_quantile=2)
+
+
+class TestHoldGate(GateContract):
+    """A minimum expert stretch over a threshold gate that flickers: risk above χ on every third state."""
+
+    def make(self):
+        return HoldGate(ThresholdGate(FirstCoordRisk(), chi=0.5), hold=3)
+
+    def states(self):
+        return np.array([[1.0] if t % 3 == 0 else [0.0] for t in range(10)])
+
+    def test_every_hand_over_lasts_at_least_hold_steps(self):
+        inner = ThresholdGate(FirstCoordRisk(), chi=0.5)
+        raw = [inner(s) for s in self.states()]
+        assert raw == [True, False, False] * 3 + [True]
+        assert self.decisions(HoldGate(inner, hold=2)) == [True, True, False] * 3 + [True]
+        assert self.decisions(self.make()) == [True] * 10  # a new hand-over inside the stretch restarts it
+        assert self.decisions(HoldGate(inner, hold=1)) == raw  # hold 1 is the wrapped gate
+
+    def test_reset_ends_a_stretch_and_attributes_are_the_wrapped_gates(self):
+        gate = HoldGate(ThresholdGate(FirstCoordRisk()).calibrate(STATES), hold=5)
+        gate.reset()
+        assert gate(np.array([1.0])) and gate(np.array([0.0]))
+        gate.reset()
+        assert not gate(np.array([0.0]))
+        assert gate.chi == pytest.approx(0.8) and gate.calibration["chi"] == pytest.approx(0.8)
+        assert gate.last_risk == 0.0
+
+    def test_bad_arguments(self):
+        for bad in (0, -1, 2.0, True):
+            with pytest.raises(ValueError, match="hold"):
+                HoldGate(AlwaysExpert(), bad)
+        with pytest.raises(TypeError, match="gate"):
+            HoldGate(object(), 2)
