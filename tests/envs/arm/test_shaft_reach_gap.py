@@ -33,15 +33,9 @@ from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.rollout import collect
 from bdi_ppl.envs.subjects import SUBJECTS
 from bdi_ppl.envs.testing import EnvContract
+from tests.envs.arm.shaft_helpers import FINGERS_HALF_Y, ch3_state
 
 NAME = "ur5e_shaft_reach_ch3_v2"
-FINGERS_HALF_Y = 0.055  # the fingers' box's half width along y (m), GRIPPER_BOXES[0]
-
-
-def _state(tcp: np.ndarray, target: int = 0) -> np.ndarray:
-    return np.r_[np.zeros(6), tcp, GRASP_POINTS[target]]
-
-
 class TestShaftReachGapContract(EnvContract):
     """The gap-scene variant passes the package's env contract."""
 
@@ -97,7 +91,7 @@ def test_gap_clearance_agrees_with_the_geometry_and_the_contacts() -> None:
     hit = env.current_collision()
     assert hit is not None and hit[1] == "obstacle_post_hi"
     # the near hook: in the gap (within 3 cm of a post) but not at the start
-    assert near_clearance(NAME, np.array([_state(on_row), _state(post_start(0))])).tolist() == [True, False]
+    assert near_clearance(NAME, np.array([ch3_state(on_row), ch3_state(post_start(0))])).tolist() == [True, False]
 
 
 @pytest.mark.parametrize("subject", list(SUBJECTS))

@@ -33,16 +33,9 @@ from bdi_ppl.envs.experts import make_expert
 from bdi_ppl.envs.rollout import collect
 from bdi_ppl.envs.subjects import SUBJECTS
 from bdi_ppl.envs.testing import EnvContract, mean_of_routes, oracle_along_demonstration, replay_actions
+from tests.envs.arm.shaft_helpers import FINGERS_HALF_Y, ch3_state
 
 NAME = "ur5e_shaft_reach_ch3_v1"
-FINGERS_HALF_Y = 0.055  # the fingers' box's half width along y (m), GRIPPER_BOXES[0]
-
-
-def _state(tcp: np.ndarray, target: int = 0) -> np.ndarray:
-    """A chapter-3 state with the tcp at ``tcp`` (the joint angles do not matter to the experts or the hook)."""
-    return np.r_[np.zeros(6), tcp, GRASP_POINTS[target]]
-
-
 def _post_centre(target: int = 0) -> np.ndarray:
     lo, hi = post_box(target)
     return (lo + hi) / 2
@@ -132,7 +125,7 @@ def test_scene_clearance_agrees_with_the_geometry() -> None:
 def test_near_hook_reads_the_target_from_the_state() -> None:
     c = _post_centre(1)
     by_post_1 = np.array([c[0], c[1] + POST_HALF + FINGERS_HALF_Y + 0.02, APPROACH_Z])
-    states = np.array([_state(by_post_1, 1), _state(by_post_1, 0), _state(post_start(1), 1)])
+    states = np.array([ch3_state(by_post_1, 1), ch3_state(by_post_1, 0), ch3_state(post_start(1), 1)])
     np.testing.assert_array_equal(target_from_state("ch3_post", states), [1, 0, 1])
     assert near_clearance(NAME, states).tolist() == [True, False, False]
 
@@ -154,7 +147,7 @@ def test_expert_passes_on_the_side_the_tcp_is_on() -> None:
     env = make_task(NAME)
     ex = PostShaftReachExpert(env, np.random.default_rng(0), noise_scale=0.0)
     start = post_start(0)
-    left, right = (_state(start + np.array([0.0, dy, 0.0])) for dy in (1e-4, -1e-4))
+    left, right = (ch3_state(start + np.array([0.0, dy, 0.0])) for dy in (1e-4, -1e-4))
     u_left, u_right = ex.nominal_action(left), ex.nominal_action(right)
     assert u_left[1] > 0.05 and u_right[1] < -0.05  # the command jumps where the two lanes meet (0.07 m/s each way)
     sides = []
@@ -179,10 +172,10 @@ def test_oracle_quiet_on_the_path_and_alarmed_near_the_post() -> None:
     flags, term, obs = oracle_along_demonstration(env, ex, seed=5)
     assert term and not any(flags)
     c = _post_centre(0)
-    ex.reset(_state(post_start(0)))
-    assert ex.would_intervene(_state(np.array([c[0] + 0.035, c[1], APPROACH_Z])))  # the fingers 3 mm from the post
-    ex.reset(_state(post_start(0)))
-    assert ex.would_intervene(_state(post_start(0) + np.array([-0.05, 0.0, -0.1])))  # 10 cm below its lane's start
+    ex.reset(ch3_state(post_start(0)))
+    assert ex.would_intervene(ch3_state(np.array([c[0] + 0.035, c[1], APPROACH_Z])))  # the fingers 3 mm from the post
+    ex.reset(ch3_state(post_start(0)))
+    assert ex.would_intervene(ch3_state(post_start(0) + np.array([-0.05, 0.0, -0.1])))  # 10 cm below its lane's start
 
 
 def test_registry_picks_the_expert_by_scene() -> None:
