@@ -9,6 +9,9 @@ them, so re-run the pair first, e.g. ``bdi-ppl run experiments/ur5e_ring_threadi
 
     .venv/bin/python benchmarks/onpolicy_refit_seeds.py /tmp/ucb_s1/results/DP-OnIL_UCB/seed1 --iter 3 \
         --fit-seeds 0 1 2 --test 30
+
+A swept run's pair (its folder is the run's label, e.g. ``results/BC_subject=subject_b/seed0``) is refit with that
+run's method and hyperparameters; a single-network method (BC, DAgger, HG-DAgger) is refit as one network.
 """
 
 from __future__ import annotations
@@ -63,15 +66,21 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = ap.parse_args(argv)
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
-    method = args.pair.parent.name
+    # the pair's own record names its method and label (a swept run's folder is its label, e.g. "BC_subject=...")
+    label = args.pair.parent.name
+    row = next((r for r in cfg["runs"] if r["label"].replace(" ", "_") == label), None)
+    if row is None:
+        raise SystemExit(f"{args.pair}: no run of {run / 'config.json'} is labelled {label!r}")
+    method = row["method"]
     budget = int(cfg["loop_config"]["pairs_per_iteration"])
     data = training_data(args.pair, args.iter, budget)
     flags = {k: v for k, v in (("constant_actions", args.constant_actions), ("binary_actions", args.binary_actions))
              if v is not None}
-    overrides = {**cfg.get("hyperparameters", {}).get(method, {}), **parse_overrides(args.set), **flags}
+    overrides = {**row.get("hyperparameters", {}), **parse_overrides(args.set), **flags}
     params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
-    kw = {**_nn(params, np.random.default_rng(0)), "heads": params["num_heads"]}  # the method's ensemble; seed below
-    env = make_task(cfg["task"])
+    # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger); seed below
+    kw = {**_nn(params, np.random.default_rng(0)), "heads": params.get("num_heads", 1)}
+    env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()
