@@ -298,19 +298,22 @@ class PostShaftReachExpert(ShaftReachExpert):
 
     config_class = PostShaftReachExpertConfig
     column_z = SHAFT_HEIGHT + 0.025 + 0.035  # the tcp here: the finger tips 3.5 cm above the shaft's top (m)
+    #: the env's scene this expert is for (:data:`~bdi_ppl.envs.arm.shaft_scene.SCENES`); its clearance is that scene's
+    scene = "post"
 
     def __init__(self, env: Any, rng: np.random.Generator, *, route_choice: str = "alternate",
                  route: int | None = None, config: ShaftReachExpertConfig | None = None, **overrides: Any) -> None:
         inner = getattr(env, "unwrapped", env)
         target = getattr(inner, "target", None)
         if route is not None and route != target:
-            raise ValueError(f"route must be None or the env's target ({target}) on the post scene; got {route!r}")
+            raise ValueError(f"route must be None or the env's target ({target}) on the {self.scene} scene; "
+                             f"got {route!r}")
         super().__init__(env, rng, route_choice=route_choice, route=route, config=config, **overrides)
 
     def _check_env(self, inner: Any) -> None:
         super()._check_env(inner)
-        if getattr(inner, "scene", None) != "post":
-            raise TypeError(f"env must be a ShaftReachEnv on the 'post' scene; got scene "
+        if getattr(inner, "scene", None) != self.scene:
+            raise TypeError(f"env must be a ShaftReachEnv on the '{self.scene}' scene; got scene "
                             f"{getattr(inner, 'scene', None)!r}")
 
     @property
@@ -329,8 +332,8 @@ class PostShaftReachExpert(ShaftReachExpert):
         return 1.0 if x[1] >= SHAFT_Y[self.route] else -1.0
 
     def clearance(self, x: np.ndarray) -> float:
-        """What the speed depends on (m): the gripper's clearance to the post and the table."""
-        return float(scene_clearance("post", x, self.route))
+        """What the speed depends on (m): the gripper's clearance to the scene's post(s) and the table."""
+        return float(scene_clearance(self.scene, x, self.route))
 
     def reset(self, state: np.ndarray) -> None:
         """Start an episode at ``state``: the nominal path along the lane on the tcp's side."""
@@ -361,24 +364,18 @@ class GapShaftReachExpert(PostShaftReachExpert):
     :param env: a (wrapped) :class:`~bdi_ppl.envs.arm.shaft_reach.ShaftReachEnv` on the ``"gap"`` scene.
     """
 
-    def _check_env(self, inner: Any) -> None:
-        ShaftReachExpert._check_env(self, inner)
-        if getattr(inner, "scene", None) != "gap":
-            raise TypeError(f"env must be a ShaftReachEnv on the 'gap' scene; got scene "
-                            f"{getattr(inner, 'scene', None)!r}")
+    scene = "gap"
 
     @property
     def lane_offset(self) -> float:
+        """The lane is the target's row itself."""
         return 0.0
-
-    def clearance(self, x: np.ndarray) -> float:
-        return float(scene_clearance("gap", x, self.route))
 
 
 def make_shaft_reach_expert(env: Any, rng: np.random.Generator, **kw: Any) -> ShaftReachExpert:
     """The registry's expert factory for the shaft-reach variants: a :class:`PostShaftReachExpert` on the
     ``"post"`` scene, a :class:`GapShaftReachExpert` on the ``"gap"`` scene, else a :class:`ShaftReachExpert`."""
     inner = getattr(env, "unwrapped", env)
-    scene = getattr(inner, "scene", None)
-    cls = {"post": PostShaftReachExpert, "gap": GapShaftReachExpert}.get(scene, ShaftReachExpert)
+    by_scene = {c.scene: c for c in (PostShaftReachExpert, GapShaftReachExpert)}
+    cls = by_scene.get(getattr(inner, "scene", None), ShaftReachExpert)
     return cls(env, rng, **kw)
