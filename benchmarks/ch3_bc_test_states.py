@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bdi_ppl.data import Demonstrations
+from bdi_ppl.run_folder import result_path
 from paper_figures._common import npz_list
 
 
@@ -45,7 +46,7 @@ def run_rows(folder: Path) -> list[str]:
             "tests (median / min) | test length (mean / max) | final BC success |", "|---|---|---|---|---|---|"]
     for spec in cfg["runs"]:
         over = spec.get("overrides", {})
-        res = folder / "results" / spec["label"].replace(" ", "_")
+        res = result_path(folder, spec["label"], 0).parent
         for sub in sorted(res.glob("seed*")):
             if not sub.is_dir() or not (sub / "test_trajectories.npz").exists():
                 continue

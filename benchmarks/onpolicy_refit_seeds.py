@@ -50,6 +50,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import _nn, get_method
     from bdi_ppl.models.ensemble import EnsemblePolicy
+    from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
@@ -67,10 +68,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
     # the pair's own record names its method and label (a swept run's folder is its label, e.g. "BC_subject=...")
-    label = args.pair.parent.name
-    row = next((r for r in cfg["runs"] if r["label"].replace(" ", "_") == label), None)
+    row = next((r for r in cfg["runs"] if result_path(run, r["label"], 0).parent == args.pair.parent), None)
     if row is None:
-        raise SystemExit(f"{args.pair}: no run of {run / 'config.json'} is labelled {label!r}")
+        raise SystemExit(f"{args.pair}: no run of {run / 'config.json'} has its results in {args.pair.parent}")
     method = row["method"]
     budget = int(cfg["loop_config"]["pairs_per_iteration"])
     data = training_data(args.pair, args.iter, budget)
