@@ -71,6 +71,18 @@ def test_resume_skips_finished_pairs_and_reproduces_lost_ones(config, tmp_path, 
     assert calls == []
 
 
+def test_resume_clears_the_marker_of_a_pair_whose_result_was_written_before_a_kill(config, tmp_path):
+    """SIGKILL can land between a pair's result and the removal of its running marker; the next run clears it."""
+    from bdi_ppl.run_folder import mark_running, marker_path, study_status
+
+    out = run_study(config, out=tmp_path / "run", methods=["DAgger"], seeds=[0], progress=False)
+    mark_running(out, "DAgger", 0, driver_pid=2**22 + 1)  # as the killed driver left it: result and marker
+    assert marker_path(out, "DAgger", 0).exists()
+    plan = study.plan_study(config, out=out)
+    assert not marker_path(out, "DAgger", 0).exists()
+    assert ("DAgger", 0) in study_status(out).done and len(plan.todo) == 3
+
+
 def test_bad_arguments_are_named(config, tmp_path):
     with pytest.raises(ValueError, match="methods: 'BC' is not in the config"):
         run_study(config, out=tmp_path / "r", methods=["BC"], progress=False)
