@@ -10,6 +10,9 @@ them, so re-run the pair first, e.g. ``bdi-ppl run experiments/ur5e_ring_threadi
     .venv/bin/python benchmarks/onpolicy_refit_seeds.py /tmp/ucb_s1/results/DP-OnIL_UCB/seed1 --iter 3 \
         --fit-seeds 0 1 2 --test 30
 
+Each fit's row also says how far its test actions leave the training actions (:func:`extrapolation`), in its failed
+and its successful episodes.
+
 A swept run's pair (its folder is the run's label, e.g. ``results/BC_subject=subject_b/seed0``) is refit with that
 run's method and hyperparameters; a single-network method (BC, DAgger, HG-DAgger) is refit as one network.
 """
@@ -42,6 +45,25 @@ def training_data(folder: Path, k: int, budget: int):
                 parts.append(cut.expert_only())
                 got += int(cut.expert_mode.sum())
     return Demonstrations.concatenate(parts)
+
+
+def extrapolation(policy, ev, train_actions: np.ndarray) -> dict:
+    """How far the policy's test actions leave its training actions: the share of test steps (of the failed and of
+    the successful episodes) at which some action dimension lies outside the training range by more than a tenth of
+    that range, and the largest test action norm against the largest training one."""
+    lo, hi = train_actions.min(axis=0), train_actions.max(axis=0)
+    margin = 0.1 * np.maximum(hi - lo, 1e-12)
+    out: dict = {"train_max_norm": float(np.linalg.norm(train_actions, axis=1).max())}
+    for name, want in (("failed", False), ("succeeded", True)):
+        acts = [np.array([policy.act(x) for x in tr[:-1]]) for tr, ok in zip(ev.trajectories, ev.outcomes, strict=True)
+                if ok == want]
+        if not acts:
+            out[f"out_of_range_{name}"] = out[f"max_norm_{name}"] = None
+            continue
+        a = np.vstack(acts)
+        out[f"out_of_range_{name}"] = float(np.mean(np.any((a < lo - margin) | (a > hi + margin), axis=1)))
+        out[f"max_norm_{name}"] = float(np.linalg.norm(a, axis=1).max())
+    return out
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -85,9 +107,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for s in args.fit_seeds:
         t0 = time.process_time()
         pi = EnsemblePolicy(**{**kw, "seed": s}).fit(data.states, data.actions)
-        ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed))
+        ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed), keep_trajectories=args.test)
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
-                     "fit_cpu_s": time.process_time() - t0})
+                     **extrapolation(pi, ev, data.actions), "fit_cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
     print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
           f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}, lr={kw['lr']}, "
