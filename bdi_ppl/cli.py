@@ -90,9 +90,10 @@ def _interrupt(signum, frame) -> None:
 
 
 def _status(args: argparse.Namespace) -> int:
-    from bdi_ppl.run_folder import study_status, suite_summary
+    from bdi_ppl.run_folder import run_folders, study_status, suite_summary
 
-    statuses = [_user_errors(study_status, folder) for folder in args.run_folder]
+    folders = [f for arg in args.run_folder for f in _user_errors(run_folders, arg)]
+    statuses = [_user_errors(study_status, folder) for folder in folders]
     print("\n".join(s.format() for s in statuses))
     if len(statuses) > 1:
         print(suite_summary(statuses))
@@ -263,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     st = sub.add_parser("status", help="which pairs of run folders are done, running, failed; an ETA")
     st.add_argument("run_folder", nargs="+",
-                    help="a folder written by `bdi-ppl run` (several: each, then one line over all; a suite's ETA)")
+                    help="a folder written by `bdi-ppl run`, or a folder of them (a suite's --out-dir); several: each, "
+                         "then one line over all (a suite's ETA)")
     st.set_defaults(func=_status)
 
     f = sub.add_parser("figures", help="draw every thesis figure that applies to a run folder")

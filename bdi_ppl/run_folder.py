@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["result_path", "failed_path", "marker_path", "write_json", "record_outcome", "mark_running",
+__all__ = ["result_path", "failed_path", "marker_path", "run_folders", "write_json", "record_outcome", "mark_running",
            "clear_marker", "study_status", "suite_summary", "StudyStatus"]
 
 
@@ -168,6 +168,18 @@ class StudyStatus:
                                                         "counted at the shortest method's mean)"
                                                         if self.eta_unknown else ""))
         return "\n".join(lines)
+
+
+def run_folders(path: str | Path) -> list[Path]:
+    """``path`` itself if it is a run folder (it holds ``config.json``), else the run folders directly in it, sorted
+    (a suite's ``--out-dir``: ``bdi-ppl status studies/robot_suite``); neither: ``FileNotFoundError``."""
+    path = Path(path)
+    if (path / "config.json").exists():
+        return [path]
+    inside = sorted(p for p in path.iterdir() if (p / "config.json").exists()) if path.is_dir() else []
+    if not inside:
+        raise FileNotFoundError(f"{path} is not a run folder (no config.json) nor a folder of run folders")
+    return inside
 
 
 def study_status(folder: str | Path) -> StudyStatus:

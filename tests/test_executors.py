@@ -17,7 +17,7 @@ import pytest
 
 from bdi_ppl import study
 from bdi_ppl.executors import make_backend
-from bdi_ppl.run_folder import failed_path, marker_path, result_path, study_status
+from bdi_ppl.run_folder import failed_path, marker_path, result_path, run_folders, study_status
 from bdi_ppl.study import load_results, run_study
 
 CONFIG = """
@@ -325,6 +325,10 @@ def test_a_suite_shares_one_pool_and_each_study_gets_its_own_numbers(config, cle
         assert json.loads((folder / "runner.json").read_text())["pairs"] == 2 * len(seeds)
         assert study_status(folder).pending == []
     assert len(pids) == 2 and os.getpid() not in pids  # one pool of two workers served both studies
+    (tmp_path / "suite" / "README.md").write_text("notes beside the run folders")
+    assert run_folders(tmp_path / "suite") == [a, b] and run_folders(a) == [a]  # `bdi-ppl status <out-dir>`
+    with pytest.raises(FileNotFoundError, match="nor a folder of run folders"):
+        run_folders(tmp_path / "suite" / "README.md")
 
 
 def test_a_suite_names_the_config_at_fault(config, tmp_path, capsys):
