@@ -109,14 +109,17 @@ def _repo_root() -> str:
 def _figures(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    if not (Path(args.run_folder) / "config.json").exists():
-        raise UserError(f"{args.run_folder} is not a run folder (no config.json)")
+    from bdi_ppl.run_folder import run_folders
+
+    folders = _user_errors(run_folders, args.run_folder)
     if _repo_root() not in sys.path:  # paper_figures/ sits beside the package in the repository
         sys.path.insert(0, _repo_root())
     from paper_figures import draw_all  # type: ignore[import-not-found]
 
-    for path in draw_all(args.run_folder, out=args.out):
-        print(path)
+    for folder in folders:  # a suite's --out-dir: each run folder's figures in <out>/<folder name>
+        out = args.out if args.out is None or len(folders) == 1 else Path(args.out) / folder.name
+        for path in draw_all(folder, out=out):
+            print(path)
     return 0
 
 
@@ -269,8 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.set_defaults(func=_status)
 
     f = sub.add_parser("figures", help="draw every thesis figure that applies to a run folder")
-    f.add_argument("run_folder", help="a folder written by `bdi-ppl run`")
-    f.add_argument("--out", default=None, help="where to write PNGs (default: RUN_FOLDER/figures)")
+    f.add_argument("run_folder", help="a folder written by `bdi-ppl run`, or a folder of them (a suite's --out-dir)")
+    f.add_argument("--out", default=None, help="where to write PNGs (default: RUN_FOLDER/figures; for a suite, "
+                                               "OUT/<run folder's name>)")
     f.set_defaults(func=_figures)
 
     b = sub.add_parser("bench", help="run a script from benchmarks/ (e.g. mhgp_fit)")

@@ -329,6 +329,8 @@ def test_a_suite_shares_one_pool_and_each_study_gets_its_own_numbers(config, cle
     assert run_folders(tmp_path / "suite") == [a, b] and run_folders(a) == [a]  # `bdi-ppl status <out-dir>`
     with pytest.raises(FileNotFoundError, match="nor a folder of run folders"):
         run_folders(tmp_path / "suite" / "README.md")
+    assert main(["figures", str(tmp_path / "suite"), "--out", str(tmp_path / "figs")]) == 0  # each folder's own
+    assert {p.parent.name for p in (tmp_path / "figs").glob("*/*.png")} == {"tiny", "tiny_b"}
 
 
 def test_a_suite_names_the_config_at_fault(config, tmp_path, capsys):
