@@ -178,13 +178,12 @@ def plan_study(
     if stored is None:
         write_json(cfg_path, cfg)
         write_json(folder / "meta.json", _meta(cfg))
-    for run in cfg["runs"]:  # a driver killed between a pair's result and clearing its marker leaves the marker
-        for seed in cfg["seeds"]:
-            if result_path(folder, run["label"], seed).exists():
-                clear_marker(folder, run["label"], seed)
+    done = {(run["label"], seed) for run in cfg["runs"] for seed in cfg["seeds"]
+            if result_path(folder, run["label"], seed).exists()}
+    for label, seed in done:  # a driver killed between a pair's result and clearing its marker leaves the marker
+        clear_marker(folder, label, seed)
     todo = [(run, seed) for run in cfg["runs"] if not methods or any(_selects(m, run["label"]) for m in methods)
-            for seed in cfg["seeds"] if not seeds or seed in seeds
-            if not result_path(folder, run["label"], seed).exists()]
+            for seed in cfg["seeds"] if not seeds or seed in seeds if (run["label"], seed) not in done]
     return StudyPlan(cfg, folder, todo)
 
 
