@@ -140,7 +140,7 @@ def _diagnose(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from bdi_ppl.inference.mhgp_compare import compare_vi_nuts, two_branch_data, two_branch_groups, write_report
+    from bdi_ppl.mhgp.diagnostics.compare import compare_vi_nuts, two_branch_data, two_branch_groups, write_report
     from bdi_ppl.models import MHGP
 
     if args.data:
@@ -216,7 +216,7 @@ def _replay_default(file: str) -> str:
 
 
 def _sbc(args: argparse.Namespace) -> int:
-    from bdi_ppl.inference.mhgp_sbc import SBCConfig, run_sbc, write_report
+    from bdi_ppl.mhgp.diagnostics.sbc import SBCConfig, run_sbc, write_report
 
     cfg = _user_errors(SBCConfig, n=args.n, components=args.components, draws=args.draws, bins=args.bins,
                        beta=args.beta, points=tuple(args.points), seed=args.seed)

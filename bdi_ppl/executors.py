@@ -70,13 +70,13 @@ def single_threaded() -> Iterator[None]:
 
 def execute_pair(cfg: dict[str, Any], run: dict[str, Any], seed: int, marker_folder: str | None = None,
                  backend: str = "inprocess") -> Outcome:
-    """Run one pair (``bdi_ppl.study.run_one``) and return its outcome; never raises for the pair's errors.
+    """Run one pair (:func:`bdi_ppl.pair.run_one`) and return its outcome; never raises for the pair's errors.
 
     :param marker_folder: if given (a local run folder), write the pair's running marker there first.
     :returns: ``{"ok", "label", "seed", "worker", "metrics", "artifacts"}`` (artifacts: relative path →
         bytes) or, when the pair raised, ``{"ok": False, ..., "traceback"}``.
     """
-    from bdi_ppl import study
+    from bdi_ppl.pair import run_one
     from bdi_ppl.run_folder import mark_running
 
     worker = {"host": socket.gethostname(), "pid": os.getpid(), "backend": backend, "started": time.time()}
@@ -88,7 +88,7 @@ def execute_pair(cfg: dict[str, Any], run: dict[str, Any], seed: int, marker_fol
     try:
         with tempfile.TemporaryDirectory(prefix="bdi_ppl_pair_") as tmp, single_threaded():
             art = Path(tmp) / "artifacts"
-            metrics = study.run_one(cfg, run, seed, artifact_dir=art)
+            metrics = run_one(cfg, run, seed, artifact_dir=art)
             files = {p.relative_to(art).as_posix(): p.read_bytes() for p in sorted(art.rglob("*")) if p.is_file()}
     except Exception:  # a pair's failure is data: recorded, and the study goes on
         worker["finished"] = time.time()

@@ -151,7 +151,7 @@ class GPMethod:
         self.model = None  # the last fit (``continue_fits``: the next fit on more of the same data starts from it)
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
-        from bdi_ppl.models.mixture_gp import MHGP
+        from bdi_ppl.mhgp.model import MHGP
 
         p, thesis, assignments = split_gp_params(self.params)
         model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import subprocess
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,21 +24,14 @@ from typing import Any
 from tqdm.auto import tqdm
 
 import bdi_ppl
-from bdi_ppl.config import load_config, run_sections
+from bdi_ppl.config import load_config
 from bdi_ppl.methods import ADDED_LATER, get_method
+from bdi_ppl.pair import git_commit as _git_commit
+from bdi_ppl.pair import run_one
 from bdi_ppl.run_folder import clear_marker, record_outcome, result_path, write_json
 
 __all__ = ["run_study", "plan_study", "execute_plan", "execute_plans", "summarise", "StudyPlan", "run_one",
            "result_path", "load_results"]
-
-
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).resolve().parent)
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def _meta(cfg: dict[str, Any]) -> dict[str, Any]:
@@ -52,42 +44,6 @@ def _meta(cfg: dict[str, Any]) -> dict[str, Any]:
             "python": platform.python_version(), "torch": torch.__version__, "pyro": pyro.__version__,
             "gpytorch": gpytorch.__version__, "numpy": numpy.__version__,
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-
-
-def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: Path | None = None) -> dict:
-    """One (method, seed) of a resolved config; returns its metrics (and saves artifacts if asked)."""
-    from bdi_ppl.artifacts import ArtifactSaver
-    from bdi_ppl.envs import make_task
-    from bdi_ppl.envs.experts import make_expert
-    from bdi_ppl.seeding import spawn
-
-    sections = run_sections(cfg, run)
-    env = make_task(cfg["task"], **sections["task_options"])
-    rng_expert, = spawn(seed, 1)
-    expert = make_expert(env, rng_expert, **sections["expert"])  # the env carries task_options overrides
-    spec = get_method(cfg["loop"], run["method"])
-    method = spec.build(run["hyperparameters"])
-    saver = ArtifactSaver(artifact_dir, env, cfg["loop"]) if artifact_dir is not None else None
-    start, cpu_start = time.perf_counter(), time.process_time()
-    if cfg["loop"] == "disturbance":
-        from bdi_ppl.loops.disturbance import DisturbanceLoopConfig, run_disturbance_loop
-
-        result = run_disturbance_loop(env, expert, method, DisturbanceLoopConfig(**sections["loop_config"]), seed,
-                                      callback=saver)
-    else:
-        from bdi_ppl.loops.onpolicy import OnPolicyLoopConfig, run_onpolicy_loop
-
-        result = run_onpolicy_loop(env, expert, method, OnPolicyLoopConfig(**sections["loop_config"]), seed,
-                                   callback=saver)
-    metrics = result.to_dict()
-    metrics.update(label=run["label"], method=run["method"], seed=seed,
-                   hyperparameters=spec.resolve(run["hyperparameters"]), wall_seconds=time.perf_counter() - start,
-                   cpu_seconds=time.process_time() - cpu_start,  # the pair's own work, whatever else shares the cores
-                   git_commit=_git_commit())  # the code this pair ran (a folder's pairs may span several commits)
-    if saver is not None:
-        saver.finish(result)
-    env.close()
-    return metrics
 
 
 def load_results(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:

@@ -1,4 +1,4 @@
-"""Time and memory of :func:`bdi_ppl.inference.mhgp_arviz.to_inference_data` (issue 15, item 1) at N points.
+"""Time and memory of :func:`bdi_ppl.mhgp.diagnostics.arviz.to_inference_data` (issue 15, item 1) at N points.
 
 The model is ``MHGP(M)`` on two noisy branches of a 2-D trajectory (``Q = 2``, ``D = 2``), set up with one
 E-step (``max_iter=1``: the Nyström pivots and factors of a fit, without M-steps, so large N stays quick);
@@ -29,8 +29,8 @@ def data(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
-    import bdi_ppl.inference.mhgp_arviz  # noqa: F401 (import ArviZ before timing)
-    from bdi_ppl.models.mixture_gp import MHGP
+    import bdi_ppl.mhgp.diagnostics.arviz  # noqa: F401 (import ArviZ before timing)
+    from bdi_ppl.mhgp.model import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, nargs="+", default=[1000])

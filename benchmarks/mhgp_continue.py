@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.model import MHGP
     from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> dict:
     from mhgp_fit import parse_overrides
     from mhgp_fit_seeds import add_run_folder_arguments, replay_model
 
-    from bdi_ppl.inference import mhgp_em
+    from bdi_ppl.mhgp.collapsed import em as mhgp_em
+    from bdi_ppl.mhgp.hyper import torch_threads
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_folder_arguments(ap)
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> dict:
         parts["forward"] = time.perf_counter() - t
         loss.backward()
 
-    with mhgp_em.torch_threads(m.num_threads):
+    with torch_threads(m.num_threads):
         total = _median_time(evaluation, args.repeat)
         refresh = _median_time(m.refresh_pivots, args.repeat)
     rec = {"N": demos.num_transitions, "M": m.num_components, "ranks": m.ranks,

@@ -110,8 +110,9 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
              task: str | None = None, overrides: dict | None = None) -> dict:
     import torch
 
-    from bdi_ppl.inference.mhgp_em import default_threads, e_step, m_step, make_engine, torch_threads
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.collapsed.em import e_step, m_step, make_engine
+    from bdi_ppl.mhgp.hyper import default_threads, torch_threads
+    from bdi_ppl.mhgp.model import MHGP
 
     S, A = task_demos(task, N, seed) if task else wall_demos(N, seed)
     kw: dict = {"optimizer": optimizer}

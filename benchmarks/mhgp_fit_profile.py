@@ -24,10 +24,10 @@ def main(argv: list[str] | None = None) -> dict:
     from mhgp_fit import parse_overrides
     from mhgp_fit_seeds import add_run_folder_arguments, method_name, run_demonstrations
 
-    from bdi_ppl.inference import mhgp_em
-    from bdi_ppl.inference.mhgp_lowrank import select_pivots
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.collapsed import em as mhgp_em
+    from bdi_ppl.mhgp.collapsed.lowrank import select_pivots
+    from bdi_ppl.mhgp.model import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_folder_arguments(ap)

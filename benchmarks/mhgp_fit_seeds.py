@@ -215,9 +215,9 @@ def replay_model(run: Path, label: str, seed: int, lengthscale: float, **overrid
     ``lengthscale``, after one E-step (which prunes each component's responsibilities to its support)."""
     import torch
 
-    from bdi_ppl.inference import mhgp_em
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.collapsed import em as mhgp_em
+    from bdi_ppl.mhgp.model import MHGP
 
     demos, _ = run_demonstrations(run, label, seed)
     kw, _, assignments = split_gp_params(get_method("disturbance", method_name(label)).resolve())
@@ -250,7 +250,7 @@ def _build(args, kw: dict, seed: int):
     import torch
     from pyro.nn import PyroSample
 
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.model import MHGP
 
     kw = dict(kw, seed=seed)
     if args.kernel == "rbf":

@@ -22,10 +22,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
 
     from bdi_ppl.envs import make_task
     from bdi_ppl.envs.registry import near_clearance
-    from bdi_ppl.inference.mhgp_em import run_em
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.collapsed.em import run_em
+    from bdi_ppl.mhgp.model import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, help="a chapter-4 run folder")

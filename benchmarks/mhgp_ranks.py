@@ -3,7 +3,7 @@ are slow there.
 
 Fits the uni-modal model (``MHGP(1)``, what the registry's warm start fits first) on ``--fit-points``
 evenly thinned transitions of 40 clean expert demonstrations, prints its hyperparameters, then counts
-the pivots :func:`~bdi_ppl.inference.mhgp_lowrank.select_pivots` needs at its f-kernel to bring the
+the pivots :func:`~bdi_ppl.mhgp.collapsed.lowrank.select_pivots` needs at its f-kernel to bring the
 Titsias trace term within ``--tol`` nats at ``N`` points: for the uni-modal factor (every point at the
 mean fitted precision) and for each component of ``M = 5`` with the initial k-means responsibilities.
 
@@ -22,9 +22,9 @@ import torch
 def main(argv: list[str] | None = None) -> list[dict]:
     from mhgp_fit import task_demos
 
-    from bdi_ppl.inference.mhgp_lowrank import select_pivots
-    from bdi_ppl.models.mixture_gp import MHGP
-    from bdi_ppl.models.mixture_gp_init import init_resp
+    from bdi_ppl.mhgp.collapsed.lowrank import select_pivots
+    from bdi_ppl.mhgp.initialise import init_resp
+    from bdi_ppl.mhgp.model import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="wall_complex")

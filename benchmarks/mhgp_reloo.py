@@ -13,8 +13,8 @@ import warnings
 import arviz as az
 import numpy as np
 
-from bdi_ppl.inference.mhgp_compare import two_branch_data, two_branch_groups
-from bdi_ppl.inference.mhgp_reloo import MHGPSamplingWrapper
+from bdi_ppl.mhgp.diagnostics.compare import two_branch_data, two_branch_groups
+from bdi_ppl.mhgp.diagnostics.reloo import MHGPSamplingWrapper
 from bdi_ppl.models import MHGP
 
 

@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> dict:
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
     from bdi_ppl.methods import fit_groups, get_method, split_gp_params
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.model import MHGP
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_folder_arguments(ap, overrides=False)

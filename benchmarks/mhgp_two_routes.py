@@ -18,7 +18,7 @@ STARTS = [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]
 
 
 def configs() -> dict:
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.model import MHGP
 
     t = MHGP.thesis_defaults
     return {

@@ -27,7 +27,7 @@ MODULES = _modules_with_examples()
 
 
 def test_modules_are_found():
-    assert "bdi_ppl.models.mixture_gp" in MODULES and "bdi_ppl.config" in MODULES
+    assert "bdi_ppl.mhgp.model" in MODULES and "bdi_ppl.config" in MODULES
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bdi_ppl import study
+from bdi_ppl import pair, study
 from bdi_ppl.executors import make_backend
 from bdi_ppl.run_folder import failed_path, marker_path, result_path, run_folders, study_status
 from bdi_ppl.study import load_results, run_study
@@ -150,14 +150,14 @@ def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config, clean, t
 
 
 def test_a_failing_pair_is_recorded_and_does_not_stop_the_others(config, tmp_path, monkeypatch):
-    real = study.run_one
+    real = pair.run_one
 
     def flaky(cfg, run, seed, artifact_dir=None):
         if (run["label"], seed) == ("DAgger", 1):
             raise RuntimeError("simulated bug in one pair")
         return real(cfg, run, seed, artifact_dir)
 
-    monkeypatch.setattr(study, "run_one", flaky)
+    monkeypatch.setattr(pair, "run_one", flaky)
     out = run_study(config, out=tmp_path / "run", progress=False, print_table=False)
     _, results = load_results(out)
     assert sorted((r["label"], r["seed"]) for r in results) == sorted(set(PAIRS) - {("DAgger", 1)})
@@ -167,7 +167,7 @@ def test_a_failing_pair_is_recorded_and_does_not_stop_the_others(config, tmp_pat
     st = study_status(out)
     assert [(f["label"], f["seed"]) for f in st.failed] == [("DAgger", 1)] and len(st.done) == 5
     assert "simulated bug in one pair" in st.format()
-    monkeypatch.setattr(study, "run_one", real)
+    monkeypatch.setattr(pair, "run_one", real)
     run_study(config, out=out, progress=False, print_table=False)  # a rerun retries the failed pair
     assert result_path(out, "DAgger", 1).exists() and not failed_path(out, "DAgger", 1).exists()
 
@@ -207,7 +207,7 @@ def test_each_pair_records_its_cpu_time_and_status_sums_it(config, clean):
 
     records = [json.loads(p.read_text()) for p in sorted((clean / "results").glob("*/seed*.json"))]
     assert len(records) == 6
-    from bdi_ppl.study import _git_commit
+    from bdi_ppl.pair import git_commit as _git_commit
 
     for r in records:  # single-threaded pairs: CPU time is positive and at most the wall time (plus slack)
         assert 0 < r["cpu_seconds"] <= 1.5 * r["wall_seconds"] + 0.5

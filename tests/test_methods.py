@@ -180,7 +180,7 @@ def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeyp
     data that do not extend the last fit's starts afresh."""
 
     from bdi_ppl.methods import build_method
-    from bdi_ppl.models.mixture_gp import MHGP
+    from bdi_ppl.mhgp.model import MHGP
 
     assert get_method("disturbance", "MHGP-BDI").defaults["continue_fits"] is True
     seen, fit = [], MHGP.fit

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from bdi_ppl import study
+from bdi_ppl import pair, study
 from bdi_ppl.study import load_results, result_path, run_study
 
 CONFIG = """
@@ -54,13 +54,13 @@ def test_resume_skips_finished_pairs_and_reproduces_lost_ones(config, tmp_path, 
     first = json.loads(result_path(out, "DAgger", 1).read_text())
     result_path(out, "DAgger", 1).unlink()  # lost before it was written
     calls = []
-    real = study.run_one
+    real = pair.run_one
 
     def counting(cfg, run, seed, artifact_dir=None):
         calls.append((run["label"], seed))
         return real(cfg, run, seed, artifact_dir)
 
-    monkeypatch.setattr(study, "run_one", counting)
+    monkeypatch.setattr(pair, "run_one", counting)
     run_study(config, out=out, progress=False)
     assert sorted(calls) == [("DAgger", 1), ("HG-DAgger", 0), ("HG-DAgger", 1)]  # DAgger seed 0 was kept
     again = json.loads(result_path(out, "DAgger", 1).read_text())

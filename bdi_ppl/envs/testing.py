@@ -37,7 +37,8 @@ def states_equal(a: Any, b: Any) -> bool:
 
 
 class EnvContract:
-    """Mixin of ``test_*`` methods any package env passes; subclasses implement ``make_env``."""
+    """Base class of ``test_*`` methods any package env passes (a contract test case); subclasses implement
+    ``make_env``."""
 
     #: whether ``reset(seed=s)`` with the default ("train") noise gives different starts for different seeds
     has_start_noise: bool = True
@@ -206,7 +207,7 @@ def replay_actions(env: Any, actions: np.ndarray, hold: np.ndarray | None = None
 
 
 class TaskEnvContract(EnvContract):
-    """Mixin of ``test_*`` methods for one 2-D clearance task; subclasses set ``task_name``."""
+    """Base class of ``test_*`` methods for one 2-D clearance task; subclasses set ``task_name``."""
 
     task_name: str = ""
 

@@ -1,5 +1,5 @@
-"""Shared plumbing of the package's ArviZ exports (:mod:`~bdi_ppl.inference.mhgp_arviz`,
-:mod:`~bdi_ppl.inference.neural_arviz`): argument checks, one seeded ``numpy`` Generator per chain, named
+"""Shared plumbing of the package's ArviZ exports (:mod:`~bdi_ppl.mhgp.diagnostics.arviz`,
+:mod:`~bdi_ppl.models.arviz_export`): argument checks, one seeded ``numpy`` Generator per chain, named
 datasets per group, and :func:`varying_var_names` (the variables ArviZ's convergence diagnostics are
 defined for).
 

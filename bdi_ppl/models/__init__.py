@@ -4,9 +4,9 @@ collision risk of (3.4)."""
 
 from __future__ import annotations
 
+from bdi_ppl.mhgp.model import MHGP
 from bdi_ppl.models.cvae import CVAEPolicy
 from bdi_ppl.models.ensemble import EnsemblePolicy
-from bdi_ppl.models.mixture_gp import MHGP
 from bdi_ppl.models.mlp import MLPPolicy
 from bdi_ppl.models.precision import PrecisionEstimator
 from bdi_ppl.models.qfunction import QFunction

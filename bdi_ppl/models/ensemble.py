@@ -287,8 +287,8 @@ class BatchedPolicy(NeuralModel):
                           seed: int | None = None):
         """An ``arviz.InferenceData`` of the fitted heads at ``states`` with observed ``actions``; the heads
         are a ``head`` dim of the prediction, not chains (see
-        :func:`bdi_ppl.inference.neural_arviz.ensemble_inference_data`); ``seed`` defaults to the model's."""
-        from bdi_ppl.inference.neural_arviz import ensemble_inference_data
+        :func:`bdi_ppl.models.arviz_export.ensemble_inference_data`); ``seed`` defaults to the model's."""
+        from bdi_ppl.models.arviz_export import ensemble_inference_data
 
         return ensemble_inference_data(self, states, actions, num_samples=num_samples, chains=chains,
                                        seed=self.seed if seed is None else seed)

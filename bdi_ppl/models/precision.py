@@ -253,9 +253,9 @@ class PrecisionEstimator(NeuralModel):
     def to_inference_data(self, states: np.ndarray, speeds: np.ndarray, num_samples: int = 100, chains: int = 4,
                           seed: int | None = None, weights: bool = False):
         """An ``arviz.InferenceData`` of the fitted speed model at ``states`` with observed ``speeds``
-        (point-estimate weights: see :func:`bdi_ppl.inference.neural_arviz.precision_inference_data`);
+        (point-estimate weights: see :func:`bdi_ppl.models.arviz_export.precision_inference_data`);
         ``seed`` defaults to the model's."""
-        from bdi_ppl.inference.neural_arviz import precision_inference_data
+        from bdi_ppl.models.arviz_export import precision_inference_data
 
         return precision_inference_data(self, states, speeds, num_samples=num_samples, chains=chains,
                                         seed=self.seed if seed is None else seed, weights=weights)

@@ -56,6 +56,7 @@ import numpy as np
 
 from bdi_ppl.envs.arm.kinematics import JOINT_NAMES, N_JOINTS
 from bdi_ppl.envs.arm.model import JOINT_LIMITS, VELOCITY_LIMITS
+from bdi_ppl.envs.arm.rotations import quat_log, rotvec_error
 
 _max_reduce = np.maximum.reduce
 
@@ -93,22 +94,6 @@ class ControllerConfig:
                              f"got {self.position_gain * self.control_dt}, {self.orientation_gain * self.control_dt}")
         if self.velocity_fraction > 1:
             raise ValueError(f"velocity_fraction must be in (0, 1]; got {self.velocity_fraction}")
-
-
-def quat_log(quat: np.ndarray) -> np.ndarray:
-    """The rotation vector (axis · angle, rad, angle ∈ [0, π]) of a unit quaternion ``(w, x, y, z)``."""
-    w, v = (quat[0], quat[1:]) if quat[0] >= 0 else (-quat[0], -quat[1:])
-    s = math.sqrt(v.dot(v))  # = np.linalg.norm(v), bit for bit (it is sqrt(v·v)), without its wrapper
-    if s < 1e-12:
-        return 2.0 * v  # first order; exact limit at the identity
-    return (2.0 * np.arctan2(s, w) / s) * v
-
-
-def rotvec_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``log(R_ref R^⊤)^∨``: the world-frame rotation vector that turns ``R`` into ``R_ref`` (rad)."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, (R_ref @ R.T).ravel())
-    return quat_log(q)
 
 
 def _exp(rotvec: np.ndarray) -> np.ndarray:

@@ -393,7 +393,7 @@ def solve_ik(model: mujoco.MjModel, data: mujoco.MjData, site_id: int, target_po
     caller decides whether the error is acceptable (an unreachable target ends at the nearest reachable
     pose, never NaN).
     """
-    from bdi_ppl.envs.arm.controller import rotvec_error
+    from bdi_ppl.envs.arm.rotations import rotvec_error
 
     qadr = np.array([model.joint(n).qposadr[0] for n in JOINT_NAMES])
     dof = np.array([model.joint(n).dofadr[0] for n in JOINT_NAMES])
