@@ -122,7 +122,7 @@ def hyper_variables(model, hyper: dict) -> tuple[dict[str, np.ndarray], dict[str
         ``"kernel_f.0.base_kernel.lengthscale"``) to its variable (``"f_lengthscale[0]"``; the index is
         the ``component`` coordinate of a stacked variable).
     """
-    M, Q, D = model.num_components, model._S.shape[1], model._A.shape[1]
+    M, Q, D = model.num_components, model.state_.S.shape[1], model.state_.A.shape[1]
     values: dict[str, np.ndarray] = {}
     dims: dict[str, list[str]] = {}
     names: dict[str, str] = {}
@@ -190,7 +190,7 @@ def group_sum(x: np.ndarray, groups: np.ndarray, num_groups: int) -> np.ndarray:
 def model_groups(model) -> np.ndarray | None:
     """``[N]`` the assignment group of each training point (``MHGP.fit(..., groups=)``, labels ``0 … G − 1``),
     or ``None`` (one assignment per point)."""
-    return None if model._groups is None else model._groups.numpy().copy()
+    return None if model.state_.groups is None else model.state_.groups.numpy().copy()
 
 
 def loglik_attr(groups: np.ndarray | None) -> str:
@@ -277,7 +277,7 @@ def to_inference_data(
     """
     K, C = check_draws(num_samples, chains)
     model._check_fitted()
-    S, A = model._S.numpy(), model._A.numpy()
+    S, A = model.state_.S.numpy(), model.state_.A.numpy()
     N, D = A.shape
     Q, M = S.shape[1], model.num_components
     X = _check_settings(points, max_prior_points, Q)

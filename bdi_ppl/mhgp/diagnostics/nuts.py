@@ -298,7 +298,7 @@ def nuts_inference_data(
         raise ValueError(f"init must be 'vi' or 'uniform'; got {init!r}")
     model._check_fitted()
     dim = _check_size(model, hyper_priors)
-    S, A = model._S.numpy().copy(), model._A.numpy().copy()
+    S, A = model.state_.S.numpy().copy(), model.state_.A.numpy().copy()
     N, D = A.shape
     Q, M = S.shape[1], model.num_components
     X = check_points(points, Q, "points")

@@ -12,6 +12,8 @@ import pyro.distributions as dist
 import torch
 
 from bdi_ppl.mhgp.collapsed.terms import JITTER, stick_weights
+from bdi_ppl.mhgp.hyper import hyper_values
+from bdi_ppl.mhgp.posterior import posterior_tensors
 
 __all__ = ["MAX_LATENT_DIM", "INFERENCE_LIBRARY", "nuts_latent_dim", "mixture_loglik", "component_loglik"]
 
@@ -85,8 +87,8 @@ def nuts_latent_dim(model, hyper_priors: bool = False) -> int:
     """Unconstrained dimensions NUTS would sample for ``model``: ``N·D·M`` whitened ``f``, ``N·D`` whitened
     ``g`` (heteroscedastic), ``M − 1`` sticks and, with ``hyper_priors``, the kernel hyperparameters."""
     model._check_fitted()
-    N, D = model._A.shape
-    Q, M = model._S.shape[1], model.num_components
+    N, D = model.state_.A.shape
+    Q, M = model.state_.S.shape[1], model.num_components
     dim = N * D * M + (N * D if model.heteroscedastic else 0) + (M - 1)
     if hyper_priors:
         kernels = list(model.kernel_f) + ([model.kernel_g] if model.heteroscedastic else [])
@@ -101,7 +103,7 @@ def nuts_latent_dim(model, hyper_priors: bool = False) -> int:
 def _check_size(model, hyper_priors: bool) -> int:
     dim = nuts_latent_dim(model, hyper_priors)
     if dim > MAX_LATENT_DIM:
-        N, D = model._A.shape
+        N, D = model.state_.A.shape
         raise ValueError(
             f"NUTS supports at most {MAX_LATENT_DIM} latent dimensions (N·D·(M+1) + M−1 heteroscedastic, e.g. "
             f"N = 100 points with M = 3, D = 2); this model has {dim} (N = {N}, M = {model.num_components}, "
@@ -115,14 +117,15 @@ class _Problem:
 
     def __init__(self, model, X: np.ndarray | None, hyper_priors: bool, hyper_prior_scale: float,
                  precondition: bool = True):
-        self.S, self.A = model._S.clone(), model._A.clone()
+        self.S, self.A = model.state_.S.clone(), model.state_.A.clone()
         self.N, self.D = self.A.shape
-        self.groups = None if model._groups is None else model._groups.clone()  # one z per group, summed out
+        groups = model.state_.groups
+        self.groups = None if groups is None else groups.clone()  # one z per group, summed out
         self.M, self.het = model.num_components, model.heteroscedastic
         self.X = None if X is None else torch.as_tensor(X, dtype=_DT)
         self.hyper_priors, self.scale = hyper_priors, float(hyper_prior_scale)
         self.jitter = 0.0
-        with torch.no_grad(), model._hyper_values():
+        with torch.no_grad(), hyper_values(model):
             self.beta = model.beta.detach().clone()
             self.mu0 = model.mu0.detach().clone().reshape(-1).expand(self.D).clone()
             self.noise = model.noise.detach().clone().reshape(-1).expand(self.D).clone()
@@ -139,8 +142,8 @@ class _Problem:
         self.jitter = JITTER + max(d1, d2)
         self.pre_f = self.pre_g = None
         if precondition:
-            with torch.no_grad(), model._hyper_values():
-                t = model._posterior_tensors(full_cov=True)
+            with torch.no_grad(), hyper_values(model):
+                t = posterior_tensors(model, full_cov=True)
             self.pre_f = [self._whitened_q(self.Lf[m], t["f_mean"][m].T, t["f_cov"][m]) for m in range(self.M)]
             if self.het:
                 self.pre_g = self._whitened_q(self.Lg, (t["g_mean"] - self.mu0[None, :]).T, t["g_cov"])

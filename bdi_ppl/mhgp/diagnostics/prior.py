@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from bdi_ppl.mhgp.collapsed.terms import JITTER
+from bdi_ppl.mhgp.hyper import hyper_values
 from bdi_ppl.mhgp.settings import first_rows
 
 __all__ = ["DEFAULT_MAX_PRIOR_POINTS", "prior_indices", "prior_cholesky", "sample_categorical", "sample_assignments",
@@ -105,13 +106,14 @@ def sample_prior(model, rngs: list[np.random.Generator], num_samples: int, max_p
         ``prior_predictive`` ``{"a" [C,K,P,D]}`` merged in one dict, and
         ``info = {"idx": [P] training indices, "jitter": largest δ used}``.
     """
-    S, N = model._S, model._S.shape[0]
-    D, M = model._A.shape[1], model.num_components
+    S, N = model.state_.S, model.state_.S.shape[0]
+    D, M = model.state_.A.shape[1], model.num_components
     idx = prior_indices(N, max_points)
     S_p = S[torch.as_tensor(idx)]
     P = idx.shape[0]
-    groups = None if model._groups is None else np.unique(model._groups.numpy()[idx], return_inverse=True)[1]
-    with torch.no_grad(), model._hyper_values():
+    fitted_groups = model.state_.groups
+    groups = None if fitted_groups is None else np.unique(fitted_groups.numpy()[idx], return_inverse=True)[1]
+    with torch.no_grad(), hyper_values(model):
         chol_f = [prior_cholesky(k, S_p) for k in model.kernel_f]
         chol_g = prior_cholesky(model.kernel_g, S_p) if model.heteroscedastic else None
         beta = float(model.beta)

@@ -78,7 +78,7 @@ class MHGPSamplingWrapper(az.SamplingWrapper):
             idata_orig = model.to_inference_data(num_samples=num_samples, chains=chains, seed=seed, store_f=False)
         super().__init__(model, idata_orig=idata_orig)
         self.num_samples, self.chains, self.seed = num_samples, chains, seed
-        self._S, self._A = model._S.numpy().copy(), model._A.numpy().copy()
+        self._S, self._A = model.state_.S.numpy().copy(), model.state_.A.numpy().copy()
         self._groups = model_groups(model)
         self._refits: dict[int, object] = {}  # id of a refit's record -> the refit (for its held-out predictive)
 

@@ -179,13 +179,14 @@ def _hold(model, cfg: SBCConfig) -> None:
 def held_model(cfg: SBCConfig, A: np.ndarray, seed: int):
     """An :class:`~bdi_ppl.mhgp.MHGP` set up on ``cfg``'s inputs and actions ``A [n, 1]`` with its
     hyperparameters at ``cfg``'s values and frozen (call :func:`~bdi_ppl.mhgp.collapsed.em.run_em` to fit)."""
-    from bdi_ppl.models import MHGP
+    from bdi_ppl.mhgp.initialise import init_factors
+    from bdi_ppl.mhgp.model import MHGP
 
     S, _ = cfg.inputs()
     model = MHGP(cfg.components, beta=cfg.beta, seed=seed, max_iter=cfg.max_iter, m_steps=cfg.m_steps, tol=cfg.tol)
     model.setup(S, A)
     _hold(model, cfg)
-    model._init_factors(seed)  # q(Z), q(v) at the held β
+    init_factors(model, seed)  # q(Z), q(v) at the held β
     return model
 
 

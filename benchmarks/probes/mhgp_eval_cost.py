@@ -7,18 +7,22 @@ support), then times the objective's forward and backward pass (``mhgp_em._loss`
 ``--repeat`` times each, and prints the medians. The E-step cost of a fit is one refresh per EM loop; the M-step
 cost is about 14 evaluations per loop (L-BFGS, ``m_steps = 10``, strong-Wolfe line search).
 
-    .venv/bin/python benchmarks/mhgp_eval_cost.py studies/ch4_demonstrator_calibration_v2 \\
+    .venv/bin/python benchmarks/probes/mhgp_eval_cost.py studies/ch4_demonstrator_calibration_v2 \\
         --method "MHGP-BDI noise_scale=0.4" --seed 0
-    .venv/bin/python benchmarks/mhgp_eval_cost.py RUN --components 1      # a warm start's uni-modal fit
+    .venv/bin/python benchmarks/probes/mhgp_eval_cost.py RUN --components 1      # a warm start's uni-modal fit
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def _median_time(fn, repeat: int) -> float:

@@ -9,7 +9,7 @@ set up on all of them, every kernel's lengthscale is set to ``--lengthscale`` (t
 component's on its pruned support, then q(g)'s on all points) are chosen **without** a rank budget (the exact
 tolerance ``rank_tol``), as a bound within 1e-3 nats of the exact one needs.
 
-    .venv/bin/python benchmarks/mhgp_locality.py studies/ch4_wall_complex_kappa --method MHGP-BDI --seed 0 \\
+    .venv/bin/python benchmarks/probes/mhgp_locality.py studies/ch4_wall_complex_kappa --method MHGP-BDI --seed 0 \\
         --lengthscale 1.05
 """
 
@@ -17,8 +17,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -3,17 +3,20 @@ run folder's demonstrations, then restarts only g's lengthscale at ``--factor ×
 prints the bound, the component masses, ``exp(g)`` near a clearance and elsewhere, g's lengthscale and the policy's
 success over ``--episodes`` test episodes, before and after (README, "the demonstrator's motor noise κ").
 
-    .venv/bin/python benchmarks/mhgp_noise_restart.py studies/ch4_demonstrator_calibration \\
+    .venv/bin/python benchmarks/probes/mhgp_noise_restart.py studies/ch4_demonstrator_calibration \\
         --label "DART noise_scale=0.4" --seed 0 --iterations 1 --factor 0.1
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -4,7 +4,7 @@ patching :mod:`bdi_ppl.envs.arm.shaft_scene`'s ``BLOCKS`` (the palm's clearance 
 measured that narrowing the slot does not make BC fail (docs/envs.md, "Calibrating the chapter-3 robot tasks on
 BC"), so no option was added. Needs ``--workers 1`` (the patch lives in this process).
 
-    PYTHONPATH=. python benchmarks/ch3_shaft_slot_patch.py 0.004 run experiments/ur5e_shaft_reach_ch3.toml \\
+    PYTHONPATH=. python benchmarks/probes/ch3_shaft_slot_patch.py 0.004 run experiments/ur5e_shaft_reach_ch3.toml \\
         --methods BC --set loop_config.test_episodes=30 --set loop_config.keep_test_trajectories=30 \\
         --set 'sweep.expert.align_tol=[0.0025]' --out runs/diag_shaft_c4 --workers 1
 """

@@ -7,16 +7,20 @@ the pivots :func:`~bdi_ppl.mhgp.collapsed.lowrank.select_pivots` needs at its f-
 Titsias trace term within ``--tol`` nats at ``N`` points: for the uni-modal factor (every point at the
 mean fitted precision) and for each component of ``M = 5`` with the initial k-means responsibilities.
 
-    .venv/bin/python benchmarks/mhgp_ranks.py --task wall_complex --n 2500 10000
+    .venv/bin/python benchmarks/probes/mhgp_ranks.py --task wall_complex --n 2500 10000
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

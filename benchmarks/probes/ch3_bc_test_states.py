@@ -1,8 +1,8 @@
 """Why BC succeeds on the chapter-3 UR5e tasks (issue 14), measured from a BC run folder, and the expert's own
 success per task variant.
 
-    python benchmarks/ch3_bc_test_states.py runs/cal_ring                      # per (variant, subject) row
-    python benchmarks/ch3_bc_test_states.py --expert ur5e_ring_threading --episodes 100 \\
+    python benchmarks/probes/ch3_bc_test_states.py runs/cal_ring                      # per (variant, subject) row
+    python benchmarks/probes/ch3_bc_test_states.py --expert ur5e_ring_threading --episodes 100 \\
         --task-option clearance=0.001 --subjects subject_a subject_b subject_c subject_d
 
 Per result of a run folder (its ``iter0_demos.npz``, ``iter*_episodes.npz`` and ``test_trajectories.npz``: run

@@ -3,7 +3,7 @@
 :func:`bdi_ppl.envs.metrics.task_speed_ratio` that ``benchmarks/arm_experts.py`` reports (which counts a pushed
 gear's two coordinates as still; docs/envs.md, ``ur5e_table_sweep``).
 
-    nice -n 10 .venv/bin/python benchmarks/sweep_tool_speed.py            # 100 episodes, train and test friction
+    nice -n 10 .venv/bin/python benchmarks/probes/sweep_tool_speed.py            # 100 episodes, train and test friction
 
 Same episodes as ``benchmarks/arm_experts.py``: expert ``default_rng(0)``, episode seeds from ``default_rng(1)``.
 """

@@ -2,15 +2,19 @@
 several initialisation seeds, then test every fit's policy under each selection setting (``select``,
 ``select_k``, ``select_min_resp``; selection acts at prediction time only, so the fits are shared).
 
-    .venv/bin/python benchmarks/mhgp_select_variants.py runs/ch4_wall_complex_v5 --seed 0
+    .venv/bin/python benchmarks/probes/mhgp_select_variants.py runs/ch4_wall_complex_v5 --seed 0
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 VARIANTS = [("gated", 16, 0.1), ("gated", 16, 0.3), ("gated", 16, 0.5), ("gated", 48, 0.1),
             ("local", 16, 0.1), ("local", 48, 0.1), ("variance", 16, 0.1)]

@@ -8,7 +8,7 @@ EM loops, bound and, at the iterations in ``--test-at``, the policy's success ov
 (the task's test start noise, seeded). The demonstrations are the ones the pair collected with its own fresh fits,
 so this measures the fits, not the loop.
 
-    .venv/bin/python benchmarks/mhgp_continue.py studies/ch4_demonstrator_calibration_v2 \\
+    .venv/bin/python benchmarks/probes/mhgp_continue.py studies/ch4_demonstrator_calibration_v2 \\
         --method "MHGP-BDI noise_scale=0.4" --seed 0 --test-at 5 --json benchmarks/results/continue_k04_s0.json
 """
 
@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -7,9 +7,9 @@ goes first) and the bound; then the final policy's success over ``--episodes`` t
 ``--test-noise``. ``--set KEY=VALUE`` overrides a registry hyperparameter of the row (values are Python literals),
 e.g. the settings before 2026-12-22:
 
-    cd benchmarks && python mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0 \
+    cd benchmarks && python probes/mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0 \
         --set continue_resp="'uniform'" --set episode_gate=False
-    cd benchmarks && python mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0   # the registry's
+    cd benchmarks && python probes/mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0   # the registry's
 
 The demonstrations are the run folder's own (``iter<k>_demos.npz``), so the fits see exactly the data the loop's
 fits saw; the fit seed is the pair's seed (the loop draws its own, so a bound can differ from the study's).
@@ -24,6 +24,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the maintained benchmarks it builds on
 
 
 def main(argv: list[str] | None = None) -> dict:
