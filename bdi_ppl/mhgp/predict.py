@@ -95,22 +95,38 @@ class MHGPPredictor:
 
     @classmethod
     def build(cls, model) -> MHGPPredictor:
+        """The collapsed engine's predictor: per component the active points (or Nyström pivots) as basis."""
+        st = model.state_
+        q_g = qg(model)
+        bv = collapsed_bound(grams_f(model), st.A, st.r, st.beta_a, st.beta_b, q_g, model.beta,
+                             z_weights=st.z_weights)
+        S = st.S.numpy()
+        parts_f = []
+        for fac in bv.factors:
+            basis, coef, Q = fac.predictive()
+            parts_f.append((S[basis.numpy()], coef.numpy(), Q.numpy()))
+        part_g = None
+        if model.heteroscedastic:
+            basis, coef, Q = q_g.predictive()
+            part_g = (S[basis.numpy()], coef.numpy(), Q.numpy())
+        return cls.from_parts(model, parts_f, part_g)
+
+    @classmethod
+    def from_parts(cls, model, parts_f: list[tuple], part_g: tuple | None) -> MHGPPredictor:
+        """A predictor from per-component ``(basis inputs [n_b, Q], coef [D, n_b], Q [D, n_b, n_b])`` (a new state's
+        mean ``k_*·coef``, latent variance ``k** − k_*ᵀ Q k_*``), the noise GP's (``None`` when homoscedastic), and
+        the model's fitted q(Z), q(v) and settings; any engine's factors take this form."""
         self = cls()
         self.model = model
         st = model.state_
         A, r = st.A, st.r
-        q_g = qg(model)
-        bv = collapsed_bound(grams_f(model), A, r, st.beta_a, st.beta_b, q_g, model.beta, z_weights=st.z_weights)
         self.S = st.S.numpy().copy()
         self.D = A.shape[1]
         self.M = model.num_components
-        # per component: basis inputs (active points, or Nyström pivots), coefficients, variance forms
-        self.basis, self.coef, self.Q = [], [], []
-        for fac in bv.factors:
-            basis, coef, Q = fac.predictive()
-            self.basis.append(self.S[basis.numpy()])
-            self.coef.append(coef.numpy())
-            self.Q.append(Q.numpy())
+        # per component: basis inputs (active points, Nyström pivots or inducing inputs), coefficients, variance forms
+        self.basis = [b for b, _, _ in parts_f]
+        self.coef = [c for _, c, _ in parts_f]
+        self.Q = [Q for _, _, Q in parts_f]
         # Σ_d Q_d: the summed latent variance Σ_d c²_d (all act() needs to select) in one product
         self.Qsum = [Q.sum(0) for Q in self.Q]
         self.rbf = [_rbf_params(k) for k in model.kernel_f]
@@ -128,8 +144,7 @@ class MHGPPredictor:
         self.weights = ev * np.concatenate([[1.0], np.cumprod(1 - ev[:-1])])
         self.het = model.heteroscedastic
         if self.het:
-            basis, coef, Q = q_g.predictive()
-            self.basis_g, self.coef_g, self.Q_g = self.S[basis.numpy()], coef.numpy(), Q.numpy()
+            self.basis_g, self.coef_g, self.Q_g = part_g
             self.mu0 = model.mu0.detach().numpy()
             self.rbf_g = _rbf_params(model.kernel_g)
         else:

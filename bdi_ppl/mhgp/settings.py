@@ -18,7 +18,7 @@ def as_2d(name: str, x, n_expected: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} has {arr.shape[0]} rows but S has {n_expected} (shape mismatch)")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf (first at row {int(np.argwhere(~np.isfinite(arr))[0, 0])})")
-    return arr
+    return np.ascontiguousarray(arr)  # a view such as S[::-1] has negative strides, which torch refuses
 
 
 def _is_int(value, minimum: int) -> bool:

@@ -46,7 +46,17 @@ def refresh_pivots(model) -> None:
 @contextmanager
 def exact(model):
     """Inside this block the bound, the posterior and predictions use the exact dense algebra at the
-    current factors and hyperparameters (no Nyström split); the pivots are restored afterwards."""
+    current factors and hyperparameters (no Nyström split); the pivots are restored afterwards (``MHGP.exact()``).
+
+    >>> import numpy as np
+    >>> from bdi_ppl.mhgp import MHGP
+    >>> S = np.linspace(0, 6, 300)[:, None]
+    >>> m = MHGP(num_components=1, max_iter=2).fit(S, np.sin(S))
+    >>> with m.exact():
+    ...     exact = m.elbo()
+    >>> 0.0 <= exact - m.elbo() < 1e-3
+    True
+    """
     st = model.state_
     saved = st.piv_f, st.piv_g, model._predictor
     st.piv_f, st.piv_g, model._predictor = None, None, None

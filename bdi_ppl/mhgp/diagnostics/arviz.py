@@ -97,6 +97,7 @@ from scipy.special import logsumexp
 import bdi_ppl
 from bdi_ppl.inference.arviz_common import chain_rngs, check_draws, check_points, dataset, varying_var_names
 from bdi_ppl.mhgp.diagnostics.prior import DEFAULT_MAX_PRIOR_POINTS, sample_assignments, sample_prior
+from bdi_ppl.mhgp.hyper import sample_sites
 
 __all__ = ["to_inference_data", "hyper_variables", "varying_var_names"]
 
@@ -167,7 +168,7 @@ def _prior_keys(model) -> list[str]:
     """Keys (as in ``MHGPPosterior.hyper``) of the hyperparameters that carry a ``PyroSample`` prior."""
     paths = {id(mod): path for path, mod in model.named_modules()}
     out = []
-    for mod, raw in model._sample_sites():
+    for mod, raw in sample_sites(model):
         name = raw[4:] if raw.startswith("raw_") else raw
         out.append(".".join(p for p in (paths[id(mod)], name) if p))
     return out

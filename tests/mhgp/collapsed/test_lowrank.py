@@ -305,7 +305,7 @@ def test_weighted_pivots_on_the_support_equal_the_loop_on_every_point():
 def test_no_dense_fallback_above_the_dense_limit(monkeypatch):
     """Above ``DENSE_PIVOT_MAX_N`` a failing pivot block raises (an M-step trial point is undone) instead of
     allocating an ``N × N`` Gram; below it the exact dense path takes over."""
-    import bdi_ppl.mhgp.grams as alg
+    import bdi_ppl.mhgp.collapsed.grams as alg
 
     m = lowrank_model(max_iter=1)
     monkeypatch.setattr(alg, "nystrom", lambda *a, **k: None)
