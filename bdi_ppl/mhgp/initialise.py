@@ -20,13 +20,14 @@ from bdi_ppl.mhgp.state import MHGPState
 __all__ = ["setup", "init_hyperparameters", "init_factors", "init_resp"]
 
 
-def setup(model, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None):
+def setup(model, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None, pivots: bool = True):
     """Validate and store the data as the model's ``state_`` and initialise all factors and hyperparameters
     (C.2.1), without optimising (:meth:`~bdi_ppl.mhgp.MHGP.setup`; :meth:`~bdi_ppl.mhgp.MHGP.fit` calls it).
 
     :param S: ``[N, Q]`` states (``[N]`` is read as ``Q = 1``).
     :param A: ``[N, D]`` expert actions (``[N]`` is read as ``D = 1``).
     :param groups: ``None`` or ``[N]`` integer labels (one assignment per group).
+    :param pivots: choose the collapsed engine's Nyström pivots (the SVI engine has inducing inputs of its own).
     :returns: ``model``.
     """
     S = as_2d("S", S)
@@ -50,7 +51,7 @@ def setup(model, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None)
         warm_bounds=warm_bounds,
     )
     init_hyperparameters(model, model.lengthscale_init)
-    init_factors(model, model.seed)
+    init_factors(model, model.seed, pivots=pivots)
     mark_parameters(model)  # so a user's own pyro.infer.SVI(m.model, m.guide, ...) works too
     return model
 
@@ -81,8 +82,8 @@ def init_hyperparameters(model, lengthscale_factor: float) -> None:
     set_param(model, "noise", 0.01 * var_a, constraints.positive)
 
 
-def init_factors(model, seed: int | None) -> None:
-    """Initial q(Z) (seeded, ``init``), the matching q(v), an empty history and fresh pivots."""
+def init_factors(model, seed: int | None, pivots: bool = True) -> None:
+    """Initial q(Z) (seeded, ``init``), the matching q(v), an empty history and (``pivots``) fresh pivots."""
     st = model.state_
     S, A = st.S.numpy(), st.A.numpy()
     groups = None if st.groups is None else st.groups.numpy()
@@ -91,7 +92,8 @@ def init_factors(model, seed: int | None) -> None:
         st.beta_a, st.beta_b = update_sticks(st.r, model.beta.detach(), st.z_weights)
     model._predictor = None
     st.history = []
-    refresh_pivots(model)
+    if pivots:
+        refresh_pivots(model)
 
 
 def _kmeans(X: np.ndarray, M: int, rng: np.random.Generator) -> np.ndarray:

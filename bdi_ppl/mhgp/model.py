@@ -27,6 +27,8 @@ from bdi_ppl.mhgp.program import generative_program, guide_program
 from bdi_ppl.mhgp.settings import fit_settings
 from bdi_ppl.mhgp.starts import continue_from, prefix_mismatch, starts, warm_init
 from bdi_ppl.mhgp.state import MHGPState
+from bdi_ppl.mhgp.svi.engine import full_bound
+from bdi_ppl.mhgp.svi.predict import sparse_posterior_tensors, sparse_predictor
 from bdi_ppl.mhgp.views import state_view
 
 __all__ = ["MHGP"]
@@ -125,6 +127,8 @@ class MHGP(PyroModule):
     :param warm_max_points: the warm start's uni-modal fits use at most this many evenly spaced rows
         (``None``: all). They only set where the mixture's EM starts; the mixture then fits every point.
     :param progress: show a tqdm progress bar in :meth:`fit`.
+    :param engine: what fits the model: ``None`` the collapsed engine (the settings above), or an engine object with
+        ``fit(model, S, A, groups, init_from)``, e.g. :class:`~bdi_ppl.mhgp.svi.SVIEngine` (minibatches, any N).
     """
 
     def __init__(
@@ -165,6 +169,7 @@ class MHGP(PyroModule):
         warm_lengthscales: Sequence[float] = (1.0,),
         warm_max_points: int | None = None,
         progress: bool = False,
+        engine=None,
     ) -> None:
         with pyro.settings.context(module_local_params=True):  # no global param store
             self._init(num_components, heteroscedastic, kernel, noise_kernel, beta)
@@ -180,6 +185,9 @@ class MHGP(PyroModule):
             warm_lengthscales=warm_lengthscales, warm_max_points=warm_max_points, progress=progress)
         for name, value in settings.items():
             setattr(self, name, value)
+        if engine is not None and not callable(getattr(engine, "fit", None)):
+            raise TypeError(f"engine must be None or an object with a fit method (e.g. SVIEngine()); got {engine!r}")
+        self.engine = engine
         self.state_: MHGPState | None = None  # the fitted state (data and factors), made by setup / fit
         self._predictor: MHGPPredictor | None = None  # cached predictive factors of the current state
 
@@ -271,6 +279,8 @@ class MHGP(PyroModule):
         """
         if seed is not None:
             self.seed = seed
+        if self.engine is not None:
+            return self.engine.fit(self, S, A, groups=groups, init_from=init_from)
         self.setup(S, A, groups)
         todo = starts(self) if init_from is None else [("continued", lambda: continue_from(self, init_from))]
         run_em(self, todo)
@@ -287,27 +297,13 @@ class MHGP(PyroModule):
         >>> isinstance(m.elbo(), float)
         True
         """
+        if self.state_ is not None and self.state_.sparse is not None:
+            return full_bound(self)
         with torch.no_grad(), hyper_values(self):
             return float(model_bound(self).total)
 
-    def exact(self):
-        """A context in which the bound, the posterior and predictions use the exact dense algebra at the current
-        factors and hyperparameters (no Nyström split; :func:`~bdi_ppl.mhgp.collapsed.grams.exact`).
-
-        >>> import numpy as np
-        >>> S = np.linspace(0, 6, 300)[:, None]
-        >>> m = MHGP(num_components=1, max_iter=2).fit(S, np.sin(S))
-        >>> with m.exact():
-        ...     exact = m.elbo()
-        >>> 0.0 <= exact - m.elbo() < 1e-3
-        True
-        """
-        return exact(self)
-
-    @property
-    def ranks(self) -> dict:
-        """Nyström ranks in use: ``{"f": [r_m or None (dense)], "g": r or None}``."""
-        return ranks(self)
+    exact = exact  # a context: the exact dense algebra inside (bdi_ppl.mhgp.collapsed.grams.exact)
+    ranks = property(ranks, doc="Nyström ranks in use: ``{'f': [r_m or None (dense)], 'g': r or None}``.")
 
     # ------------------------------------------------------------------ posterior and prediction
     def posterior(self, full_cov: bool = False) -> MHGPPosterior:
@@ -319,8 +315,10 @@ class MHGP(PyroModule):
         >>> post.resp.shape, post.f_mean.shape, post.g_var.shape
         ((12, 3), (3, 12, 1), (12, 1))
         """
+        self._check_fitted()
+        sparse = self.state_.sparse is not None
         with torch.no_grad(), hyper_values(self):
-            t = posterior_tensors(self, full_cov)
+            t = sparse_posterior_tensors(self, full_cov) if sparse else posterior_tensors(self, full_cov)
         return MHGPPosterior.from_tensors(t)
 
     def predictor(self) -> MHGPPredictor:
@@ -328,7 +326,8 @@ class MHGP(PyroModule):
         self._check_fitted()
         if self._predictor is None:
             with torch.no_grad(), hyper_values(self):
-                self._predictor = MHGPPredictor.build(self)
+                sparse = self.state_.sparse is not None
+                self._predictor = sparse_predictor(self) if sparse else MHGPPredictor.build(self)
         return self._predictor
 
     def predict(self, S_new: np.ndarray) -> MHGPPrediction:

@@ -12,6 +12,7 @@ the M-step moves them by gradient, and a prior can be put on any of them. Everyt
 * :math:`q(\mathbf f)` is collapsed (the optimum (B.2)–(B.4) for the current ``r`` and :math:`q(\mathbf g)`), so
   it is stored only as where the Nyström split puts its inducing inputs: ``piv_f`` (per component) and ``piv_g``
   (``None`` entries: the exact dense path);
+* with the SVI engine, its sparse factors ``sparse`` (q(u) of every GP at its inducing inputs, q(v));
 * the record of the fit: ``history`` (the bound after each loop's E-step), ``start_names`` / ``restart_bounds``
   (each start compared), ``warm_bounds`` (the warm start's uni-modal fits) and ``unimodal`` (their cached values).
 
@@ -47,6 +48,7 @@ class MHGPState:
     restart_bounds: list[float] = field(default_factory=list)
     warm_bounds: dict[float, float] = field(default_factory=dict)
     unimodal: dict | None = None
+    sparse: object | None = None  # the SVI engine's factors (bdi_ppl.mhgp.svi.bound.SparseState), or None
 
     @property
     def num_points(self) -> int:

@@ -1,0 +1,285 @@
+r"""The SVI engine of :class:`~bdi_ppl.mhgp.MHGP`: stochastic variational inference on minibatches of points (or of
+whole demonstrations) against the bound of :mod:`~bdi_ppl.mhgp.svi.bound`, in the sparse family of
+:mod:`~bdi_ppl.mhgp.svi.family`. Its cost per epoch is linear in ``N`` (``O(N M P²)`` for ``P`` inducing inputs
+per GP), so it fits data the collapsed engine cannot reach.
+
+Each step, on a batch of ``B`` of the ``U`` units (points, or demonstrations with ``groups``):
+
+1. the batch's marginals of q(f) and q(g) and its expected log-likelihoods :math:`\ell_{nm}` (closed form);
+2. the batch's q(Z) in closed form, :math:`r_{um} = \mathrm{softmax}_m(\mathbb E\log\pi_m + \ell_{um})` (B.8)–(B.10);
+3. an Adam step on the hyperparameters Ω (kernels, :math:`\mu_0`, :math:`\beta`, the homoscedastic noise; MAP
+   values for ``PyroSample`` priors) and on q(u) of the noise GP, along the gradient of the unbiased minibatch
+   estimate of the bound (``U/B`` times the batch's log-sum-exp terms, minus the exact KL terms);
+4. natural-gradient steps of size :math:`\rho_t` on each component's q(u) and on q(v): the conjugate optimum for
+   the batch repeated ``U/B`` times (:func:`~bdi_ppl.mhgp.svi.family.conjugate_update`, and (B.12)–(B.14) on
+   the batch's counts), blended with the current natural parameters (Hoffman et al. 2013).
+
+The bound's running average over each epoch decides when to stop (relative change below ``tol`` after
+``min_epochs``). After the last epoch one pass over all the data sets q(Z) at every point (``state_.r``) and the
+exact bound. Inducing inputs are training inputs, ``num_inducing`` per GP, evenly spaced along the rows where the
+initial q(Z) (C.2.1's k-means start) puts each component, and along all rows for the noise GP; they stay fixed.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.distributions import constraints
+from tqdm.auto import tqdm
+
+from bdi_ppl.mhgp.collapsed.terms import expected_log_pi
+from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, set_param, threads, torch_threads
+from bdi_ppl.mhgp.initialise import setup
+from bdi_ppl.mhgp.starts import prefix_mismatch
+from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, minibatch_bound, unit_loglik, unit_rows
+from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update
+
+__all__ = ["SVIEngine"]
+
+
+def _check_int(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def _check_positive(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+    return float(value)
+
+
+def _evenly(rows: torch.Tensor, k: int) -> torch.Tensor:
+    """``k`` evenly spaced entries of ``rows`` (all of them when there are fewer)."""
+    if rows.numel() <= k:
+        return rows
+    return rows[torch.as_tensor(np.unique(np.linspace(0, rows.numel() - 1, k).round().astype(np.int64)))]
+
+
+@dataclass
+class SVIEngine:
+    """Stochastic variational inference for :class:`~bdi_ppl.mhgp.MHGP` (see the module docstring):
+    ``MHGP(..., engine=SVIEngine(batch_size=1024))``.
+
+    :param batch_size: points per minibatch (with ``groups``: whole demonstrations, as many as hold about this many
+        points, at least one).
+    :param num_inducing: inducing inputs per GP (each component's f and the noise g).
+    :param max_epochs: passes over the data at most.
+    :param min_epochs: passes before the stopping rule may stop.
+    :param tol: stop when the epoch's mean bound estimate changes by less than ``tol`` (relative).
+    :param lr: Adam's learning rate on the hyperparameters and the noise GP's q(u).
+    :param rho_min: the natural-gradient step is :math:`\\rho_t = \\max(\\rho_{min}, (1 + t)^{-\\kappa})` at step ``t``.
+    :param kappa: see ``rho_min``.
+    :param progress: show a tqdm bar over epochs.
+    """
+
+    batch_size: int = 1024
+    num_inducing: int = 256
+    max_epochs: int = 200
+    min_epochs: int = 5
+    tol: float = 1e-4
+    lr: float = 0.02
+    rho_min: float = 0.05
+    kappa: float = 0.6
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        self.batch_size = _check_int("batch_size", self.batch_size, 1)
+        self.num_inducing = _check_int("num_inducing", self.num_inducing, 1)
+        self.max_epochs = _check_int("max_epochs", self.max_epochs, 1)
+        self.min_epochs = _check_int("min_epochs", self.min_epochs, 1)
+        self.tol = _check_positive("tol", self.tol)
+        self.lr = _check_positive("lr", self.lr)
+        self.rho_min = _check_positive("rho_min", self.rho_min)
+        self.kappa = _check_positive("kappa", self.kappa)
+        if self.rho_min > 1:
+            raise ValueError(f"rho_min must lie in (0, 1]; got {self.rho_min!r}")
+
+    # ------------------------------------------------------------------ the fit
+    def fit(self, model, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None, init_from=None):
+        """Fit ``model`` to ``(S, A)`` (one assignment per group with ``groups``); ``init_from`` a fitted MHGP on the
+        first rows (Algorithm 4's previous iteration): start from its hyperparameters and q(u). Fills
+        ``model.state_`` (with ``state_.sparse``) and returns ``model``."""
+        setup(model, S, A, groups, pivots=False)
+        st = model.state_
+        if self.num_inducing > st.num_points:
+            raise ValueError(f"num_inducing must be at most the number of points ({st.num_points}); got "
+                             f"{self.num_inducing}")
+        with torch_threads(threads(model)):
+            q = self._start(model, init_from)
+            params = self._adam_parameters(model, q)
+            opt = torch.optim.Adam(params, lr=self.lr)
+            history = self._epochs(model, q, opt)
+            self._finish(model, q, history)
+        return model
+
+    def _start(self, model, init_from) -> SparseState:
+        st = model.state_
+        D, M = st.A.shape[1], model.num_components
+        if init_from is not None:
+            return self._continue(model, init_from)
+        P = self.num_inducing
+        label = st.r.argmax(1)
+        everyone = torch.arange(st.num_points)
+        f = []
+        for m in range(M):
+            rows = torch.nonzero(label == m).squeeze(-1)
+            rows = rows if rows.numel() >= min(P, 8) else everyone
+            f.append(SparseGP.prior(st.S[_evenly(rows, P)], D))
+        g = None
+        if model.heteroscedastic:
+            g = SparseGP.prior(st.S[_evenly(everyone, P)], D)
+            g.prec_tril = g.prec_tril * 10.0  # q(g) near its prior mean μ0 at the start, not the prior's spread
+        return SparseState(f=f, g=g, beta_a=st.beta_a.clone(), beta_b=st.beta_b.clone())
+
+    def _continue(self, model, prev) -> SparseState:
+        """Start from a fitted MHGP (``init_from``): its hyperparameters and its q(u), q(v)."""
+        if not isinstance(prev, type(model)) or prev.state_ is None or prev.state_.sparse is None:
+            raise ValueError("init_from must be an MHGP fitted by the SVI engine")
+        if (prev.num_components, prev.heteroscedastic) != (model.num_components, model.heteroscedastic):
+            raise ValueError("init_from must have the same num_components and heteroscedastic as this model")
+        st = model.state_
+        reason = prefix_mismatch(prev, st.S.numpy(), st.A.numpy(), None if st.groups is None else st.groups.numpy())
+        if reason is not None:
+            raise ValueError(reason)
+        with torch.no_grad():
+            for mine, theirs in zip(model.kernel_f, prev.kernel_f, strict=True):
+                mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)
+            model.kernel_g.load_state_dict(copy.deepcopy(prev.kernel_g.state_dict()), strict=False)
+        for name in ("mu0", "noise", "beta"):
+            constraint = constraints.real if name == "mu0" else constraints.positive
+            set_param(model, name, getattr(prev, name).detach().clone(), constraint)
+        guide, prev_guide = hyper_guide(model), hyper_guide(prev)
+        if guide is not None and prev_guide is not None:
+            guide.load_state_dict(copy.deepcopy(prev_guide.state_dict()))
+        old = prev.state_.sparse
+        return SparseState(f=[copy.deepcopy(qf.detach()) for qf in old.f],
+                           g=None if old.g is None else copy.deepcopy(old.g.detach()),
+                           beta_a=old.beta_a.clone(), beta_b=old.beta_b.clone())
+
+    @staticmethod
+    def _adam_parameters(model, q: SparseState) -> list[torch.Tensor]:
+        """Ω (every module parameter but the collapsed engine's Λ, plus the hyper-guide's) and the noise GP's q(u)."""
+        params = [p for name, p in model.named_parameters() if p.requires_grad and not name.startswith("Lambda")]
+        guide = hyper_guide(model)
+        if guide is not None:
+            params += list(guide.parameters())
+        if q.g is not None:
+            # the noise GP's q(u) by gradient: its mean and its precision's Cholesky factor (log diagonal)
+            R = q.g.prec_tril
+            q.g_raw_offdiag = torch.tril(R, -1).clone().requires_grad_(True)
+            q.g_raw_logdiag = torch.log(torch.diagonal(R, dim1=-2, dim2=-1)).clone().requires_grad_(True)
+            q.g.mean = q.g.mean.clone().requires_grad_(True)
+            params += [q.g.mean, q.g_raw_offdiag, q.g_raw_logdiag]
+        return params
+
+    @staticmethod
+    def _g_tril(q: SparseState) -> None:
+        if q.g is not None:
+            q.g.prec_tril = torch.tril(q.g_raw_offdiag, -1) + torch.diag_embed(torch.exp(q.g_raw_logdiag))
+
+    def _units(self, model) -> tuple[int, int]:
+        st = model.state_
+        U = st.num_points if st.groups is None else st.num_groups
+        per_batch = max(1, min(U, round(self.batch_size * U / st.num_points)))
+        return U, per_batch
+
+    def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer) -> list[float]:
+        U, B = self._units(model)
+        gen = torch.Generator().manual_seed(0 if model.seed is None else int(model.seed))
+        history: list[float] = []
+        step = 0
+        bar = tqdm(range(self.max_epochs), disable=not self.progress, desc="MHGP SVI", leave=False)
+        for epoch in bar:
+            order = torch.randperm(U, generator=gen)
+            values = []
+            for start in range(0, U, B):
+                units = order[start:start + B]
+                rho = max(self.rho_min, (1.0 + step) ** -self.kappa)
+                values.append(self._step(model, q, opt, units, U, rho))
+                step += 1
+            history.append(float(np.mean(values)))
+            bar.set_postfix(elbo=f"{history[-1]:.5g}")
+            if epoch + 1 >= self.min_epochs and len(history) > 1 \
+                    and abs(history[-1] - history[-2]) <= self.tol * abs(history[-2]):
+                break
+        bar.close()
+        return history
+
+    def _step(self, model, q: SparseState, opt, units: torch.Tensor, U: int, rho: float) -> float:
+        st = model.state_
+        scale = U / units.numel()
+        opt.zero_grad()
+        with hyper_values(model):
+            self._g_tril(q)
+            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U)
+            (-value).backward()
+        opt.step()
+        with torch.no_grad():
+            rows, pos = unit_rows(st.groups, units, st.num_points)
+            r_rows = (resp if pos is None else resp[pos]).detach()
+            e_inv, Y = t.e_inv.detach(), st.A[rows]
+            for m, parts in enumerate(t.parts_f):
+                q.f[m] = conjugate_update(q.f[m], parts.A.detach(), r_rows[:, m:m + 1] * e_inv, Y, scale, rho)
+            if model.num_components > 1:
+                Nm = resp.detach().sum(0) * scale
+                tail = torch.flip(torch.cumsum(torch.flip(Nm, [0]), 0), [0])
+                with hyper_values(model):
+                    beta = model.beta.detach()
+                q.beta_a = (1 - rho) * q.beta_a + rho * (1.0 + Nm[:-1])
+                q.beta_b = (1 - rho) * q.beta_b + rho * (beta + tail[1:])
+        return float(value.detach())
+
+    # ------------------------------------------------------------------ after the last epoch
+    @staticmethod
+    def _finish(model, q: SparseState, history: list[float]) -> None:
+        """Detach the factors, set q(Z) at every point and the sticks, record the fit."""
+        st = model.state_
+        with torch.no_grad():
+            SVIEngine._g_tril(q)
+            if q.g is not None:
+                q.g = q.g.detach()
+            for attr in ("g_raw_offdiag", "g_raw_logdiag"):
+                q.__dict__.pop(attr, None)
+        st.sparse = q
+        st.r = responsibilities(model)
+        st.beta_a, st.beta_b = q.beta_a.clone(), q.beta_b.clone()
+        st.history = history
+        st.n_iter = len(history)
+        st.start_names, st.restart_bounds = ["svi"], []
+        model._predictor = None
+
+
+def responsibilities(model, chunk: int = 8192) -> torch.Tensor:
+    """``[N, M]`` q(Z) at every training point under the fitted sparse factors (one row per group's points equal)."""
+    st, q = model.state_, model.state_.sparse
+    ell = []
+    with torch.no_grad(), hyper_values(model):
+        for i in range(0, st.num_points, chunk):
+            ell.append(batch_terms(model, q, st.S[i:i + chunk], st.A[i:i + chunk]).ell)
+        ell = torch.cat(ell)
+        elogpi = expected_log_pi(q.beta_a, q.beta_b)
+        if st.groups is None:
+            return torch.softmax(elogpi + ell, dim=1)
+        per_group = unit_loglik(ell, st.groups, st.num_groups)
+        return torch.softmax(elogpi + per_group, dim=1)[st.groups]
+
+
+def full_bound(model, chunk: int = 8192) -> float:
+    """The bound of :mod:`~bdi_ppl.mhgp.svi.bound` on all the data (q(Z) at its optimum), exactly."""
+    from bdi_ppl.mhgp.svi.bound import kl_terms
+
+    st, q = model.state_, model.state_.sparse
+    with torch.no_grad(), hyper_values(model):
+        ell = torch.cat([batch_terms(model, q, st.S[i:i + chunk], st.A[i:i + chunk]).ell
+                         for i in range(0, st.num_points, chunk)])
+        if st.groups is not None:
+            ell = unit_loglik(ell, st.groups, st.num_groups)
+        data = torch.logsumexp(expected_log_pi(q.beta_a, q.beta_b) + ell, dim=1).sum()
+        return float(data - kl_terms(model, q))
+

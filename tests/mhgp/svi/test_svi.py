@@ -1,0 +1,145 @@
+"""The SVI engine against the collapsed one: the sparse bound at the collapsed optimum equals the collapsed bound
+(Titsias), the minibatch estimate is unbiased, a fit predicts through the same API, and bad settings are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from bdi_ppl.mhgp import MHGP
+from bdi_ppl.mhgp.collapsed.grams import gram_g, qg
+from bdi_ppl.mhgp.hyper import hyper_values
+from bdi_ppl.mhgp.svi import SVIEngine
+from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, minibatch_bound, r_bound
+from bdi_ppl.mhgp.svi.engine import full_bound
+from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update, kernel_parts
+
+
+def two_branches(n: int = 40, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    S = np.sort(rng.uniform(0, 6, n))[:, None]
+    A = np.where(np.arange(n)[:, None] % 2 == 0, np.sin(S), -np.sin(S)) + 0.05 * rng.normal(size=(n, 1))
+    return S, A
+
+
+def sparse_at_the_collapsed_optimum(m: MHGP) -> SparseState:
+    """Inducing inputs at every training input; q(u_f) the closed-form optimum for the fit's q(Z) and q(g) (one
+    conjugate step of size 1 on the full batch); q(u_g) the collapsed q(g) in whitened coordinates."""
+    st = m.state_
+    with torch.no_grad(), hyper_values(m):
+        q_g = qg(m, fast=False)
+        f = []
+        for k_m, r_m in zip(m.kernel_f, st.r.T, strict=True):
+            parts = kernel_parts(k_m, st.S, st.S)
+            f.append(conjugate_update(SparseGP.prior(st.S, st.A.shape[1]), parts.A, r_m[:, None] * q_g.e_inv,
+                                      st.A, 1.0, 1.0))
+        g = None
+        if m.heteroscedastic:
+            Kg = gram_g(m)
+            L = torch.linalg.cholesky(Kg)
+            cov = q_g.dense_cov(Kg)  # [D, N, N]
+            w_mean = torch.linalg.solve_triangular(L, (q_g.mean - m.mu0).T[..., None], upper=False)[..., 0]
+            Li = torch.linalg.solve_triangular(L, torch.eye(L.shape[0], dtype=L.dtype), upper=False)
+            w_cov = Li @ cov @ Li.T
+            prec = torch.linalg.inv(w_cov)
+            g = SparseGP(Z=st.S, mean=w_mean, prec_tril=torch.linalg.cholesky(0.5 * (prec + prec.transpose(-1, -2))))
+    return SparseState(f=f, g=g, beta_a=st.beta_a.clone(), beta_b=st.beta_b.clone())
+
+
+@pytest.mark.parametrize("hetero", [True, False], ids=["hetero", "homo"])
+@pytest.mark.parametrize("grouped", [False, True], ids=["per-point", "per-group"])
+def test_sparse_bound_at_the_collapsed_optimum_equals_the_collapsed_bound(hetero, grouped):
+    """(Titsias) With inducing inputs at all training inputs, q(u) at its closed-form optimum and the same q(Z), q(g),
+    q(v), the uncollapsed bound is the collapsed one (B.15)."""
+    S, A = two_branches()
+    groups = np.arange(len(S)) // 5 if grouped else None
+    m = MHGP(num_components=2, heteroscedastic=hetero, seed=0, max_iter=4, rank_tol=0).fit(S, A, groups=groups)
+    q = sparse_at_the_collapsed_optimum(m)
+    with torch.no_grad(), hyper_values(m):
+        value = float(r_bound(m, q, m.state_.S, m.state_.A, m.state_.r, m.state_.z_weights))
+    assert value == pytest.approx(m.elbo(), rel=1e-6)
+
+
+
+def _fitted(groups=None, **kw) -> MHGP:
+    S, A = two_branches(60, seed=1)
+    engine = SVIEngine(batch_size=16, num_inducing=12, max_epochs=8, min_epochs=8, **kw)
+    return MHGP(num_components=2, seed=0, engine=engine).fit(S, A, groups=groups)
+
+
+@pytest.mark.parametrize("grouped", [False, True], ids=["points", "groups"])
+def test_the_minibatch_estimate_is_unbiased(grouped):
+    """The mean of many minibatch estimates is the full-batch bound (within 4 standard errors)."""
+    groups = np.arange(60) // 6 if grouped else None
+    m = _fitted(groups)
+    st, q = m.state_, m.state_.sparse
+    U = st.num_points if groups is None else st.num_groups
+    B = 5 if grouped else 12
+    rng = torch.Generator().manual_seed(3)
+    with torch.no_grad(), hyper_values(m):
+        est = np.array([float(minibatch_bound(m, q, st.S, st.A, st.groups, torch.randperm(U, generator=rng)[:B],
+                                              U)[0]) for _ in range(500)])
+    full = full_bound(m)
+    se = est.std() / np.sqrt(len(est))
+    assert est.std() > 0 and abs(est.mean() - full) < 4 * se, (est.mean(), full, se)
+
+
+def test_an_svi_fit_predicts_through_the_same_api():
+    m = _fitted()
+    pred = m.predict(np.array([[1.0], [2.5]]))
+    assert pred.mean.shape == (2, 2, 1) and pred.action.shape == (2, 1) and np.all(pred.var > 0)
+    pol = m.as_policy()
+    assert pol.act(np.array([1.0])).shape == (1,) and pol.variance(np.zeros((3, 1))).shape == (3, 1)
+    post = m.posterior()
+    assert post.resp.shape == (60, 2) and np.allclose(post.resp.sum(1), 1) and post.f_mean.shape == (2, 60, 1)
+    assert np.isfinite(m.elbo()) and m.n_iter == 8 and len(m.history) == 8 and m.start_names == ["svi"]
+    # the predictor is the family's marginals at new states (4.31)-(4.33): mean, and latent variance plus noise (4.32)
+    X = 0.5 * (m.state_.S[1:] + m.state_.S[:-1])
+    with torch.no_grad(), hyper_values(m):
+        t = batch_terms(m, m.state_.sparse, X, torch.zeros(X.shape[0], 1, dtype=X.dtype))
+    pred = m.predict(X.numpy())
+    assert np.allclose(pred.mean, t.mean_f.numpy(), rtol=1e-6, atol=1e-8)
+    noise = torch.exp(t.mean_g + 0.5 * t.var_g).numpy()
+    assert np.allclose(pred.var, t.var_f.numpy() + noise[None], rtol=1e-4)
+    with pytest.raises(NotImplementedError, match="full_cov"):
+        m.posterior(full_cov=True)
+
+
+def test_a_continued_svi_fit_starts_from_the_last_one():
+    S, A = two_branches(60, seed=1)
+    engine = SVIEngine(batch_size=16, num_inducing=12, max_epochs=3, min_epochs=3)
+    first = MHGP(num_components=2, seed=0, engine=engine).fit(S[:40], A[:40])
+    cont = MHGP(num_components=2, seed=0, engine=engine).fit(S, A, init_from=first)
+    assert torch.equal(cont.state_.sparse.f[0].Z, first.state_.sparse.f[0].Z)
+    with pytest.raises(ValueError, match="first rows"):
+        MHGP(num_components=2, seed=0, engine=engine).fit(S[::-1], A[::-1], init_from=first)
+
+
+def test_the_same_seed_reproduces_an_svi_fit():
+    a, b = _fitted(), _fitted()
+    assert a.history == b.history and np.array_equal(a.posterior().resp, b.posterior().resp)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(batch_size=0), "batch_size must be an integer >= 1"),
+    (dict(num_inducing=0), "num_inducing must be an integer >= 1"),
+    (dict(lr=float("nan")), "lr must be a finite number > 0"),
+    (dict(max_epochs=1.5), "max_epochs must be an integer"),
+    (dict(rho_min=2.0), "rho_min must lie in"),
+])
+def test_bad_engine_settings_are_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        SVIEngine(**kw)
+
+
+def test_bad_data_and_engines_are_refused():
+    S, A = two_branches(20)
+    with pytest.raises(ValueError, match="num_inducing must be at most the number of points"):
+        MHGP(2, engine=SVIEngine(num_inducing=50)).fit(S, A)
+    S_nan = S.copy()
+    S_nan[3, 0] = np.nan
+    with pytest.raises(ValueError, match="S contains NaN"):
+        MHGP(2, engine=SVIEngine(num_inducing=5)).fit(S_nan, A)
+    with pytest.raises(TypeError, match="engine must be None or an object with a fit method"):
+        MHGP(2, engine="svi")
