@@ -18,6 +18,8 @@ bound of the exact one).
     .venv/bin/python benchmarks/mhgp_fit.py --optimizer adam --m-steps 5   # the Adam M-step (before 0620ef4)
     .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 --m 5   # a chapter-4 task's demos
     .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 20000 --m 5 --set max_rank=256
+    .venv/bin/python benchmarks/mhgp_fit.py --task wall_complex --n 2500 10000 25000 100000 --m 5 --engine svi \
+        --svi max_epochs=3 --svi min_epochs=3 --svi start_points=None    # SVI: cost per epoch against N
 
 ``--task``: clean expert demonstrations of a chapter-4 task (seeded, as many as it takes to reach the largest
 N, evenly thinned to each N) instead of the synthetic data; the exact bound is only computed up to
@@ -106,8 +108,39 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
+def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dict, svi: dict) -> dict:
+    """One cell with the SVI engine (``--engine svi``): fit time split into the start, the epochs and the final
+    pass, the time per epoch, prediction and action latency, peak RSS and the exact full-data bound."""
+    from bdi_ppl.mhgp.model import MHGP
+    from bdi_ppl.mhgp.svi import SVIEngine
+
+    engine = SVIEngine(**svi)
+    model = MHGP(M, seed=seed, engine=engine, **overrides)
+    t0 = time.perf_counter()
+    model.fit(S, A)
+    fit_time = time.perf_counter() - t0
+    t = engine.timings
+    x, ts = S[0].copy(), []
+    for _ in range(10):
+        t1 = time.perf_counter()
+        p = model.predict(x[None])
+        ts.append(time.perf_counter() - t1)
+        x = x + p.action[0]
+    pol, x, acts = model.as_policy(), S[0].copy(), []
+    for _ in range(200):
+        t1 = time.perf_counter()
+        a = pol.act(x)
+        acts.append(time.perf_counter() - t1)
+        x = x + a
+    return {"N": int(S.shape[0]), "M": M, "engine": "svi", "fit_s": fit_time, "start_s": t["start_s"],
+            "epochs": t["epochs"], "epoch_s": t["epochs_s"] / max(t["epochs"], 1), "finish_s": t["finish_s"],
+            "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "elbo": model.elbo(),
+            "used_components": int((model.posterior().resp.sum(0) >= 1).sum()), "svi": svi}
+
+
 def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = "lbfgs", m_steps: int = 0,
-             task: str | None = None, overrides: dict | None = None) -> dict:
+             task: str | None = None, overrides: dict | None = None, svi: dict | None = None) -> dict:
     import torch
 
     from bdi_ppl.mhgp.collapsed.em import e_step, m_step, make_engine
@@ -115,6 +148,8 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     from bdi_ppl.mhgp.model import MHGP
 
     S, A = task_demos(task, N, seed) if task else wall_demos(N, seed)
+    if svi is not None:
+        return run_svi_cell(S, A, M, seed, overrides or {}, svi)
     kw: dict = {"optimizer": optimizer}
     if max_iter:
         kw["max_iter"] = max_iter
@@ -184,12 +219,17 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--task", default=None, help="a chapter-4 task's expert demonstrations instead of synthetic data")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="an MHGP keyword (a Python literal), e.g. --set max_rank=256 --set warm_start=True")
+    ap.add_argument("--engine", default="collapsed", choices=["collapsed", "svi"],
+                    help="the engine that fits each cell (svi: bdi_ppl.mhgp.svi.SVIEngine)")
+    ap.add_argument("--svi", action="append", default=[], metavar="KEY=VALUE",
+                    help="an SVIEngine setting (a Python literal), e.g. --svi batch_size=1024 --svi num_inducing=256")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     ap.add_argument("--cell", nargs=3, type=int, metavar=("N", "M", "MAXIT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
+        svi = parse_overrides(args.svi) if args.engine == "svi" else None
         print(json.dumps(run_cell(*args.cell, optimizer=args.optimizer, m_steps=args.m_steps, task=args.task,
-                                  overrides=parse_overrides(args.set))))
+                                  overrides=parse_overrides(args.set), svi=svi)))
         return []
     ns = args.n or ((700,) if args.quick else (700, 1400))
     grid = [(n, m) for n in ns for m in (args.m or (2, 5, 10))]
@@ -199,23 +239,34 @@ def main(argv: list[str] | None = None) -> list[dict]:
                "--optimizer", args.optimizer, "--m-steps", str(args.m_steps)]
         cmd += ["--task", args.task] if args.task else []
         cmd += [a for item in args.set for a in ("--set", item)]
+        cmd += ["--engine", args.engine] + [a for item in args.svi for a in ("--svi", item)]
         out = subprocess.run(cmd, capture_output=True, text=True)
         if out.returncode:
             print(out.stderr, file=sys.stderr)
             continue
         rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
         print(f"done N={N} M={M}", file=sys.stderr)
-    thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
-    print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
-          "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] "
-          "| bound |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        tl, tp = thesis.get((r["N"], r["M"]), (float("nan"), float("nan")))  # other N: no thesis number
-        print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
-              f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
-              f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
-              f"| {r['elbo']:.0f} |")
+    if args.engine == "svi":
+        print("| N | M | fit [s] | start [s] | epochs | s / epoch | final pass [s] | peak RSS [MB] "
+              "| predict 1 state [ms] | act [ms] | comps used | bound |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['N']} | {r['M']} | {r['fit_s']:.1f} | {r['start_s']:.1f} | {r['epochs']} | "
+                  f"{r['epoch_s']:.2f} | "
+                  f"{r['finish_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | {r['act_ms']:.3f} | "
+                  f"{r['used_components']} | {r['elbo']:.0f} |")
+    else:
+        thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
+        print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
+              "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] "
+              "| bound |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            tl, tp = thesis.get((r["N"], r["M"]), (float("nan"), float("nan")))  # other N: no thesis number
+            print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
+                  f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
+                  f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
+                  f"| {r['elbo']:.0f} |")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"argv": sys.argv[1:], "rows": rows}, fh, indent=1)

@@ -9,7 +9,7 @@ e.g. the settings before 2026-12-22:
 
     cd benchmarks && python probes/mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0 \
         --set continue_resp="'uniform'" --set episode_gate=False
-    cd benchmarks && python probes/mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0   # the registry's
+    cd benchmarks && python probes/mhgp_continued_fit.py ../studies/ch4_robot/ur5e_table_sweep --seed 0  # registry's
 
 The demonstrations are the run folder's own (``iter<k>_demos.npz``), so the fits see exactly the data the loop's
 fits saw; the fit seed is the pair's seed (the loop draws its own, so a bound can differ from the study's).

@@ -2,7 +2,7 @@
 every state column over the task expert's episodes, and the varying columns whose spread is below the floor
 (``input_std_floor``, state units; README, "Chapter 3 on the simulated robot tasks", "With an input-scale floor").
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/probes/state_spreads.py                      # the chapter-3 tasks, 10 episodes
+    MUJOCO_GL=egl .venv/bin/python benchmarks/probes/state_spreads.py                # the chapter-3 tasks, 10 episodes
     .venv/bin/python benchmarks/probes/state_spreads.py --tasks ur5e_ring_threading_v1 --episodes 30 --floor 0.01
 
 Episodes: ``bdi_ppl.envs.rollout.collect`` of ``make_expert(env, default_rng(0))`` with episode seeds from

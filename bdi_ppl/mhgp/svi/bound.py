@@ -65,7 +65,8 @@ class BatchTerms:
 def batch_terms(model, q: SparseState, X: torch.Tensor, Y: torch.Tensor) -> BatchTerms:
     """Marginals of q(f), q(g) at the batch states ``X [B, Q]`` and the expected log-likelihoods of ``Y [B, D]``."""
     parts_f = [kernel_parts(k, qf.Z, X) for k, qf in zip(model.kernel_f, q.f, strict=True)]
-    mf, vf = zip(*[marginals(qf, p) for qf, p in zip(q.f, parts_f, strict=True)], strict=True)
+    covs = [torch.cholesky_inverse(qf.prec_tril.detach()) for qf in q.f]  # the components' q(u) are constants here
+    mf, vf = zip(*[marginals(qf, p, c) for qf, p, c in zip(q.f, parts_f, covs, strict=True)], strict=True)
     mean_f, var_f = torch.stack(mf), torch.stack(vf)  # [M, B, D]
     if q.g is not None:
         mean_g, var_g = marginals(q.g, kernel_parts(model.kernel_g, q.g.Z, X))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,9 +32,11 @@ import torch
 from torch.distributions import constraints
 from tqdm.auto import tqdm
 
-from bdi_ppl.mhgp.collapsed.terms import expected_log_pi
+from bdi_ppl.mhgp.collapsed.cavi import update_sticks
+from bdi_ppl.mhgp.collapsed.terms import JITTER, expected_log_pi
 from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, set_param, threads, torch_threads
 from bdi_ppl.mhgp.initialise import setup
+from bdi_ppl.mhgp.predict import predictive_loglik
 from bdi_ppl.mhgp.starts import prefix_mismatch
 from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, minibatch_bound, unit_loglik, unit_rows
 from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update
@@ -75,6 +78,10 @@ class SVIEngine:
     :param lr: Adam's learning rate on the hyperparameters and the noise GP's q(u).
     :param rho_min: the natural-gradient step is :math:`\\rho_t = \\max(\\rho_{min}, (1 + t)^{-\\kappa})` at step ``t``.
     :param kappa: see ``rho_min``.
+    :param start_points: where the fit starts: the hyperparameters and q(Z) of the model's own collapsed
+        configuration fitted on this many evenly spaced rows (its warm start and selection settings; the predictive
+        q(Z) of every row, (4.31), (4.32)), then each component's q(u) at its closed-form optimum; ``None``: C.2.1's
+        initialisation and q(u) at the prior.
     :param progress: show a tqdm bar over epochs.
     """
 
@@ -86,6 +93,7 @@ class SVIEngine:
     lr: float = 0.02
     rho_min: float = 0.05
     kappa: float = 0.6
+    start_points: int | None = 500
     progress: bool = False
 
     def __post_init__(self) -> None:
@@ -97,6 +105,8 @@ class SVIEngine:
         self.lr = _check_positive("lr", self.lr)
         self.rho_min = _check_positive("rho_min", self.rho_min)
         self.kappa = _check_positive("kappa", self.kappa)
+        if self.start_points is not None:
+            self.start_points = _check_int("start_points", self.start_points, 2)
         if self.rho_min > 1:
             raise ValueError(f"rho_min must lie in (0, 1]; got {self.rho_min!r}")
 
@@ -111,20 +121,28 @@ class SVIEngine:
             raise ValueError(f"num_inducing must be at most the number of points ({st.num_points}); got "
                              f"{self.num_inducing}")
         with torch_threads(threads(model)):
+            t0 = time.perf_counter()
             q = self._start(model, init_from)
             params = self._adam_parameters(model, q)
             opt = torch.optim.Adam(params, lr=self.lr)
+            t1 = time.perf_counter()
             history = self._epochs(model, q, opt)
+            t2 = time.perf_counter()
             self._finish(model, q, history)
+        #: seconds of the last fit's start, its epochs and the final pass over the data (benchmarks read them)
+        self.timings = {"start_s": t1 - t0, "epochs_s": t2 - t1, "finish_s": time.perf_counter() - t2,
+                        "epochs": len(history)}
         return model
 
     def _start(self, model, init_from) -> SparseState:
         st = model.state_
-        D, M = st.A.shape[1], model.num_components
         if init_from is not None:
             return self._continue(model, init_from)
-        P = self.num_inducing
-        label = st.r.argmax(1)
+        r, mean_g = st.r, None
+        if self.start_points is not None and st.num_points > 2:
+            r, mean_g = self._subsample_start(model)
+        D, M, P = st.A.shape[1], model.num_components, self.num_inducing
+        label = r.argmax(1)
         everyone = torch.arange(st.num_points)
         f = []
         for m in range(M):
@@ -134,8 +152,65 @@ class SVIEngine:
         g = None
         if model.heteroscedastic:
             g = SparseGP.prior(st.S[_evenly(everyone, P)], D)
-            g.prec_tril = g.prec_tril * 10.0  # q(g) near its prior mean μ0 at the start, not the prior's spread
-        return SparseState(f=f, g=g, beta_a=st.beta_a.clone(), beta_b=st.beta_b.clone())
+            g.prec_tril = g.prec_tril * 10.0  # q(g) near its mean at the start, not the prior's spread
+            if mean_g is not None:
+                with torch.no_grad(), hyper_values(model):
+                    L = torch.linalg.cholesky(model.kernel_g(g.Z).to_dense()
+                                              + JITTER * torch.eye(g.Z.shape[0], dtype=g.Z.dtype))
+                    target = (mean_g[_evenly(everyone, P)] - model.mu0).T  # [D, P]
+                    g.mean = torch.linalg.solve_triangular(L, target[..., None], upper=False)[..., 0]
+        beta_a, beta_b = st.beta_a.clone(), st.beta_b.clone()
+        if mean_g is not None and M > 1:
+            with torch.no_grad(), hyper_values(model):
+                beta_a, beta_b = update_sticks(r, model.beta.detach(), st.z_weights)
+        q = SparseState(f=f, g=g, beta_a=beta_a, beta_b=beta_b)
+        if mean_g is not None:
+            self._conjugate_start(model, q, r)
+        return q
+
+    def _subsample_start(self, model) -> tuple[torch.Tensor, torch.Tensor]:
+        """Fit the model's own collapsed configuration (its starts, selection settings) on ``start_points`` evenly
+        spaced rows, take its hyperparameters, and return q(Z) of every row under its predictive ((4.31), (4.32);
+        per group with groups) and its predicted log-noise ``μ_g*`` at every row ``[N, D]``."""
+        st = model.state_
+        sub = copy.deepcopy(model)
+        sub.engine, sub.max_points, sub.state_ = None, self.start_points, None
+        sub.fit(st.S.numpy(), st.A.numpy(), groups=None if st.groups is None else st.groups.numpy())
+        with torch.no_grad():
+            for mine, theirs in zip(model.kernel_f, sub.kernel_f, strict=True):
+                mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)
+            model.kernel_g.load_state_dict(copy.deepcopy(sub.kernel_g.state_dict()), strict=False)
+        for name in ("mu0", "noise", "beta"):
+            set_param(model, name, getattr(sub, name).detach().clone(),
+                      constraints.real if name == "mu0" else constraints.positive)
+        guide, sub_guide = hyper_guide(model), hyper_guide(sub)
+        if guide is not None and sub_guide is not None:
+            guide.load_state_dict(copy.deepcopy(sub_guide.state_dict()))
+        pred = sub.predictor()
+        X, Y = st.S.numpy(), st.A.numpy()
+        ll, gm = [], []
+        for i in range(0, X.shape[0], 4096):
+            mean, c2 = pred.components(X[i:i + 4096])
+            g_mean, g_var = pred.disturbance(X[i:i + 4096])
+            ll.append(predictive_loglik(mean, c2 + np.exp(g_mean + 0.5 * g_var)[None], Y[i:i + 4096]).T)
+            gm.append(g_mean)
+        ll = torch.as_tensor(np.concatenate(ll))
+        if st.groups is not None:
+            ll = unit_loglik(ll, st.groups, st.num_groups)
+        logits = expected_log_pi(sub.state_.beta_a, sub.state_.beta_b) + ll
+        r = torch.softmax(logits, dim=1)
+        return (r if st.groups is None else r[st.groups]), torch.as_tensor(np.concatenate(gm))
+
+    def _conjugate_start(self, model, q: SparseState, r: torch.Tensor, rows: int = 8192) -> None:
+        """Each component's q(u) at the closed-form optimum for ``r`` and the starting q(g) on (up to ``rows``
+        evenly spaced) rows, weighted to stand for all ``N``."""
+        st = model.state_
+        idx = _evenly(torch.arange(st.num_points), rows)
+        with torch.no_grad(), hyper_values(model):
+            t = batch_terms(model, q, st.S[idx], st.A[idx])
+            for m, parts in enumerate(t.parts_f):
+                q.f[m] = conjugate_update(q.f[m], parts.A, r[idx, m:m + 1] * t.e_inv, st.A[idx],
+                                          st.num_points / idx.numel(), 1.0)
 
     def _continue(self, model, prev) -> SparseState:
         """Start from a fitted MHGP (``init_from``): its hyperparameters and its q(u), q(v)."""

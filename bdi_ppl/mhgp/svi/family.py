@@ -2,12 +2,13 @@ r"""The sparse (uncollapsed) variational family of the SVI engine: every GP of :
 gets inducing variables at inducing inputs :math:`\mathbf Z` (Titsias 2009; Hensman et al. 2013), whitened.
 
 For one GP with kernel ``k`` and ``D`` independent outputs sharing it, :math:`\mathbf u_d = \mathbf L\mathbf w_d`
-with :math:`\mathbf L\mathbf L^\top = \mathbf K_{ZZ}` (jitter included) and :math:`p(\mathbf w_d) =
-\mathcal N(\mathbf 0, \mathbf I)`; the family is :math:`q(\mathbf w_d) = \mathcal N(\mathbf m_d, \mathbf P_d^{-1})`,
-held by its mean and the Cholesky factor :math:`\mathbf R_d` of its *precision* :math:`\mathbf P_d = \mathbf R_d\mathbf R_d^\top` (so that a
-natural-gradient step, a convex combination of precisions, stays positive definite), and
-:math:`q(f_d) = \int p(f_d\mid\mathbf u_d)\,q(\mathbf u_d)\,d\mathbf u_d`. With :math:`\mathbf a(\mathbf s) =
-\mathbf L^{-1}\mathbf k_Z(\mathbf s)`, the marginal at a state is
+with :math:`\mathbf L\mathbf L^\top = \mathbf K_{ZZ}` (jitter included) and
+:math:`p(\mathbf w_d) = \mathcal N(\mathbf 0, \mathbf I)`. The family is
+:math:`q(\mathbf w_d) = \mathcal N(\mathbf m_d, \mathbf P_d^{-1})`, held by its mean and the Cholesky factor
+:math:`\mathbf R_d` of its *precision* :math:`\mathbf P_d = \mathbf R_d\mathbf R_d^\top` (so that a natural-gradient
+step, a convex combination of precisions, stays positive definite), and
+:math:`q(f_d) = \int p(f_d\mid\mathbf u_d)\,q(\mathbf u_d)\,d\mathbf u_d`. With
+:math:`\mathbf a(\mathbf s) = \mathbf L^{-1}\mathbf k_Z(\mathbf s)`, the marginal at a state is
 
 .. math::
 
@@ -80,12 +81,14 @@ def kernel_parts(kernel, Z: torch.Tensor, X: torch.Tensor, L: torch.Tensor | Non
     return KernelParts(L=L, A=A, kxx=kxx)
 
 
-def marginals(q: SparseGP, parts: KernelParts) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean and variance ``[B, D]`` of q(f) at the batch of ``parts`` (see the module docstring)."""
+def marginals(q: SparseGP, parts: KernelParts, cov: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""Mean and variance ``[B, D]`` of q(f) at the batch of ``parts`` (see the module docstring); ``cov`` is
+    :math:`\mathbf P^{-1}` ``[D, P, P]`` when the caller has it (one ``P × P`` inverse per step instead of a
+    triangular solve per batch point)."""
     A = parts.A
     mean = q.mean @ A  # [D, B]
-    RiA = torch.linalg.solve_triangular(q.prec_tril, A.expand(q.mean.shape[0], *A.shape), upper=False)
-    var = parts.kxx - (A * A).sum(0) + (RiA * RiA).sum(-2)  # [D, B]
+    cov = torch.cholesky_inverse(q.prec_tril) if cov is None else cov  # P⁻¹ [D, P, P]
+    var = parts.kxx - (A * A).sum(0) + (A * (cov @ A)).sum(-2)  # [D, B]
     return mean.T, var.clamp_min(1e-12).T
 
 
