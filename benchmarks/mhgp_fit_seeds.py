@@ -17,6 +17,7 @@ chooses the f/g kernels.
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --seed 0 --restarts 3
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_wide_v2 --method UHGP-BDI --fit-seeds 1
     .venv/bin/python benchmarks/mhgp_fit_seeds.py runs/ch4_wall_complex_v2 --fit-seeds 2 --trace
+    .venv/bin/python benchmarks/mhgp_fit_seeds.py studies/ch4_wall_complex_kappa --seed 0 --svi batch_size=1024
 
 ``--noise`` also reports, near a clearance (the registry's ``near`` hook) and elsewhere, the learned noise
 ``exp(μ_g)``, the squared residual of the responsibility-weighted mean, and (with ``--kappa κ``, the
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--trace", action="store_true",
                     help="per fit, roll one test episode: selected-component runs, farthest distance from the data")
     ap.add_argument("--adam-dense", action="store_true", help="Adam M-step and exact dense path (before 0620ef4)")
+    ap.add_argument("--svi", action="append", default=None, metavar="KEY=VALUE",
+                    help="fit with the SVI engine (bdi_ppl.mhgp.svi.SVIEngine) and this setting (--svi '': defaults)")
     argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
     if args.task is not None:
@@ -98,6 +101,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.max_points >= 0:
         kw["max_points"] = args.max_points or None
     kw.update(parse_overrides(args.set))
+    if args.svi is not None:
+        from bdi_ppl.mhgp.svi import SVIEngine
+
+        kw["engine"] = SVIEngine(**parse_overrides([item for item in args.svi if item]))
     groups = fit_groups(kw.pop("assignments", "transition"), demos)
     rows = _resumed_rows(args.json, argv)
     for s in range(args.fit_seeds):

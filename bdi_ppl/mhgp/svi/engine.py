@@ -29,12 +29,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch.distributions import constraints
 from tqdm.auto import tqdm
 
 from bdi_ppl.mhgp.collapsed.cavi import update_sticks
 from bdi_ppl.mhgp.collapsed.terms import JITTER, expected_log_pi
-from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, set_param, threads, torch_threads
+from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, threads, torch_threads
 from bdi_ppl.mhgp.initialise import setup
 from bdi_ppl.mhgp.predict import predictive_loglik
 from bdi_ppl.mhgp.starts import prefix_mismatch
@@ -64,6 +63,16 @@ def _evenly(rows: torch.Tensor, k: int) -> torch.Tensor:
     return rows[torch.as_tensor(np.unique(np.linspace(0, rows.numel() - 1, k).round().astype(np.int64)))]
 
 
+def _copy_hyperparameters(model, other) -> None:
+    """Every parameter of ``other`` but Λ (whose rows are ``other``'s data), bit for bit (kernels, μ0, the noise,
+    β; the hyper-guide is copied by the caller)."""
+    values = {k: v.detach().clone() for k, v in other.state_dict().items() if not k.startswith("Lambda")}
+    missing = [k for k in model.state_dict() if k not in values and not k.startswith("Lambda")]
+    if missing:
+        raise ValueError(f"the model to start from has other parameters than this one: {missing}")
+    model.load_state_dict(values, strict=False)
+
+
 @dataclass
 class SVIEngine:
     """Stochastic variational inference for :class:`~bdi_ppl.mhgp.MHGP` (see the module docstring):
@@ -82,6 +91,8 @@ class SVIEngine:
         configuration fitted on this many evenly spaced rows (its warm start and selection settings; the predictive
         q(Z) of every row, (4.31), (4.32)), then each component's q(u) at its closed-form optimum; ``None``: C.2.1's
         initialisation and q(u) at the prior.
+    :param learn_hyperparameters: ``False`` holds Ω at its start (e.g. at a collapsed fit's values: the start with
+        ``start_points >= N`` is that fit) and optimises only the variational factors.
     :param progress: show a tqdm bar over epochs.
     """
 
@@ -94,6 +105,7 @@ class SVIEngine:
     rho_min: float = 0.05
     kappa: float = 0.6
     start_points: int | None = 500
+    learn_hyperparameters: bool = True
     progress: bool = False
 
     def __post_init__(self) -> None:
@@ -107,6 +119,8 @@ class SVIEngine:
         self.kappa = _check_positive("kappa", self.kappa)
         if self.start_points is not None:
             self.start_points = _check_int("start_points", self.start_points, 2)
+        if self.learn_hyperparameters not in (True, False):
+            raise ValueError(f"learn_hyperparameters must be True or False; got {self.learn_hyperparameters!r}")
         if self.rho_min > 1:
             raise ValueError(f"rho_min must lie in (0, 1]; got {self.rho_min!r}")
 
@@ -124,7 +138,7 @@ class SVIEngine:
             t0 = time.perf_counter()
             q = self._start(model, init_from)
             params = self._adam_parameters(model, q)
-            opt = torch.optim.Adam(params, lr=self.lr)
+            opt = torch.optim.Adam(params, lr=self.lr) if params else None
             t1 = time.perf_counter()
             history = self._epochs(model, q, opt)
             t2 = time.perf_counter()
@@ -176,13 +190,7 @@ class SVIEngine:
         sub = copy.deepcopy(model)
         sub.engine, sub.max_points, sub.state_ = None, self.start_points, None
         sub.fit(st.S.numpy(), st.A.numpy(), groups=None if st.groups is None else st.groups.numpy())
-        with torch.no_grad():
-            for mine, theirs in zip(model.kernel_f, sub.kernel_f, strict=True):
-                mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)
-            model.kernel_g.load_state_dict(copy.deepcopy(sub.kernel_g.state_dict()), strict=False)
-        for name in ("mu0", "noise", "beta"):
-            set_param(model, name, getattr(sub, name).detach().clone(),
-                      constraints.real if name == "mu0" else constraints.positive)
+        _copy_hyperparameters(model, sub)
         guide, sub_guide = hyper_guide(model), hyper_guide(sub)
         if guide is not None and sub_guide is not None:
             guide.load_state_dict(copy.deepcopy(sub_guide.state_dict()))
@@ -222,13 +230,7 @@ class SVIEngine:
         reason = prefix_mismatch(prev, st.S.numpy(), st.A.numpy(), None if st.groups is None else st.groups.numpy())
         if reason is not None:
             raise ValueError(reason)
-        with torch.no_grad():
-            for mine, theirs in zip(model.kernel_f, prev.kernel_f, strict=True):
-                mine.load_state_dict(copy.deepcopy(theirs.state_dict()), strict=False)
-            model.kernel_g.load_state_dict(copy.deepcopy(prev.kernel_g.state_dict()), strict=False)
-        for name in ("mu0", "noise", "beta"):
-            constraint = constraints.real if name == "mu0" else constraints.positive
-            set_param(model, name, getattr(prev, name).detach().clone(), constraint)
+        _copy_hyperparameters(model, prev)
         guide, prev_guide = hyper_guide(model), hyper_guide(prev)
         if guide is not None and prev_guide is not None:
             guide.load_state_dict(copy.deepcopy(prev_guide.state_dict()))
@@ -237,13 +239,15 @@ class SVIEngine:
                            g=None if old.g is None else copy.deepcopy(old.g.detach()),
                            beta_a=old.beta_a.clone(), beta_b=old.beta_b.clone())
 
-    @staticmethod
-    def _adam_parameters(model, q: SparseState) -> list[torch.Tensor]:
-        """Ω (every module parameter but the collapsed engine's Λ, plus the hyper-guide's) and the noise GP's q(u)."""
-        params = [p for name, p in model.named_parameters() if p.requires_grad and not name.startswith("Lambda")]
-        guide = hyper_guide(model)
-        if guide is not None:
-            params += list(guide.parameters())
+    def _adam_parameters(self, model, q: SparseState) -> list[torch.Tensor]:
+        """Ω (every module parameter but the collapsed engine's Λ, plus the hyper-guide's; unless
+        ``learn_hyperparameters=False``) and the noise GP's q(u)."""
+        params = []
+        if self.learn_hyperparameters:
+            params = [p for name, p in model.named_parameters() if p.requires_grad and not name.startswith("Lambda")]
+            guide = hyper_guide(model)
+            if guide is not None:
+                params += list(guide.parameters())
         if q.g is not None:
             # the noise GP's q(u) by gradient: its mean and its precision's Cholesky factor (log diagonal)
             R = q.g.prec_tril
@@ -264,7 +268,7 @@ class SVIEngine:
         per_batch = max(1, min(U, round(self.batch_size * U / st.num_points)))
         return U, per_batch
 
-    def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer) -> list[float]:
+    def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer | None) -> list[float]:
         U, B = self._units(model)
         gen = torch.Generator().manual_seed(0 if model.seed is None else int(model.seed))
         history: list[float] = []
@@ -289,12 +293,15 @@ class SVIEngine:
     def _step(self, model, q: SparseState, opt, units: torch.Tensor, U: int, rho: float) -> float:
         st = model.state_
         scale = U / units.numel()
-        opt.zero_grad()
-        with hyper_values(model):
+        if opt is not None:
+            opt.zero_grad()
+        with hyper_values(model), torch.set_grad_enabled(opt is not None):
             self._g_tril(q)
             value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U)
-            (-value).backward()
-        opt.step()
+            if opt is not None:
+                (-value).backward()
+        if opt is not None:
+            opt.step()
         with torch.no_grad():
             rows, pos = unit_rows(st.groups, units, st.num_points)
             r_rows = (resp if pos is None else resp[pos]).detach()

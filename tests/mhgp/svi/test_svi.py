@@ -143,3 +143,18 @@ def test_bad_data_and_engines_are_refused():
         MHGP(2, engine=SVIEngine(num_inducing=5)).fit(S_nan, A)
     with pytest.raises(TypeError, match="engine must be None or an object with a fit method"):
         MHGP(2, engine="svi")
+
+
+def test_at_the_collapsed_hyperparameters_the_svi_bound_is_not_above_the_collapsed_one():
+    """With Ω held at the collapsed fit's values (the start with ``start_points >= N`` is that fit) and an inducing
+    input at every point, the optimised sparse bound stays at or below the collapsed bound: the collapsed q(f) is
+    the optimum of a family that contains the sparse one. The gap per point is small."""
+    S, A = two_branches(60, seed=1)
+    collapsed = MHGP(num_components=2, seed=0, rank_tol=0).fit(S, A)
+    engine = SVIEngine(batch_size=20, num_inducing=60, max_epochs=30, start_points=60, learn_hyperparameters=False)
+    svi = MHGP(num_components=2, seed=0, rank_tol=0, engine=engine).fit(S, A)
+    for name, value in collapsed.state_dict().items():
+        if not name.startswith("Lambda"):
+            assert torch.equal(value, svi.state_dict()[name]), name
+    gap = (collapsed.elbo() - svi.elbo()) / len(S)
+    assert -1e-6 <= gap < 0.5, gap
