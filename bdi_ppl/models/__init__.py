@@ -1,6 +1,6 @@
-"""Generative models as PyroModules: the stick-breaking mixture of GPs with log-GP noise (chapter 4),
-the precision (speed) estimator, ensemble / MLP / CVAE policies, ThriftyDAgger's Q-function, and the
-collision risk of (3.4)."""
+"""Generative models as PyroModules: the chapter-3 precision (speed) estimator, ensemble / MLP / CVAE policies,
+ThriftyDAgger's Q-function, the collision risk of (3.4) and their ArviZ export (``arviz_export``). The chapter-4
+mixture of GPs with log-GP noise is the package :mod:`bdi_ppl.mhgp`; ``MHGP`` is re-exported here."""
 
 from __future__ import annotations
 

@@ -158,3 +158,18 @@ def test_at_the_collapsed_hyperparameters_the_svi_bound_is_not_above_the_collaps
             assert torch.equal(value, svi.state_dict()[name]), name
     gap = (collapsed.elbo() - svi.elbo()) / len(S)
     assert -1e-6 <= gap < 0.5, gap
+
+
+def test_an_svi_fit_goes_round_the_wall_on_the_two_route_check():
+    """The two-route check (bdi_ppl.envs.two_routes): six demonstrations, three above the wall and three below. The
+    SVI engine, started from the collapsed configuration on about half the rows, keeps the two routes in two
+    components and its policy reaches the goal from the origin and from ±0.02 off it."""
+    from bdi_ppl.envs.two_routes import two_routes_demos, two_routes_outcome
+
+    S, A, E = two_routes_demos(seed=0, episodes=True)
+    engine = SVIEngine(batch_size=96, num_inducing=64, max_epochs=60, start_points=150)
+    m = MHGP(num_components=3, seed=0, episode_gate=True, warm_start=True, warm_lengthscales=(1.0, 0.1),
+             engine=engine).fit(S, A, groups=E)
+    assert [two_routes_outcome(m.as_policy().act, s) for s in [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]] == ["goal"] * 3
+    mass = np.sort(m.posterior().resp.sum(0))
+    assert mass[-1] == pytest.approx(144, abs=1) and mass[-2] == pytest.approx(144, abs=1)
