@@ -90,7 +90,7 @@ class ExpertConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"{f.name} must be a finite number >= 0; got {v!r}")
         if self.fast_radius <= self.slow_radius:
             raise ValueError(f"fast_radius ({self.fast_radius}) must exceed slow_radius ({self.slow_radius})")
@@ -151,7 +151,8 @@ class WaypointExpert:
             raise TypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
         if route_choice not in ROUTE_CHOICES:
             raise ValueError(f"route_choice must be one of {ROUTE_CHOICES}; got {route_choice!r}")
-        if route is not None and not 0 <= route < len(self.layout.routes):
+        if route is not None and (isinstance(route, bool) or not isinstance(route, (int, np.integer))
+                                  or not 0 <= route < len(self.layout.routes)):
             raise ValueError(f"route must be in [0, {len(self.layout.routes)}); got {route}")
         if config is None:
             if self.layout.name not in EXPERT_CONFIGS:

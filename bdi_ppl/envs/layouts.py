@@ -32,6 +32,7 @@ from functools import cached_property
 
 import numpy as np
 
+from bdi_ppl.checks import check_bool, check_int, check_number
 from bdi_ppl.envs.geometry import Box, points_boxes_distance, sweep_contact_time
 
 __all__ = ["Aperture", "Layout", "LAYOUTS", "TASK_NAMES", "get_layout"]
@@ -99,16 +100,19 @@ class Layout:
             raise ValueError(f"agent_shape must be 'disc' or 'rect'; got {self.agent_shape!r}")
         if self.agent_shape == "disc" and self.agent_size[0] != self.agent_size[1]:
             raise ValueError(f"a disc agent needs agent_size (2r, 2r); got {self.agent_size}")
-        if not 0.0 < self.inertia_alpha <= 1.0:
-            raise ValueError(f"inertia_alpha must lie in (0, 1]; got {self.inertia_alpha}")
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1; got {self.max_steps}")
+        check_number("inertia_alpha", self.inertia_alpha, low=0.0, high=1.0, low_open=True)
+        check_int("max_steps", self.max_steps)
         for name in ("goal_radius", "max_action"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
+            check_number(name, getattr(self, name), low=0.0, low_open=True)
         for name in ("train_noise", "test_noise", "execution_noise_std", "execution_noise_scale"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
+            check_number(name, getattr(self, name), low=0.0)
+        check_bool("observe_velocity", self.observe_velocity)
+        for name in ("start", "goal"):
+            point = getattr(self, name)
+            if not isinstance(point, (tuple, list)) or len(point) != 2:
+                raise ValueError(f"{name} must be a point (x, y) in cm; got {point!r}")
+            for v in point:
+                check_number(f"{name}'s coordinates", v)
         for r in self.routes:
             if not r or any(not 0 <= i < len(self.apertures) for i in r):
                 raise ValueError(f"route {r} must index apertures 0..{len(self.apertures) - 1}")

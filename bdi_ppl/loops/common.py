@@ -11,6 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from bdi_ppl.checks import check_int
 from bdi_ppl.protocols import Policy
 from bdi_ppl.seeding import child_seed
 
@@ -21,10 +22,8 @@ Callback = Callable[[str, dict[str, Any]], None]
 
 
 def check_positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    """``value`` as an int ≥ ``minimum``, or a ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer ≥ {minimum}; got {value!r}")
-    return int(value)
+    """``value`` as an int ≥ ``minimum``, or a ValueError naming ``name`` (:func:`bdi_ppl.checks.check_int`)."""
+    return check_int(name, value, minimum)
 
 
 @dataclass

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from bdi_ppl.checks import check_bool
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.loops.common import Callback, EvalResult, Timer, check_positive_int, evaluate_policy
 from bdi_ppl.protocols import Expert, Policy
@@ -71,6 +72,8 @@ class DisturbanceLoopConfig:
         check_positive_int("max_failures", self.max_failures, minimum=0)
         check_positive_int("final_attempts", self.final_attempts, minimum=0)
         check_positive_int("test_episodes", self.test_episodes, minimum=0)
+        check_bool("test_every_iteration", self.test_every_iteration)
+        check_positive_int("keep_test_trajectories", self.keep_test_trajectories, minimum=0)
 
 
 @dataclass

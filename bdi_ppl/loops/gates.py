@@ -30,6 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bdi_ppl.checks import check_number
 from bdi_ppl.seeding import SeedLike, as_generator
 
 __all__ = ["ThresholdGate", "RandomGate", "OracleGate", "ThriftyGate", "AlwaysExpert", "NeverExpert", "HoldGate"]
@@ -43,7 +44,7 @@ def _state(state: np.ndarray) -> np.ndarray:
 
 
 def _quantile_arg(name: str, q: float) -> float:
-    if not isinstance(q, (int, float, np.floating)) or not 0.0 <= float(q) <= 1.0:
+    if isinstance(q, bool) or not isinstance(q, (int, float, np.integer, np.floating)) or not 0.0 <= float(q) <= 1.0:
         raise ValueError(f"{name} must be a number in [0, 1]; got {q!r}")
     return float(q)
 
@@ -70,7 +71,7 @@ class ThresholdGate:
         self.risk_model = risk_model
         self.quantile = _quantile_arg("quantile", quantile)
         self.fixed = chi is not None
-        self.chi: float | None = None if chi is None else float(chi)
+        self.chi: float | None = None if chi is None else check_number("chi", chi, low=0.0)  # Risk(s) >= 0
         self.last_risk: float = float("nan")
         self.calibration: dict[str, float] = {}
 

@@ -65,6 +65,7 @@ class OnPolicyLoopConfig:
         check_positive_int("num_iterations", self.num_iterations)
         check_positive_int("test_episodes", self.test_episodes, minimum=0)
         check_positive_int("max_episodes_per_iteration", self.max_episodes_per_iteration)
+        check_positive_int("keep_test_trajectories", self.keep_test_trajectories, minimum=0)
 
 
 @dataclass

@@ -44,11 +44,13 @@ from pyro import poutine
 from pyro.infer import TraceMeanField_ELBO
 from pyro.nn import pyro_method
 
+from bdi_ppl.checks import check_bool, check_int, check_number, check_sizes
 from bdi_ppl.models.nets import (
     ACTIVATIONS,
     BatchedMLP,
     NeuralModel,
     Scaler,
+    activation_name,
     as_float_array,
     local_params,
     numpy_mlp,
@@ -98,20 +100,18 @@ class CVAEPolicy(NeuralModel):
         seed: int = 0,
     ):
         super().__init__(seed)
-        if not isinstance(latent_dim, (int, np.integer)) or latent_dim < 1:
-            raise ValueError(f"latent_dim must be a positive int; got {latent_dim!r}")
-        if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1 or num_samples < 1:
-            raise ValueError("lr must be > 0, weight_decay >= 0, batch_size, max_epochs, num_samples >= 1")
-        self.latent_dim, self.hidden, self.activation = int(latent_dim), tuple(hidden), activation
-        self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
-        self.max_epochs, self.patience, self.num_samples = int(max_epochs), int(patience), int(num_samples)
+        self.latent_dim, self.hidden = check_int("latent_dim", latent_dim), check_sizes("hidden", hidden)
+        self.activation = activation_name(activation)
+        self.lr = check_number("lr", lr, low=0.0, low_open=True)
+        self.weight_decay = check_number("weight_decay", weight_decay, low=0.0)
+        self.batch_size, self.max_epochs = check_int("batch_size", batch_size), check_int("max_epochs", max_epochs)
+        self.patience, self.num_samples = check_int("patience", patience), check_int("num_samples", num_samples)
         self.state_dim: int | None = None
         self.action_dim: int | None = None
         self.x_scaler: Scaler | None = None
         self.y_scaler: Scaler | None = None
-        if kl_warmup_epochs < 0:
-            raise ValueError(f"kl_warmup_epochs must be >= 0; got {kl_warmup_epochs}")
-        self.kl_warmup_epochs, self.fast = int(kl_warmup_epochs), bool(fast)
+        self.kl_warmup_epochs = check_int("kl_warmup_epochs", kl_warmup_epochs, minimum=0)
+        self.fast = check_bool("fast", fast)
         self._kl_weight = 1.0
         self.z: np.ndarray = np.zeros(self.latent_dim)
         self._episode_rng = np.random.default_rng(self.seed)

@@ -60,12 +60,14 @@ import pyro.distributions as dist
 import torch
 from pyro import poutine
 
+from bdi_ppl.checks import check_bool, check_choice, check_int, check_number, check_sizes
 from bdi_ppl.models.nets import (
     ACTIVATIONS,
     CONSTANT_STD,
     BatchedMLP,
     NeuralModel,
     Scaler,
+    activation_name,
     as_float_array,
     empty_guide,
     local_params,
@@ -145,20 +147,15 @@ class BatchedPolicy(NeuralModel):
     ):
         super().__init__(seed)
         self.input_std_floor = std_floor(input_std_floor)
-        if constant_actions not in CONSTANT_ACTIONS:
-            raise ValueError(f"constant_actions must be one of {CONSTANT_ACTIONS}; got {constant_actions!r}")
-        if binary_actions not in BINARY_ACTIONS:
-            raise ValueError(f"binary_actions must be one of {BINARY_ACTIONS}; got {binary_actions!r}")
-        if not isinstance(heads, (int, np.integer)) or heads < 1:
-            raise ValueError(f"heads must be a positive int; got {heads!r}")
-        if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1:
-            raise ValueError("lr must be > 0, weight_decay >= 0, batch_size and max_epochs >= 1; got "
-                             f"{lr}, {weight_decay}, {batch_size}, {max_epochs}")
-        self.heads, self.hidden, self.activation = int(heads), tuple(hidden), activation
-        self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
-        self.max_epochs, self.patience = int(max_epochs), int(patience)
-        self.bootstrap, self.warm_start = bool(bootstrap), bool(warm_start)
-        self.constant_actions, self.binary_actions = constant_actions, binary_actions
+        self.constant_actions = check_choice("constant_actions", constant_actions, CONSTANT_ACTIONS)
+        self.binary_actions = check_choice("binary_actions", binary_actions, BINARY_ACTIONS)
+        self.heads, self.hidden = check_int("heads", heads), check_sizes("hidden", hidden)
+        self.activation = activation_name(activation)
+        self.lr = check_number("lr", lr, low=0.0, low_open=True)
+        self.weight_decay = check_number("weight_decay", weight_decay, low=0.0)
+        self.batch_size, self.max_epochs = check_int("batch_size", batch_size), check_int("max_epochs", max_epochs)
+        self.patience = check_int("patience", patience)
+        self.bootstrap, self.warm_start = check_bool("bootstrap", bootstrap), check_bool("warm_start", warm_start)
         self._out_std: np.ndarray | None = None  # y_scaler.std, 0 on the pinned constant dimensions
         self._binary: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (dims, lo, hi); None: no such dim
         self.state_dim: int | None = None

@@ -56,6 +56,7 @@ from bdi_ppl.models.scaling import CONSTANT_STD, Scaler, as_float_array, std_flo
 
 __all__ = [
     "ACTIVATIONS",
+    "activation_name",
     "CONSTANT_STD",
     "BatchedLinear",
     "BatchedMLP",
@@ -100,7 +101,8 @@ _FUNCTIONAL: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
 }
 
 
-def _activation_name(activation: str) -> str:
+def activation_name(activation: str) -> str:
+    """``activation`` checked (one of :data:`ACTIVATIONS`, any case) and lower-cased."""
     if not isinstance(activation, str):
         raise TypeError(f"activation must be a string; got {type(activation).__name__}")
     name = activation.lower()
@@ -179,7 +181,7 @@ class BatchedMLP(PyroModule):
         if any(h < 1 for h in hidden):
             raise ValueError(f"hidden sizes must be positive; got {hidden}")
         self.heads, self.in_dim, self.out_dim, self.hidden = int(heads), int(in_dim), int(out_dim), hidden
-        self.activation = _activation_name(activation)
+        self.activation = activation_name(activation)
         dims = (self.in_dim, *hidden, self.out_dim)
         self.layers = PyroModule[torch.nn.ModuleList](
             [BatchedLinear(self.heads, i, o, generator) for i, o in zip(dims[:-1], dims[1:], strict=True)]

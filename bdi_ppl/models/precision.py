@@ -43,11 +43,13 @@ import pyro.distributions as dist
 import torch
 from pyro import poutine
 
+from bdi_ppl.checks import check_bool, check_int, check_number, check_optional_int, check_sizes
 from bdi_ppl.models.nets import (
     ACTIVATIONS,
     BatchedMLP,
     NeuralModel,
     Scaler,
+    activation_name,
     as_float_array,
     empty_guide,
     local_params,
@@ -110,24 +112,25 @@ class PrecisionEstimator(NeuralModel):
     ):
         super().__init__(seed)
         self.input_std_floor = std_floor(input_std_floor)
+        state_dim = check_optional_int("state_dim", state_dim)
         if input_dims is not None:
+            ok = isinstance(input_dims, (list, tuple)) and all(isinstance(i, (int, np.integer))
+                                                                and not isinstance(i, bool) for i in input_dims)
+            if not ok or not input_dims or min(input_dims) < 0 or len(set(input_dims)) != len(input_dims):
+                raise ValueError(f"input_dims must be None or a list of distinct non-negative indices; "
+                                 f"got {input_dims!r}")
             input_dims = tuple(int(i) for i in input_dims)
-            if not input_dims or min(input_dims) < 0 or len(set(input_dims)) != len(input_dims):
-                raise ValueError(f"input_dims must be None or distinct non-negative indices; got {input_dims}")
             if state_dim is not None and state_dim != len(input_dims):
                 raise ValueError(f"state_dim ({state_dim}) must equal len(input_dims) ({len(input_dims)})")
         self.input_dims = input_dims
         self._full_dim: int | None = state_dim if input_dims is None else None
-        if lr <= 0 or weight_decay < 0 or batch_size < 1 or max_epochs < 1:
-            raise ValueError("lr must be > 0, weight_decay >= 0, batch_size and max_epochs >= 1; got "
-                             f"{lr}, {weight_decay}, {batch_size}, {max_epochs}")
-        self.hidden, self.activation = tuple(hidden), activation
-        self.lr, self.weight_decay, self.batch_size = float(lr), float(weight_decay), int(batch_size)
-        self.max_epochs, self.patience, self.warm_start = int(max_epochs), int(patience), bool(warm_start)
+        self.hidden, self.activation = check_sizes("hidden", hidden), activation_name(activation)
+        self.lr = check_number("lr", lr, low=0.0, low_open=True)
+        self.weight_decay = check_number("weight_decay", weight_decay, low=0.0)
+        self.batch_size, self.max_epochs = check_int("batch_size", batch_size), check_int("max_epochs", max_epochs)
+        self.patience, self.warm_start = check_int("patience", patience), check_bool("warm_start", warm_start)
         self.state_dim = state_dim
-        if warmup_epochs < 0:
-            raise ValueError(f"warmup_epochs must be >= 0; got {warmup_epochs}")
-        self.warmup_epochs = int(warmup_epochs)
+        self.warmup_epochs = check_int("warmup_epochs", warmup_epochs, minimum=0)
         self._frozen_sigma: float | None = None
         self.x_scaler: Scaler | None = None
         self.v_scale: float = 1.0

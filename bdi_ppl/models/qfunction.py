@@ -34,11 +34,13 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from bdi_ppl.checks import check_choice, check_int, check_number, check_sizes
 from bdi_ppl.models.nets import (
     BatchedMLP,
     FitReport,
     NeuralModel,
     Scaler,
+    activation_name,
     as_float_array,
     local_params,
     single_thread,
@@ -85,16 +87,14 @@ class QFunction(NeuralModel):
     ):
         super().__init__(seed)
         self.input_std_floor = std_floor(input_std_floor)
-        if target not in ("td", "mc"):
-            raise ValueError(f"target must be 'td' or 'mc'; got {target!r}")
-        if not 0 < gamma <= 1 or not 0 <= polyak < 1 or not 0 <= pos_fraction <= 1:
-            raise ValueError(f"need 0 < gamma <= 1, 0 <= polyak < 1, 0 <= pos_fraction <= 1; got "
-                             f"{gamma}, {polyak}, {pos_fraction}")
-        if lr <= 0 or batch_size < 1 or num_steps < 1:
-            raise ValueError(f"lr must be > 0, batch_size and num_steps >= 1; got {lr}, {batch_size}, {num_steps}")
-        self.hidden, self.activation, self.lr, self.weight_decay = tuple(hidden), activation, lr, weight_decay
-        self.batch_size, self.gamma, self.num_steps, self.polyak = int(batch_size), gamma, int(num_steps), polyak
-        self.pos_fraction, self.target = pos_fraction, target
+        self.target = check_choice("target", target, ("td", "mc"))
+        self.gamma = check_number("gamma", gamma, low=0.0, high=1.0, low_open=True)
+        self.polyak = check_number("polyak", polyak, low=0.0, high=1.0, high_open=True)
+        self.pos_fraction = check_number("pos_fraction", pos_fraction, low=0.0, high=1.0)
+        self.lr = check_number("lr", lr, low=0.0, low_open=True)
+        self.weight_decay = check_number("weight_decay", weight_decay, low=0.0)
+        self.batch_size, self.num_steps = check_int("batch_size", batch_size), check_int("num_steps", num_steps)
+        self.hidden, self.activation = check_sizes("hidden", hidden), activation_name(activation)
         self.in_scaler: Scaler | None = None
         self.state_dim: int | None = None
         self.action_dim: int | None = None

@@ -144,5 +144,5 @@ def test_execution_noise_is_signal_dependent_and_seeded() -> None:
     plain.reset(seed=0)
     info = plain.step([0.4, 0.0])[4]
     np.testing.assert_array_equal(info["executed_action"], info["applied_action"])
-    with pytest.raises(ValueError, match="execution_noise_scale must be >= 0"):
+    with pytest.raises(ValueError, match="execution_noise_scale must be a finite number ≥ 0"):
         ClearanceTaskEnv("aperture", execution_noise_scale=-0.1)
