@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from bdi_ppl.checks import check_bool, check_int, check_number
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.protocols import Expert, Gate, Policy
 
@@ -57,26 +58,33 @@ class MethodSpec:
 
 
 # ----------------------------------------------------------------------------- policies (lazy imports)
-def _nn(p: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
-    return dict(hidden=tuple(p["hidden"]), activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
+def _nn(p: dict[str, Any], seed: int | np.random.Generator) -> dict[str, Any]:
+    """The network keywords of a row's hyperparameters; ``seed`` (or a seed drawn from a generator)."""
+    return dict(hidden=p["hidden"], activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], constant_actions=p["constant_actions"],
-                binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"], seed=_seed_of(rng))
+                binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"],
+                seed=_seed_of(seed) if isinstance(seed, np.random.Generator) else seed)
 
 
-def _mlp(p: dict[str, Any], rng: np.random.Generator) -> Policy:
+def _mlp(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
     from bdi_ppl.models.mlp import MLPPolicy
 
-    return MLPPolicy(**_nn(p, rng))
+    return MLPPolicy(**_nn(p, seed))
 
 
-def _ensemble(p: dict[str, Any], rng: np.random.Generator) -> Policy:
+def _ensemble(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
-    return EnsemblePolicy(heads=p["num_heads"], **_nn(p, rng))
+    return EnsemblePolicy(heads=p["num_heads"], **_nn(p, seed))
 
 
 def _seed_of(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**31 - 1))
+
+
+#: The seed of the throw-away objects a method's constructor builds to check its hyperparameters (each fit builds
+#: its own from its generator): building a method runs every check its fits will run, and fits nothing.
+_CHECK_SEED = 0
 
 
 # ----------------------------------------------------------------------------- chapter 4 methods
@@ -85,18 +93,22 @@ class NeuralBC:
 
     def __init__(self, params: dict[str, Any], *, dart: bool, cvae: bool = False) -> None:
         self.params, self.dart, self.cvae = params, dart, cvae
+        if "dart_scale" in params:
+            check_number("dart_scale", params["dart_scale"], low=0.0)
+        self._policy(_CHECK_SEED)  # the policy's own checks of its hyperparameters; nothing is fitted
 
-    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+    def _policy(self, seed: int) -> Policy:
         if self.cvae:
             from bdi_ppl.models.cvae import CVAEPolicy
 
             p = self.params
-            policy = CVAEPolicy(latent_dim=p["latent_dim"], hidden=tuple(p["hidden"]), lr=p["lr"],
-                                weight_decay=p["weight_decay"], batch_size=p["batch_size"],
-                                max_epochs=p["max_epochs"], seed=_seed_of(rng))
-        else:
-            policy = _mlp(self.params, rng)
-        return policy.fit(demos.states, demos.actions)
+            return CVAEPolicy(latent_dim=p["latent_dim"], hidden=p["hidden"], lr=p["lr"],
+                              weight_decay=p["weight_decay"], batch_size=p["batch_size"],
+                              max_epochs=p["max_epochs"], seed=seed)
+        return _mlp(self.params, seed)
+
+    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+        return self._policy(_seed_of(rng)).fit(demos.states, demos.actions)
 
     def next_disturbance(self, policy: Policy, previous: Policy | None, new_demos: Demonstrations):
         if not self.dart:
@@ -122,13 +134,13 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     (False, 'demonstration', False)
     """
     p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
-    single_warm = p.pop("warm_unimodal", False)
+    single_warm = check_bool("warm_unimodal", p.pop("warm_unimodal", False))
     if p.get("num_components") == 1 and not single_warm:
         p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
     assignments = p.pop("assignments", "transition")
     if assignments not in ("transition", "demonstration"):
         raise ValueError(f"assignments must be 'transition' or 'demonstration'; got {assignments!r}")
-    thesis = bool(p.pop("thesis_config", False))
+    thesis = check_bool("thesis_config", p.pop("thesis_config", False))
     if thesis:  # C.2.1's kernels, one cold start, (4.34), one z per transition (4.16)
         for key in ("warm_start", "select", "warm_lengthscales"):
             p.pop(key, None)
@@ -149,12 +161,19 @@ class GPMethod:
     def __init__(self, params: dict[str, Any]) -> None:
         self.params = params
         self.model = None  # the last fit (``continue_fits``: the next fit on more of the same data starts from it)
+        for key in ("inject", "continue_fits"):
+            if key in params:
+                check_bool(key, params[key])
+        self._model(_CHECK_SEED)  # MHGP's own checks of its keywords (an unfitted model: a few kernels)
 
-    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+    def _model(self, seed: int) -> Any:
         from bdi_ppl.models.mixture_gp import MHGP
 
         p, thesis, assignments = split_gp_params(self.params)
-        model = (MHGP.thesis_defaults if thesis else MHGP)(seed=_seed_of(rng), **p)
+        return (MHGP.thesis_defaults if thesis else MHGP)(seed=seed, **p), assignments
+
+    def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
+        model, assignments = self._model(_seed_of(rng))
         groups = fit_groups(assignments, demos)
         previous = self.model if self._continues(demos, groups) else None
         model.fit(demos.states, demos.actions, groups=groups, init_from=previous)
@@ -238,31 +257,45 @@ class OnPolicyRecipe:
         self.precision = None
         self.qfunction = None
         self.offline: Demonstrations | None = None
+        self.hold = check_int("gate_hold", params["gate_hold"], minimum=0)  # steps; 0: no hold
+        # every learner and the gate built once, unfitted, so that their checks of the hyperparameters run now
+        policy_ = self._policy(_CHECK_SEED)
+        precision_ = self._precision(_CHECK_SEED) if precision is not None else None
+        qfunction_ = self._qfunction(_CHECK_SEED) if gate == "thrifty" else None
+        self._make_gate(1, policy_, precision_, qfunction_, None, np.random.default_rng(_CHECK_SEED))
+
+    def _policy(self, seed: int) -> Policy:
+        return _ensemble(self.params, seed) if self.policy_kind == "ensemble" else _mlp(self.params, seed)
+
+    def _precision(self, seed: int) -> Any:
+        from bdi_ppl.models.precision import PrecisionEstimator
+
+        p = self.params
+        return PrecisionEstimator(lr=p["precision_lr"], weight_decay=p["precision_weight_decay"],
+                                  max_epochs=p["precision_max_epochs"], seed=seed, input_dims=p["precision_dims"],
+                                  input_std_floor=p["input_std_floor"])
+
+    def _qfunction(self, seed: int) -> Any:
+        from bdi_ppl.models.qfunction import QFunction
+
+        p = self.params
+        return QFunction(gamma=p["q_gamma"], batch_size=p["q_batch_size"], seed=seed,
+                         input_std_floor=p["input_std_floor"])
 
     def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None,
             rng: np.random.Generator) -> Policy:
-        p = self.params
-        policy = _ensemble(p, rng) if self.policy_kind == "ensemble" else _mlp(p, rng)
+        policy = self._policy(_seed_of(rng))
         policy.fit(demos.states, demos.actions)
         if self.precision_kind is not None:
-            from bdi_ppl.models.precision import PrecisionEstimator
-
-            dims = p["precision_dims"]
-            self.precision = PrecisionEstimator(lr=p["precision_lr"], weight_decay=p["precision_weight_decay"],
-                                                max_epochs=p["precision_max_epochs"], seed=_seed_of(rng),
-                                                input_dims=None if dims is None else tuple(dims),
-                                                input_std_floor=p["input_std_floor"])
+            self.precision = self._precision(_seed_of(rng))
             self.precision.fit(demos.states, demos.speeds)
         if self.gate_kind == "thrifty":
-            from bdi_ppl.models.qfunction import QFunction
-
             # ThriftyDAgger's Q-function learns from every transition so far, in episode order: the
             # offline expert episodes plus the robot's own on-policy episodes (auto and expert mode).
             if robot_rollouts is None:
                 self.offline = demos
             data = self.offline if robot_rollouts is None else self.offline.concat(robot_rollouts)
-            self.qfunction = QFunction(gamma=p["q_gamma"], batch_size=p["q_batch_size"], seed=_seed_of(rng),
-                                       input_std_floor=p["input_std_floor"])
+            self.qfunction = self._qfunction(_seed_of(rng))
             self.qfunction.fit_demos(data, policy)
         return policy
 
@@ -272,14 +305,17 @@ class OnPolicyRecipe:
         :class:`~bdi_ppl.loops.gates.HoldGate` (a minimum expert stretch of that many steps)."""
         from bdi_ppl.loops import gates
 
-        hold = self.params["gate_hold"]
-        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 0:
-            raise ValueError(f"gate_hold must be an int >= 0 (steps; 0: no hold); got {hold!r}")
-        gate = self._gate(iteration, policy, demos, expert, rng)
-        return gates.HoldGate(gate, int(hold)) if hold > 0 else gate
+        gate = self._make_gate(iteration, policy, self.precision, self.qfunction, expert, rng)
+        if self.gate_kind == "thrifty":
+            gate.calibrate(demos.states, demos.actions)
+        elif self.gate_kind in ("uncertainty", "risk"):
+            gate.calibrate(demos.states)
+        return gates.HoldGate(gate, self.hold) if self.hold > 0 else gate
 
-    def _gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
-              rng: np.random.Generator) -> Gate:
+    def _make_gate(self, iteration: int, policy: Policy, precision: Any, qfunction: Any, expert: Expert | None,
+                   rng: np.random.Generator) -> Gate:
+        """The gate of iteration ``iteration``, not yet calibrated (``expert=None``: the constructor's check,
+        where HG-DAgger's gate, which has no hyperparameters, is not built)."""
         from bdi_ppl.loops import gates
         from bdi_ppl.models.risk import CollisionRisk, UncertaintyRisk
 
@@ -289,21 +325,17 @@ class OnPolicyRecipe:
         if self.gate_kind == "random":
             return gates.RandomGate(p["delta0"], iteration, rng)
         if self.gate_kind == "oracle":
-            return gates.OracleGate(expert)
+            return gates.OracleGate(expert) if expert is not None else gates.AlwaysExpert()
         if self.gate_kind == "uncertainty":
-            gate = gates.ThresholdGate(UncertaintyRisk(policy), chi=p["chi"], quantile=p["chi_quantile"])
-        elif self.gate_kind == "risk":
-            gate = gates.ThresholdGate(CollisionRisk(self.precision, policy, kind=self.precision_kind),
+            return gates.ThresholdGate(UncertaintyRisk(policy), chi=p["chi"], quantile=p["chi_quantile"])
+        if self.gate_kind == "risk":
+            return gates.ThresholdGate(CollisionRisk(precision, policy, kind=self.precision_kind),
                                        chi=p["chi"], quantile=p["chi_quantile"])
-        elif self.gate_kind == "thrifty":
-            gate = gates.ThriftyGate(policy, self.qfunction, novelty_quantile=p["novelty_quantile"],
+        if self.gate_kind == "thrifty":
+            return gates.ThriftyGate(policy, qfunction, novelty_quantile=p["novelty_quantile"],
                                      risk_quantile=p["risk_quantile"],
                                      expert_action_fn=getattr(expert, "nominal_action", None))
-            return gate.calibrate(demos.states, demos.actions)
-        else:  # pragma: no cover - guarded by the registry
-            raise ValueError(f"unknown gate kind {self.gate_kind!r}")
-        gate.calibrate(demos.states)
-        return gate
+        raise ValueError(f"unknown gate kind {self.gate_kind!r}")  # pragma: no cover - guarded by the registry
 
 
 # constant_actions="exact": an action dimension every demonstration holds constant is predicted as that constant
