@@ -46,7 +46,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from bdi_ppl.executors import default_workers
-    from bdi_ppl.study import check_distinct_folders, execute_plans, plan_study, summarise
+    from bdi_ppl.study import check_distinct_folders, create_run_folder, execute_plans, prepare_study, summarise
 
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
@@ -56,9 +56,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is not None and (len(args.config) > 1 or args.out_dir is not None):
         raise UserError("--out names one run folder: give one config, or --out-dir for several")
     plans = []
-    for config in args.config:
+    for config in args.config:  # every config and every value checked before any folder is created
         try:  # --out-dir DIR: DIR/<config name>, as the default runs/<config name>
-            plans.append(_user_errors(plan_study, config, out=args.out, out_dir=args.out_dir or "runs",
+            plans.append(_user_errors(prepare_study, config, out=args.out, out_dir=args.out_dir or "runs",
                                       methods=args.methods, seeds=args.seeds, quick=args.quick,
                                       overrides=args.set))
         except UserError as e:
@@ -66,6 +66,8 @@ def _run(args: argparse.Namespace) -> int:
                 raise
             raise UserError(f"{config}: {e}") from e
     _user_errors(check_distinct_folders, plans)
+    for plan in plans:
+        create_run_folder(plan)
     where = f"{'cluster ' + args.address if args.address else str(workers) + ' worker(s)'}"
     for plan in plans:
         print(f"{plan.folder}: {len(plan.todo)} pair(s) to run, {args.backend} backend, {where}"

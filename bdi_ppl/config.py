@@ -153,9 +153,12 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     for key in ("name", "loop", "task", "seeds", "methods"):
         if key not in raw:
             raise ValueError(f"config is missing the key {key!r}")
+    if not isinstance(raw.get("quick", {}), dict):
+        raise ValueError(f"config key 'quick' must be a table; got {raw['quick']!r}")
     cfg = _merge(raw, raw.get("quick", {})) if quick else copy.deepcopy(raw)
     cfg.pop("quick", None)
     cfg["quick"] = bool(quick)
+    _check_shape(cfg)
     if cfg["loop"] not in LOOPS:
         raise ValueError(f"config key 'loop' must be one of {LOOPS}; got {cfg['loop']!r}")
     from bdi_ppl.envs.registry import TASKS
@@ -163,7 +166,8 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     if cfg["task"] not in TASKS:  # a registry row (bdi_ppl.envs.registry): 2-D, metaworld or UR5e
         raise ValueError(f"config key 'task' must be a registered task, one of {list(TASKS)}; got {cfg['task']!r}")
     seeds = cfg["seeds"]
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+    if not isinstance(seeds, list) or not seeds or not all(
+            isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
         raise ValueError(f"config key 'seeds' must be a non-empty list of non-negative ints; got {seeds!r}")
     hyper = cfg.get("hyperparameters", {})
     axes = _sweep_axes(cfg)
@@ -176,6 +180,10 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
         extra = set(entry) - {"label", "method", "hyperparameters"}
         if extra:
             raise ValueError(f"config 'methods' entry {entry!r} has unknown keys {sorted(extra)}")
+        if not isinstance(entry["method"], str) or not isinstance(entry.get("label", ""), str) \
+                or not isinstance(entry.get("hyperparameters", {}), dict):
+            raise ValueError(f"config 'methods' entry {entry!r}: 'method' and 'label' must be strings and "
+                             "'hyperparameters' a table")
         spec = get_method(cfg["loop"], entry["method"])
         overrides = {**hyper.get(entry["method"], {}), **entry.get("hyperparameters", {})}
         spec.resolve(overrides)  # raises on unknown hyperparameters
@@ -211,6 +219,28 @@ def resolve_config(raw: dict[str, Any], *, quick: bool = False, overrides: dict[
     return cfg
 
 
+def _check_shape(cfg: dict[str, Any]) -> None:
+    """The kinds of a config's top-level values (a string, a list, a table), before anything reads them."""
+    name = cfg["name"]
+    if not isinstance(name, str) or not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
+        raise ValueError(f"config key 'name' must be a non-empty string usable as a folder name; got {name!r}")
+    for key in ("loop", "task"):
+        if not isinstance(cfg[key], str):
+            raise ValueError(f"config key {key!r} must be a string; got {cfg[key]!r}")
+    if not isinstance(cfg.get("description", ""), str):
+        raise ValueError(f"config key 'description' must be a string; got {cfg['description']!r}")
+    if not isinstance(cfg["methods"], list) or not cfg["methods"]:
+        raise ValueError(f"config key 'methods' must be a non-empty list of method names or tables; "
+                         f"got {cfg['methods']!r}")
+    for key in ("hyperparameters", "thesis", *SECTIONS):
+        if not isinstance(cfg.get(key, {}), dict):
+            raise ValueError(f"config key {key!r} must be a table; got {cfg[key]!r}")
+    for method, table in cfg.get("hyperparameters", {}).items():
+        if not isinstance(table, dict):
+            raise ValueError(f"config key 'hyperparameters.{method}' must be a table of hyperparameters; "
+                             f"got {table!r}")
+
+
 def run_sections(cfg: dict[str, Any], run: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """``loop_config``, ``task_options`` and ``expert`` for one run: the config's, with the run's sweep
     values merged in."""
@@ -224,6 +254,13 @@ def load_config(path: str | Path, *, quick: bool = False, overrides: dict[str, A
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"config {path} does not exist")
-    with path.open("rb") as f:
-        raw = tomllib.load(f)
+    if path.is_dir():
+        raise ValueError(f"config {path} is a folder, not a TOML file")
+    try:
+        with path.open("rb") as f:
+            raw = tomllib.load(f)
+    except UnicodeDecodeError:
+        raise ValueError(f"config {path} is not a TOML file (not UTF-8 text)") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"malformed TOML in config {path}: {e}") from None
     return resolve_config(raw, quick=quick, overrides=overrides)

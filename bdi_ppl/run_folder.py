@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["result_path", "failed_path", "marker_path", "run_folders", "write_json", "record_outcome", "mark_running",
+__all__ = ["result_path", "failed_path", "marker_path", "run_folders", "read_json", "read_run_config", "read_result",
+           "check_artifacts", "check_run_folder", "write_json", "record_outcome", "mark_running",
            "clear_marker", "study_status", "suite_summary", "StudyStatus"]
 
 
@@ -43,6 +44,83 @@ def failed_path(folder: Path, label: str, seed: int) -> Path:
 
 def marker_path(folder: Path, label: str, seed: int) -> Path:
     return result_path(folder, label, seed).with_suffix(".running.json")
+
+
+def read_json(path: str | Path, what: str, *, table: bool = True) -> Any:
+    """The JSON in ``path`` (with ``table``: a JSON object, as every file of a run folder holds); a file of
+    another kind raises a ``ValueError`` that names it and says it is not ``what``."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder, not {what}")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path} is not {what}: not a JSON file ({e})") from None
+    if table and not isinstance(data, dict):
+        raise ValueError(f"{path} is not {what}: it holds a JSON {type(data).__name__}, not an object")
+    return data
+
+
+def _run_config_problem(cfg: dict[str, Any]) -> str | None:
+    """What is missing from a run folder's ``config.json`` for the readers (status, figures, resume), or None."""
+    for key, kind in (("name", str), ("loop", str), ("task", str), ("seeds", list), ("runs", list)):
+        if not isinstance(cfg.get(key), kind):
+            return f"its {key!r} is missing or not a {'list' if kind is list else 'string'}"
+    if not all(isinstance(s, int) and not isinstance(s, bool) for s in cfg["seeds"]):
+        return f"its 'seeds' must be integers; got {cfg['seeds']!r}"
+    for run in cfg["runs"]:
+        if not (isinstance(run, dict) and isinstance(run.get("label"), str) and isinstance(run.get("method"), str)):
+            return f"each of its 'runs' must be an object with a 'label' and a 'method'; got {run!r}"
+    return None
+
+
+def read_run_config(folder: str | Path) -> dict[str, Any]:
+    """A run folder's ``config.json``, checked for what its readers use; ``FileNotFoundError`` if there is none,
+    ``ValueError`` naming the file if it is not a run folder's config."""
+    path = Path(folder) / "config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{folder} is not a run folder (no config.json)")
+    cfg = read_json(path, "a run folder's config.json")
+    problem = _run_config_problem(cfg)
+    if problem is not None:
+        raise ValueError(f"{path} is not a run folder's config.json: {problem}")
+    return cfg
+
+
+def read_result(path: str | Path) -> dict[str, Any]:
+    """A finished pair's ``seed<k>.json`` (a JSON object with its ``label`` and ``seed``)."""
+    record = read_json(path, "a pair's result (seed<k>.json)")
+    if not isinstance(record.get("label"), str) or not isinstance(record.get("seed"), int):
+        raise ValueError(f"{path} is not a pair's result (seed<k>.json): it has no 'label' and 'seed'")
+    return record
+
+
+def check_artifacts(folder: str | Path) -> None:
+    """Every array file of the finished pairs of run folder ``folder`` is of its kind (``.npz``: a zip archive,
+    ``.npy``: a NumPy array file), so that the figures can read them; else a ``ValueError`` naming the file."""
+    import zipfile
+
+    for path in sorted((Path(folder) / "results").glob("*/seed*/**/*.np[yz]")):
+        if path.suffix == ".npz" and not zipfile.is_zipfile(path):
+            raise ValueError(f"{path} is not an .npz array archive")
+        if path.suffix == ".npy":
+            with path.open("rb") as fh:
+                if fh.read(6) != b"\x93NUMPY":
+                    raise ValueError(f"{path} is not a .npy array file")
+
+
+def check_run_folder(folder: str | Path) -> dict[str, Any]:
+    """Check that ``folder`` is a run folder whose files are of their kinds (``config.json``, each finished pair's
+    result, its array files), as ``bdi-ppl figures`` reads them; returns the config. A file of the wrong kind or
+    shape raises a ``ValueError`` naming it (``FileNotFoundError``: no ``config.json``)."""
+    cfg = read_run_config(folder)
+    for run in cfg["runs"]:
+        for seed in cfg["seeds"]:
+            path = result_path(Path(folder), run["label"], seed)
+            if path.exists():
+                read_result(path)
+    check_artifacts(folder)
+    return cfg
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -188,12 +266,9 @@ def study_status(folder: str | Path) -> StudyStatus:
     of magnitude; a method with none finished counts at the smallest method mean, and the ETA says it is a
     lower bound), over the runner's worker count."""
     folder = Path(folder)
-    cfg_path = folder / "config.json"
-    if not cfg_path.exists():
-        raise FileNotFoundError(f"{folder} is not a run folder (no config.json)")
-    cfg = json.loads(cfg_path.read_text())
+    cfg = read_run_config(folder)
     runner_path = folder / "runner.json"
-    runner = json.loads(runner_path.read_text()) if runner_path.exists() else {}
+    runner = read_json(runner_path, "a run folder's runner.json") if runner_path.exists() else {}
     st = StudyStatus(folder=folder, workers=runner.get("workers"), runner_pid=runner.get("pid"))
     by_method: dict[str, list[float]] = {}
     cpu_by_method: dict[str, list[float]] = {}
@@ -205,16 +280,16 @@ def study_status(folder: str | Path) -> StudyStatus:
                                marker_path(folder, label, seed))
             if res.exists():
                 st.done.append((label, seed))
-                record = json.loads(res.read_text())
+                record = read_result(res)
                 sec, cpu = record.get("wall_seconds"), record.get("cpu_seconds")
                 if isinstance(sec, (int, float)):
                     by_method.setdefault(method_of[label], []).append(float(sec))
                 if isinstance(cpu, (int, float)):
                     cpu_by_method.setdefault(method_of[label], []).append(float(cpu))
-            elif mark.exists() and _alive(*_who(json.loads(mark.read_text()))) is not False:
-                st.running.append(json.loads(mark.read_text()))
+            elif mark.exists() and _alive(*_who(marker := _marker(mark))) is not False:
+                st.running.append(marker)
             elif fail.exists():
-                st.failed.append(json.loads(fail.read_text()))
+                st.failed.append(_failure(fail))
             else:
                 st.pending.append((label, seed))
                 if mark.exists():
@@ -299,6 +374,22 @@ def _pool_line(statuses: list[StudyStatus]) -> str:
         line += (f"; one pool: ETA {'at least ' if partial else ''}{sum(known) / workers.pop() / 60:.1f} min"
                  + (f" (no finished pair yet in {', '.join(str(s.folder) for s in unknown)})" if unknown else ""))
     return line
+
+
+def _marker(path: Path) -> dict[str, Any]:
+    """A running pair's ``seed<k>.running.json`` (its ``label``, ``seed`` and start time ``since``)."""
+    record = read_json(path, "a running pair's marker (seed<k>.running.json)")
+    if not isinstance(record.get("since"), (int, float)) or "label" not in record or "seed" not in record:
+        raise ValueError(f"{path} is not a running pair's marker: it has no 'label', 'seed' and 'since'")
+    return record
+
+
+def _failure(path: Path) -> dict[str, Any]:
+    """A failed pair's ``seed<k>.failed.json`` (its ``label``, ``seed`` and ``traceback``)."""
+    record = read_json(path, "a failed pair's record (seed<k>.failed.json)")
+    if not isinstance(record.get("traceback"), str) or "label" not in record or "seed" not in record:
+        raise ValueError(f"{path} is not a failed pair's record: it has no 'label', 'seed' and 'traceback'")
+    return record
 
 
 def _who(marker: dict[str, Any]) -> tuple[str | None, int | None]:

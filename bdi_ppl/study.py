@@ -18,7 +18,7 @@ import platform
 import subprocess
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +27,10 @@ from tqdm.auto import tqdm
 import bdi_ppl
 from bdi_ppl.config import load_config, run_sections
 from bdi_ppl.methods import ADDED_LATER, get_method
-from bdi_ppl.run_folder import clear_marker, record_outcome, result_path, write_json
+from bdi_ppl.run_folder import clear_marker, read_result, record_outcome, result_path, write_json
 
-__all__ = ["run_study", "plan_study", "execute_plan", "execute_plans", "summarise", "StudyPlan", "run_one",
-           "result_path", "load_results"]
+__all__ = ["run_study", "plan_study", "prepare_study", "create_run_folder", "execute_plan", "execute_plans",
+           "summarise", "StudyPlan", "run_one", "result_path", "load_results"]
 
 
 def _git_commit() -> str | None:
@@ -92,27 +92,29 @@ def run_one(cfg: dict[str, Any], run: dict[str, Any], seed: int, artifact_dir: P
 
 def load_results(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The resolved config and every finished (method, seed) result of a run folder."""
+    from bdi_ppl.run_folder import read_run_config
+
     folder = Path(folder)
-    cfg_path = folder / "config.json"
-    if not cfg_path.exists():
-        raise FileNotFoundError(f"{folder} is not a run folder (no config.json)")
-    cfg = json.loads(cfg_path.read_text())
+    cfg = read_run_config(folder)
     results = []
     for run in cfg["runs"]:
         for seed in cfg["seeds"]:
             p = result_path(folder, run["label"], seed)
             if p.exists():
-                results.append(json.loads(p.read_text()))
+                results.append(read_result(p))
     return cfg, results
 
 
 @dataclass
 class StudyPlan:
-    """A resolved config, its run folder and the pairs still to run (:func:`plan_study`)."""
+    """A resolved config, its run folder and the pairs still to run (:func:`plan_study`); ``done``: the pairs
+    already finished there, ``new``: the folder holds no config yet (:func:`create_run_folder` writes it)."""
 
     cfg: dict[str, Any]
     folder: Path
     todo: list[tuple[dict[str, Any], int]]
+    done: set[tuple[str, int]] = field(default_factory=set)
+    new: bool = False
 
 
 def _selects(name: str, label: str) -> bool:
@@ -130,7 +132,7 @@ def _check_registry_unchanged(cfg: dict[str, Any], folder: Path) -> None:
         done = [p for p in done if p.exists()]
         if not done:
             continue
-        recorded = json.loads(done[0].read_text()).get("hyperparameters")
+        recorded = read_result(done[0]).get("hyperparameters")
         spec = get_method(cfg["loop"], run["method"])
         now = json.loads(json.dumps(spec.resolve(run["hyperparameters"]), default=float))
         if recorded is not None:  # a key the registry gained later ran at its behaviour-keeping value
@@ -139,6 +141,61 @@ def _check_registry_unchanged(cfg: dict[str, Any], folder: Path) -> None:
             keys = sorted(k for k in set(recorded) | set(now) if recorded.get(k) != now.get(k))
             raise ValueError(f"out folder {folder}: run {run['label']!r} was run with other registry "
                              f"hyperparameters (changed: {keys}); use another --out or delete it")
+
+
+def prepare_study(
+    config: str | Path,
+    *,
+    out: str | Path | None = None,
+    methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
+    quick: bool = False,
+    overrides: Sequence[str] | None = None,
+    out_dir: str | Path = "runs",
+) -> StudyPlan:
+    """:func:`plan_study` without writing anything: resolve ``config``, check every value it will use
+    (:func:`bdi_ppl.study_checks.check_study_values`), check the run folder, list the pairs not yet done.
+    :func:`create_run_folder` then creates the folder. Arguments and errors as :func:`plan_study`."""
+    from bdi_ppl.config import parse_overrides
+    from bdi_ppl.run_folder import read_json
+    from bdi_ppl.study_checks import check_study_values
+
+    cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
+    folder = Path(out) if out is not None else Path(out_dir) / (cfg["name"] + ("-quick" if quick else ""))
+    labels = [r["label"] for r in cfg["runs"]]
+    for name in methods or []:
+        if not any(_selects(name, label) for label in labels):
+            raise ValueError(f"methods: {name!r} is not in the config; known: {labels}")
+    for s in seeds or []:
+        if s not in cfg["seeds"]:
+            raise ValueError(f"seeds: {s} is not in the config's seeds {cfg['seeds']}")
+    check_study_values(cfg)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"out folder {folder} is a file, not a folder; use another --out")
+    cfg_path = folder / "config.json"
+    stored = read_json(cfg_path, "a run folder's config.json") if cfg_path.exists() else None
+    comparable = json.loads(json.dumps(cfg, default=float))
+    if stored is not None and stored != comparable:
+        raise ValueError(f"out folder {folder} holds a different config; use another --out or delete it")
+    _check_registry_unchanged(cfg, folder)
+    done = {(run["label"], seed) for run in cfg["runs"] for seed in cfg["seeds"]
+            if result_path(folder, run["label"], seed).exists()}
+    todo = [(run, seed) for run in cfg["runs"] if not methods or any(_selects(m, run["label"]) for m in methods)
+            for seed in cfg["seeds"] if not seeds or seed in seeds if (run["label"], seed) not in done]
+    return StudyPlan(cfg, folder, todo, done, new=stored is None)
+
+
+def create_run_folder(plan: StudyPlan) -> StudyPlan:
+    """Create the run folder of a :func:`prepare_study` plan (``config.json`` and ``meta.json`` if it is new) and
+    clear the running markers of its finished pairs; returns ``plan``."""
+    plan.folder.mkdir(parents=True, exist_ok=True)
+    if plan.new:
+        write_json(plan.folder / "config.json", plan.cfg)
+        write_json(plan.folder / "meta.json", _meta(plan.cfg))
+        plan.new = False
+    for label, seed in plan.done:  # a driver killed between a pair's result and clearing its marker leaves the marker
+        clear_marker(plan.folder, label, seed)
+    return plan
 
 
 def plan_study(
@@ -153,38 +210,13 @@ def plan_study(
 ) -> StudyPlan:
     """Resolve ``config``, create or check the run folder, and list the pairs not yet done.
 
-    Every user error (a missing config, malformed TOML, an unknown key, method or seed, a folder that
-    holds another config) is raised here, before any work starts. Arguments as :func:`run_study`;
+    Every user error (a missing config, malformed TOML, an unknown key, method or seed, a value that its method,
+    loop, task or expert refuses, a folder that holds another config) is raised here, before anything is written
+    or any work starts (:func:`prepare_study`, then :func:`create_run_folder`). Arguments as :func:`run_study`;
     ``out_dir`` is the parent of the default folder ``<name>`` or ``<name>-quick`` when ``out`` is not given.
     """
-    from bdi_ppl.config import parse_overrides
-
-    cfg = load_config(config, quick=quick, overrides=parse_overrides(list(overrides or [])))
-    folder = Path(out) if out is not None else Path(out_dir) / (cfg["name"] + ("-quick" if quick else ""))
-    labels = [r["label"] for r in cfg["runs"]]
-    for name in methods or []:
-        if not any(_selects(name, label) for label in labels):
-            raise ValueError(f"methods: {name!r} is not in the config; known: {labels}")
-    for s in seeds or []:
-        if s not in cfg["seeds"]:
-            raise ValueError(f"seeds: {s} is not in the config's seeds {cfg['seeds']}")
-    cfg_path = folder / "config.json"
-    stored = json.loads(cfg_path.read_text()) if cfg_path.exists() else None
-    comparable = json.loads(json.dumps(cfg, default=float))
-    if stored is not None and stored != comparable:
-        raise ValueError(f"out folder {folder} holds a different config; use another --out or delete it")
-    _check_registry_unchanged(cfg, folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    if stored is None:
-        write_json(cfg_path, cfg)
-        write_json(folder / "meta.json", _meta(cfg))
-    done = {(run["label"], seed) for run in cfg["runs"] for seed in cfg["seeds"]
-            if result_path(folder, run["label"], seed).exists()}
-    for label, seed in done:  # a driver killed between a pair's result and clearing its marker leaves the marker
-        clear_marker(folder, label, seed)
-    todo = [(run, seed) for run in cfg["runs"] if not methods or any(_selects(m, run["label"]) for m in methods)
-            for seed in cfg["seeds"] if not seeds or seed in seeds if (run["label"], seed) not in done]
-    return StudyPlan(cfg, folder, todo)
+    return create_run_folder(prepare_study(config, out=out, methods=methods, seeds=seeds, quick=quick,
+                                           overrides=overrides, out_dir=out_dir))
 
 
 def execute_plan(plan: StudyPlan, *, workers: int = 1, backend: str = "process", address: str | None = None,

@@ -114,10 +114,10 @@ def test_resume_refuses_a_folder_whose_registry_hyperparameters_changed(config, 
 
 def test_methods_picks_every_sweep_point_of_a_method(config, tmp_path):
     swept = tmp_path / "swept.toml"
-    swept.write_text(CONFIG + '[sweep]\nexpert = { speed_ratio = [2.0, 4.0] }\n')
+    swept.write_text(CONFIG + '[sweep]\nexpert = { noise_scale = [0.2, 0.4] }\n')
     plan = study.plan_study(swept, out=tmp_path / "r", methods=["DAgger"])
-    assert sorted({run["label"] for run, _ in plan.todo}) == ["DAgger speed_ratio=2.0", "DAgger speed_ratio=4.0"]
-    plan = study.plan_study(swept, out=tmp_path / "r", methods=["DAgger speed_ratio=4.0"])
-    assert [(run["label"], s) for run, s in plan.todo] == [("DAgger speed_ratio=4.0", 0), ("DAgger speed_ratio=4.0", 1)]
+    assert sorted({run["label"] for run, _ in plan.todo}) == ["DAgger noise_scale=0.2", "DAgger noise_scale=0.4"]
+    plan = study.plan_study(swept, out=tmp_path / "r", methods=["DAgger noise_scale=0.4"])
+    assert [(run["label"], s) for run, s in plan.todo] == [("DAgger noise_scale=0.4", 0), ("DAgger noise_scale=0.4", 1)]
     with pytest.raises(ValueError, match="methods: 'DAgg' is not in the config"):
         study.plan_study(swept, out=tmp_path / "r2", methods=["DAgg"])
