@@ -111,9 +111,11 @@ def _repo_root() -> str:
 def _figures(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from bdi_ppl.run_folder import run_folders
+    from bdi_ppl.run_folder import check_run_folder, run_folders
 
     folders = _user_errors(run_folders, args.run_folder)
+    for folder in folders:  # every file the figures read is of its kind before any figure is drawn
+        _user_errors(check_run_folder, folder)
     if _repo_root() not in sys.path:  # paper_figures/ sits beside the package in the repository
         sys.path.insert(0, _repo_root())
     from paper_figures import draw_all  # type: ignore[import-not-found]
@@ -146,17 +148,16 @@ def _diagnose(args: argparse.Namespace) -> int:
     from bdi_ppl.models import MHGP
 
     if args.data:
-        with np.load(args.data) as z:
-            if "S" not in z or "A" not in z:
-                raise UserError(f"{args.data} must hold arrays S [N, Q] and A [N, D]")
-            S, A = z["S"], z["A"]
-            groups = z["groups"] if "groups" in z else None
         if args.groups:
             raise UserError("--groups labels the toy data; put the groups of --data in its npz as groups [N]")
+        S, A, groups = _user_errors(_diagnose_data, args.data)
     else:
         S, A = two_branch_data(args.n, seed=args.seed)
         groups = _user_errors(two_branch_groups, args.n, args.groups) if args.groups else None
     S = S.reshape(S.shape[0], -1)
+    if len(args.points) % S.shape[1]:
+        raise UserError(f"--points must hold P states of Q = {S.shape[1]} coordinates each (flattened [P, Q]); "
+                        f"got {len(args.points)} number(s)")
     points = np.asarray(args.points, dtype=np.float64).reshape(-1, S.shape[1])
     t0 = time.perf_counter()
     model = _user_errors(MHGP(num_components=args.components, seed=args.seed).fit, S, A, groups=groups)
@@ -169,6 +170,21 @@ def _diagnose(args: argparse.Namespace) -> int:
           file=sys.stderr)
     print(path)
     return 0
+
+
+def _diagnose_data(path: str):
+    """``diagnose --data``: the numeric arrays S [N, ...], A [N, D] and optionally groups [N] of an .npz archive,
+    read without pickle."""
+    from bdi_ppl.data import load_npz
+
+    z = load_npz(path, name="--data", required=("S", "A"), optional=("groups",))
+    S, A, groups = z["S"], z["A"], z.get("groups")
+    for key, arr in (("S", S), ("A", A), ("groups", groups)):
+        if arr is not None and arr.dtype.kind not in "biuf":
+            raise ValueError(f"--data {path}: array {key} must be numeric; got dtype {arr.dtype}")
+    if S.ndim < 1 or S.shape[0] < 1:
+        raise ValueError(f"--data {path}: S must be [N, Q] with N >= 1; got shape {S.shape}")
+    return S, A, groups  # their shapes are checked by MHGP.fit (A [N, D] or [N], groups [N])
 
 
 def _teleop(args: argparse.Namespace) -> int:

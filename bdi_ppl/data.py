@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Demonstrations", "position_speed", "SpeedFn"]
+__all__ = ["Demonstrations", "position_speed", "SpeedFn", "load_npz"]
 
 SpeedFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -256,15 +256,18 @@ class Demonstrations:
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstrations:
+        """Read a file written by :meth:`save` (without pickle); a file of another kind raises a ``ValueError``."""
         path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(f"path {path} does not exist")
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in cls._ARRAYS if k not in z]
-            if missing or "_meta" not in z:
-                raise ValueError(f"path {path} is not a Demonstrations file (missing {missing or ['_meta']})")
-            meta = json.loads(str(z["_meta"]))
-            arrays = {k: z[k].copy() for k in cls._ARRAYS}
+        arrays = load_npz(path, name="path", optional=(*cls._ARRAYS, "_meta"))
+        missing = [k for k in (*cls._ARRAYS, "_meta") if k not in arrays]
+        if missing:
+            raise ValueError(f"path {path} is not a Demonstrations file (missing {missing})")
+        try:
+            meta = json.loads(str(arrays.pop("_meta")))
+        except json.JSONDecodeError:
+            meta = None
+        if not isinstance(meta, dict) or not isinstance(meta.get("metadata"), dict):
+            raise ValueError(f"path {path} is not a Demonstrations file (its _meta is not the JSON save() writes)")
         if meta.get("format_version") != _FORMAT_VERSION:
             raise ValueError(f"path {path} has format_version {meta.get('format_version')}, "
                              f"expected {_FORMAT_VERSION}")
@@ -278,3 +281,38 @@ class Demonstrations:
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+
+def load_npz(path: str | Path, *, name: str = "path", required: Sequence[str] = (),
+             optional: Sequence[str] = ()) -> dict[str, np.ndarray]:
+    """The arrays ``required`` (and those of ``optional`` that are present) of the ``.npz`` archive ``path``, read
+    without pickle (object arrays are refused). A path that is missing raises ``FileNotFoundError``; a file that is
+    not an ``.npz`` archive (a ``.npy`` array, a pickle, text), or lacks a required array, a ``ValueError`` naming
+    ``name`` (the argument the path came from, e.g. ``"--data"``).
+
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "d.npz"); np.savez(p, S=np.zeros((3, 1)))
+    >>> load_npz(p, required=["S"])["S"].shape
+    (3, 1)
+    """
+    import zipfile
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{name} {path} does not exist")
+    if path.is_dir() or not zipfile.is_zipfile(path):
+        raise ValueError(f"{name} {path} is not an .npz array archive (np.savez writes one)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if not isinstance(z, np.lib.npyio.NpzFile):  # pragma: no cover - a zip is always read as an archive
+                raise ValueError(f"{name} {path} is not an .npz array archive")
+            missing = [k for k in required if k not in z.files]
+            if missing:
+                raise ValueError(f"{name} {path} has no array(s) {missing} (it holds {sorted(z.files)})")
+            return {k: z[k].copy() for k in (*required, *optional) if k in z.files}
+    except (zipfile.BadZipFile, OSError, EOFError) as e:
+        raise ValueError(f"{name} {path} is not a readable .npz array archive ({e})") from None
+    except ValueError as e:
+        if "allow_pickle" in str(e) or "pickled" in str(e):
+            raise ValueError(f"{name} {path} holds object (pickled) arrays; only numeric arrays are read") from None
+        raise

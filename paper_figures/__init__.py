@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 __all__ = ["draw_all", "FIGURES", "ROBOT_FIGURES", "figure_names"]
@@ -33,11 +32,10 @@ def draw_all(run_folder: str | Path, out: str | Path | None = None) -> list[Path
     """Draw the figures of ``run_folder``'s loop into ``out`` (default ``RUN_FOLDER/figures``)."""
     import importlib
 
+    from bdi_ppl.run_folder import read_run_config
+
     folder = Path(run_folder)
-    cfg_path = folder / "config.json"
-    if not cfg_path.exists():
-        raise FileNotFoundError(f"run_folder {folder} is not a run folder (no config.json)")
-    cfg = json.loads(cfg_path.read_text())
+    cfg = read_run_config(folder)
     out_dir = Path(out) if out is not None else folder / "figures"
     paths = []
     for name in figure_names(cfg):

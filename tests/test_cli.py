@@ -106,3 +106,80 @@ def test_diagnose_with_one_assignment_per_group(tmp_path):
     assert out.returncode == 0, out.stderr
     text = (tmp_path / "d" / "report.md").read_text()
     assert "## VI against NUTS" in text and "elpd_loo" in text
+
+
+def _wrong_files(tmp) -> None:
+    """Files of the wrong kind or shape for each command that reads one (issue 37), in ``tmp``."""
+    import json
+    import pickle
+
+    import numpy as np
+
+    (tmp / "pickled.npz").write_bytes(pickle.dumps({"S": [[0.0]], "A": [[0.0]]}))
+    np.save(tmp / "one_array.npy", np.zeros((4, 1)))
+    np.savez(tmp / "objects.npz", S=np.array([{"a": 1}, {"b": 2}], dtype=object), A=np.zeros((2, 1)))
+    np.savez(tmp / "no_actions.npz", S=np.zeros((4, 1)))
+    np.savez(tmp / "two_d.npz", S=np.zeros((4, 2)), A=np.zeros((4, 1)))
+    np.savez(tmp / "text_states.npz", S=np.array(["a", "b"]), A=np.zeros((2, 1)))
+    (tmp / "notes.npz").write_text("not an archive\n")
+    (tmp / "notes.json").write_text("{}\n")
+    (tmp / "binary.toml").write_bytes(b"\xff\xfe\x00binary")
+    (tmp / "config_dir").mkdir()
+    (tmp / "hyper.toml").write_text('name = "h"\nloop = "onpolicy"\ntask = "aperture"\nseeds = [0]\nmethods = ["BC"]\n'
+                                    "hyperparameters = 5\n")
+    (tmp / "a_file").write_text("")
+    run = {"name": "x", "loop": "onpolicy", "task": "aperture", "seeds": [0], "runs": [{"label": "BC", "method": "BC"}]}
+    for name, config in (("garbled", "{ not json"), ("a_list", "[1, 2]"), ("no_runs", json.dumps({**run, "runs": 3})),
+                         ("bad_result", json.dumps(run)), ("bad_artifact", json.dumps(run))):
+        (tmp / name).mkdir()
+        (tmp / name / "config.json").write_text(config)
+    (tmp / "bad_result" / "results" / "BC").mkdir(parents=True)
+    (tmp / "bad_result" / "results" / "BC" / "seed0.json").write_text("[]")
+    (tmp / "bad_artifact" / "results" / "BC" / "seed0").mkdir(parents=True)
+    (tmp / "bad_artifact" / "results" / "BC" / "seed0.json").write_text(json.dumps({"label": "BC", "seed": 0}))
+    (tmp / "bad_artifact" / "results" / "BC" / "seed0" / "maps.npz").write_text("not an archive")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["diagnose", "--data", "{tmp}/pickled.npz"], "--data {tmp}/pickled.npz is not an .npz array archive"),
+    (["diagnose", "--data", "{tmp}/one_array.npy"], "is not an .npz array archive"),
+    (["diagnose", "--data", "{tmp}/objects.npz"], "holds object (pickled) arrays; only numeric arrays are read"),
+    (["diagnose", "--data", "{tmp}/no_actions.npz"], "has no array(s) ['A'] (it holds ['S'])"),
+    (["diagnose", "--data", "{tmp}/text_states.npz"], "array S must be numeric"),
+    (["diagnose", "--data", "{tmp}/missing.npz"], "--data {tmp}/missing.npz does not exist"),
+    (["diagnose", "--data", "{tmp}/two_d.npz", "--points", "1", "2", "3"], "--points must hold P states of Q = 2"),
+    (["replay", "{tmp}/notes.npz"], "path {tmp}/notes.npz is not an .npz array archive"),
+    (["replay", "{tmp}/no_actions.npz"], "is not a Demonstrations file"),
+    (["replay", "{tmp}/notes.json"], "is neither a .npz recording nor a Minari dataset folder"),
+    (["figures", "{tmp}/garbled"], "{tmp}/garbled/config.json is not a run folder's config.json: not a JSON file"),
+    (["figures", "{tmp}/a_list"], "config.json is not a run folder's config.json: it holds a JSON list"),
+    (["figures", "{tmp}/bad_result"], "seed0.json is not a pair's result (seed<k>.json): it holds a JSON list"),
+    (["figures", "{tmp}/bad_artifact"], "maps.npz is not an .npz array archive"),
+    (["status", "{tmp}/no_runs"], "config.json is not a run folder's config.json: its 'runs' is missing or not a list"),
+    (["status", "{tmp}/bad_result"], "seed0.json is not a pair's result"),
+    (["run", "{tmp}/config_dir"], "config {tmp}/config_dir is a folder, not a TOML file"),
+    (["run", "{tmp}/binary.toml"], "is not a TOML file (not UTF-8 text)"),
+    (["run", "{tmp}/hyper.toml"], "config key 'hyperparameters' must be a table; got 5"),
+    (["run", "{cfg}", "--out", "{tmp}/a_file"], "out folder {tmp}/a_file is a file, not a folder"),
+    (["run", "{cfg}", "--set", "loop_config.num_iterations=\"five\""],
+     "[loop_config] num_iterations = 'five': num_iterations must be an integer ≥ 1; got 'five'"),
+    (["run", "{cfg}", "--set", "hyperparameters.DAgger.lr=-1"], "[hyperparameters.DAgger] lr = -1 (method 'DAgger')"),
+], ids=lambda v: None if isinstance(v, list) else v[:40])
+def test_files_and_values_of_the_wrong_kind_are_one_line_and_exit_2(args, message, tmp_path, capsys):
+    """Every command that reads a user file answers one of the wrong kind or shape, and ``run`` a value its
+    method or loop refuses, with one line and status 2, and writes nothing (in-process: the same ``main``)."""
+    from pathlib import Path
+
+    from bdi_ppl.cli import main
+
+    _wrong_files(tmp_path)
+    cfg = Path(__file__).resolve().parent.parent / "experiments" / "ch3_aperture.toml"
+    args = [a.format(cfg=cfg, tmp=tmp_path) for a in args]
+    out = [] if "--out" in args else ["--out", str(tmp_path / "o")]
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    with pytest.raises(SystemExit) as e:
+        main(args + (out if args[0] in ("run", "diagnose", "replay", "figures") else []))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and err[0].startswith("bdi-ppl: error: "), err
+    assert message.format(tmp=tmp_path) in err[0], err
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # nothing written

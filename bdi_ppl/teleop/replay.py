@@ -25,6 +25,8 @@ def load_recording(source: str | Path) -> Demonstrations:
     p = Path(source)
     if p.suffix == ".npz":
         return Demonstrations.load(p)
+    if p.is_file():
+        raise ValueError(f"FILE {source} is neither a .npz recording nor a Minari dataset folder")
     if p.is_dir() or "/" in str(source):
         from bdi_ppl.teleop.minari_io import from_minari
 
