@@ -18,14 +18,28 @@ def mean_std(values: list[float], scale: float = 100.0) -> str:
 
 
 def welch_p(a: list[float], b: list[float]) -> float:
-    """Two-sided Welch t-test p-value (nan when undefined)."""
-    from scipy.stats import ttest_ind
+    """Two-sided Welch t-test p-value over the finite values (nan when undefined: fewer than two values in a
+    group, or no spread in either).
+
+    .. math::  t = \\frac{\\bar a - \\bar b}{\\sqrt{s_a^2/n_a + s_b^2/n_b}}, \\quad
+               \\nu = \\frac{(s_a^2/n_a + s_b^2/n_b)^2}{(s_a^2/n_a)^2/(n_a - 1) + (s_b^2/n_b)^2/(n_b - 1)}
+
+    as ``scipy.stats.ttest_ind(a, b, equal_var=False)``, computed here because scipy warns of a precision loss
+    whenever one group is constant (a method at 100 % on every seed), where the test is well defined.
+
+    >>> f"{welch_p([0.1, 0.2, 0.15], [0.9, 0.95, 0.85]):.3g}", f"{welch_p([1.0, 1.0, 1.0], [0.5, 0.6, 0.7]):.3g}"
+    ('5.17e-05', '0.0202')
+    """
+    from scipy.stats import t as student_t
 
     a_, b_ = np.asarray(a, float), np.asarray(b, float)
     a_, b_ = a_[np.isfinite(a_)], b_[np.isfinite(b_)]
     if a_.size < 2 or b_.size < 2 or (np.ptp(a_) == 0 and np.ptp(b_) == 0):
         return float("nan")
-    return float(ttest_ind(a_, b_, equal_var=False).pvalue)
+    va, vb = a_.var(ddof=1) / a_.size, b_.var(ddof=1) / b_.size
+    t = (a_.mean() - b_.mean()) / np.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (a_.size - 1) + vb**2 / (b_.size - 1))
+    return float(2.0 * student_t.sf(abs(t), df))
 
 
 def _stars(p: float) -> str:

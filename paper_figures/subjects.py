@@ -15,7 +15,6 @@ per subject and method, the thesis's mean as a black tick).
 from __future__ import annotations
 
 import sys
-import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from bdi_ppl.report import welch_p
-from paper_figures._common import RunFolder, parser, plt, save
+from paper_figures._common import RunFolder, legend, parser, plt, save
 
 #: per loop: the proposed method and the metrics (result key, column title, scale)
 METRICS = {
@@ -119,10 +118,8 @@ def main(args) -> dict[str, Any]:
         cells, summary[m] = [], {}
         for key, _, scale in metrics:
             vals = [values[key][m].get(s, float("nan")) for s in subjects]
-            with warnings.catch_warnings():  # nearly equal values: scipy's precision warning, the p is still right
-                warnings.simplefilter("ignore", RuntimeWarning)
-                p = float("nan") if ref_m is None or m == ref_m else welch_p(
-                    vals, [values[key][ref_m].get(s, float("nan")) for s in subjects])
+            p = float("nan") if ref_m is None or m == ref_m else welch_p(
+                vals, [values[key][ref_m].get(s, float("nan")) for s in subjects])
             summary[m][key] = {"values": vals, "p": p}
             cells += [_ms(vals, scale), _thesis(thesis, key, m.split(" ")[0], scale),
                       "—" if m == ref_m else "n/a" if not np.isfinite(p) else f"{p:.2g}"]
@@ -150,7 +147,7 @@ def main(args) -> dict[str, Any]:
                         else None)
         ax.set_xticks(x, methods, rotation=20, fontsize=8)
         ax.set_title(title, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+    legend(axes[0, 0], fontsize=7)
     fig.suptitle(f"{run.cfg['name']}: per simulated subject", fontsize=10)
     fig.tight_layout()
     path = save(fig, run, "subjects", out)

@@ -3,8 +3,30 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from bdi_ppl.report import mean_std, summary_table, welch_p
+
+
+def test_welch_p_is_scipys_welch_test_without_its_constant_group_warning():
+    """The same p as ``scipy.stats.ttest_ind(equal_var=False)``, including a group with no spread (a method at 100 %
+    on every seed), where scipy warns of a precision loss and the test is still defined (here: no warning at all,
+    the suite runs bdi_ppl's warnings as errors)."""
+    import warnings
+
+    from scipy.stats import ttest_ind
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        a, b = rng.normal(size=rng.integers(2, 8)), rng.normal(1.0, 2.0, size=rng.integers(2, 8))
+        assert welch_p(list(a), list(b)) == pytest.approx(ttest_ind(a, b, equal_var=False).pvalue, rel=1e-9, abs=1e-15)
+    constant, spread = [1.0, 1.0, 1.0], [0.5, 0.6, 0.7]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # scipy's own precision warning on the constant group
+        expected = ttest_ind(constant, spread, equal_var=False).pvalue
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert welch_p(constant, spread) == pytest.approx(expected, rel=1e-12)
 
 
 def test_mean_std_and_welch():
