@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from bdi_ppl.study import load_results, result_path  # noqa: E402
 
 __all__ = ["RunFolder", "parser", "save", "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
-           "near_label", "write_table"]
+           "near_label", "write_table", "legend"]
 
 
 class RunFolder:
@@ -87,6 +87,13 @@ def write_table(run: RunFolder, name: str, lines: list[str], out: str | Path | N
     path.write_text(table)
     print(table)
     return table
+
+
+def legend(ax: plt.Axes, **kwargs: Any) -> None:
+    """``ax.legend(**kwargs)`` if ``ax`` holds a labelled artist; a panel whose methods are not in the run folder
+    (or saved no arrays for it) has none, and gets no (empty) legend."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
 
 
 def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> Path:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from paper_figures._common import RunFolder, parser, plt, save
+from paper_figures._common import RunFolder, legend, parser, plt, save
 
 
 def _variant(run: dict[str, Any]) -> str:
@@ -119,7 +119,7 @@ def main(args) -> list[dict[str, Any]]:
     ax.set_xticks(x, [r["variant"] for r in rows], rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("success %")
     ax.set_ylim(-5, 105)
-    ax.legend(fontsize=7)
+    legend(ax, fontsize=7)
     ax.set_title(run.cfg["name"])
     path = save(fig, run, "calibration", args.out)
     for r in rows:

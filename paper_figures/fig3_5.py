@@ -15,7 +15,7 @@ import sys
 import numpy as np
 
 from bdi_ppl.report import welch_p
-from paper_figures._common import RunFolder, parser, plt, save
+from paper_figures._common import RunFolder, legend, parser, plt, save
 
 
 def r_squared(x: np.ndarray, y: np.ndarray) -> float:
@@ -74,7 +74,7 @@ def main(args) -> dict:
             a.set_xscale("log")
             a.set_xlabel("χ")
             a.set_ylabel(t)
-            a.legend(fontsize=7)
+            legend(a, fontsize=7)
         fig.suptitle("Figure 3.5 (b)")
         data["sweep"] = sweep
         data["quantiles"] = quantile_table(sweep)
@@ -106,7 +106,7 @@ def main(args) -> dict:
         data[lab] = (x, np.nanmean(y, 0))
     b.set_xlabel("number of expert actions")
     b.set_ylabel("robot-autonomous success [%]")
-    b.legend(fontsize=7)
+    legend(b, fontsize=7)
     fig.suptitle(f"Figure 3.5 (a) / 3.7 (the same two panels) — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig3_5", args.out)
     return data

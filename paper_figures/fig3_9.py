@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from bdi_ppl.data import Demonstrations
-from paper_figures._common import RunFolder, parser, plt, save
+from paper_figures._common import RunFolder, legend, parser, plt, save
 from paper_figures._scene import draw_scene, label_axes, open_robot_run, scatter_kw
 from paper_figures.handovers import _episodes
 from paper_figures.subjects import method_key
@@ -58,7 +58,7 @@ def main(args) -> dict[str, Any]:
             ax.scatter(pos[mode, i], pos[mode, j], color="tab:red", **scatter_kw(label="expert"))
             ax.set_title(f"{label}: {title}", fontsize=8)
             label_axes(ax, task, i, j)
-        axes[0, col].legend(fontsize=6, markerscale=3)
+        legend(axes[0, col], fontsize=6, markerscale=3)
     fig.suptitle(f"Figures 3.9/3.10 analogue — {run.cfg['name']}: on-policy demonstrations by mode "
                  f"(seed {min(r['seed'] for rs in run.by_label.values() for r in rs)})", fontsize=10)
     fig.tight_layout()

@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-from paper_figures._common import RunFolder, draw_layout, npz_list, parser, plt, save
+from paper_figures._common import RunFolder, draw_layout, legend, npz_list, parser, plt, save
 
 
 def mixture_density(x: np.ndarray, mean: np.ndarray, var: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -63,9 +63,9 @@ def main(args) -> dict:
                        label=label if i == 0 else None)
     a.set_xlabel("x-action a* at the start state [cm/step]")
     a.set_ylabel("predictive density")
-    a.legend()
+    legend(a)
     draw_layout(b, run.cfg["task"])
-    b.legend(fontsize=7)
+    legend(b, fontsize=7)
     b.set_title("test trajectories")
     fig.suptitle("Figure 4.5 (b), (c)")
     data["path"] = save(fig, run, "fig4_5", args.out)

@@ -18,6 +18,7 @@ from paper_figures._common import (
     draw_layout,
     has_layout,
     injected_demos,
+    legend,
     near_fn,
     npz_list,
     parser,
@@ -71,10 +72,10 @@ def main(args) -> dict:
         norm = np.linalg.norm(var, axis=1)
         data["variance_along"][label] = norm
         ax[0, 1].plot(norm, color=color, label=label)
-    ax[0, 0].legend(fontsize=7)
+    legend(ax[0, 0], fontsize=7)
     ax[0, 1].set_xlabel("time step")
     ax[0, 1].set_ylabel("‖σ²_*‖ (xy)")
-    ax[0, 1].legend(fontsize=7)
+    legend(ax[0, 1], fontsize=7)
     for label, color in ((run.find("MHGP-BDI"), "tab:red"), (run.find("MGP-BDI", "DART"), "tab:blue")):
         if label is None:
             continue
@@ -96,10 +97,10 @@ def main(args) -> dict:
         data["near_aperture_ratio"] = mh / mg
         where = "within 1 cm of an aperture" if has_layout(run.cfg["task"]) else "near a clearance"
         ax[1, 1].set_title(f"{where}: MHGP-BDI / MGP-BDI = {mh / mg:.0%}")
-    ax[1, 0].legend(fontsize=7)
+    legend(ax[1, 0], fontsize=7)
     ax[1, 1].set_xlabel("time step")
     ax[1, 1].set_ylabel("injected disturbance ‖σ²(s)‖ (xy)")
-    ax[1, 1].legend(fontsize=7)
+    legend(ax[1, 1], fontsize=7)
     fig.suptitle(f"Figure 4.6 — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig4_6", args.out)
     return data

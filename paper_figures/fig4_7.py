@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from bdi_ppl.report import welch_p
-from paper_figures._common import RunFolder, parser, plt, save
+from paper_figures._common import RunFolder, legend, parser, plt, save
 
 
 def main(args) -> dict:
@@ -48,7 +48,7 @@ def main(args) -> dict:
     b.set_xlabel("number of trajectories")
     b.set_ylabel("task performance [%]")
     b.set_ylim(-5, 105)
-    b.legend(fontsize=7)
+    legend(b, fontsize=7)
     fig.suptitle(f"Figure 4.7 — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig4_7", args.out)
     return data

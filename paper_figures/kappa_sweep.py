@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from paper_figures._common import RunFolder, injected_demos, near_fn, parser, plt, save
+from paper_figures._common import RunFolder, injected_demos, legend, near_fn, parser, plt, save
 from paper_figures.calibration import expert_success
 
 
@@ -113,11 +113,11 @@ def main(args) -> list[dict[str, Any]]:
     ax[0].set_xlabel(f"expert motor noise κ ({key})")
     ax[0].set_ylabel("demonstration success % (all iterations)")
     ax[0].set_ylim(-5, 105)
-    ax[0].legend(fontsize=7)
+    legend(ax[0], fontsize=7)
     ax[1].set_xlabel(f"expert motor noise κ ({key})")
     ax[1].set_ylabel(f"injected ‖σ²‖ ≤ {args.margin:g} cm of an aperture")
     ax[1].set_yscale("log")
-    ax[1].legend(fontsize=7)
+    legend(ax[1], fontsize=7)
     fig.suptitle(f"{run.cfg['name']} ({run.cfg['task']})")
     path = save(fig, run, "kappa_sweep", args.out)
     for r in rows:
