@@ -167,9 +167,15 @@ class MetaworldAssemblyEnv(MetaworldTaskEnv):
         return RING_INNER_RADIUS - self.peg_radius
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Hand box, opening 0…1, the handle and the ring in the object box, the peg's top in metaworld's goal box;
+        the goal box has one height (the peg top's z, 0.1 m: ``low == high``, a degenerate bound gymnasium warns
+        of), so that coordinate gets the object box's range, as the handle's and the ring's."""
         hand, goal = self._mw._HAND_SPACE, self._mw.goal_space
         lo, hi = self._object_box()
-        return np.r_[hand.low, 0.0, lo, lo, goal.low], np.r_[hand.high, 1.0, hi, hi, goal.high]
+        g_lo, g_hi = np.array(goal.low, dtype=np.float64), np.array(goal.high, dtype=np.float64)
+        flat = g_lo == g_hi
+        g_lo[flat], g_hi[flat] = lo[flat], hi[flat]
+        return np.r_[hand.low, 0.0, lo, lo, g_lo], np.r_[hand.high, 1.0, hi, hi, g_hi]
 
     def _compact(self) -> np.ndarray:
         f, box = self._full, self._object_box()
