@@ -133,7 +133,10 @@ def test_arviz_tools_run_without_schema_warnings(fits, name):
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
         warnings.filterwarnings("ignore", message="For one or more samples the posterior variance",
                                 category=UserWarning)
-        full = az.summary(idata)  # point-valued variables: r_hat nan (NumPy's RuntimeWarning, not an error here)
+        # point-valued variables (beta, the lengthscales): ArviZ's r_hat and ess divide 0 by 0 (its RuntimeWarning)
+        warnings.filterwarnings("ignore", message="invalid value encountered in scalar divide",
+                                category=RuntimeWarning, module="arviz")
+        full = az.summary(idata)  # point-valued variables: r_hat nan
         assert {"pi[0]", "beta", "z[0]", "f[0, 0, 0]"} <= set(full.index)
         loo = az.loo(idata, pointwise=True)
         assert np.isfinite(loo.elpd_loo) and loo.pareto_k.shape == (60,)

@@ -146,8 +146,8 @@ def test_initialisation_factors_of_table_c2():
     for ls_factor, mu0_factor in [(1.0, 0.01), (0.1, 0.001), (10.0, 0.1)]:
         m = MHGP(2, lengthscale_init=ls_factor, mu0_init=mu0_factor).setup(S, A)
         for k in [*m.kernel_f, m.kernel_g]:
-            assert float(k.base_kernel.lengthscale) == pytest.approx(ls_factor * span)
-        assert float(m.mu0) == pytest.approx(np.log(mu0_factor * var_a))
+            assert float(k.base_kernel.lengthscale.detach()) == pytest.approx(ls_factor * span)
+        assert float(m.mu0.detach()) == pytest.approx(np.log(mu0_factor * var_a))
 
 
 @pytest.mark.parametrize("name", ["lengthscale_init", "mu0_init"])
