@@ -3,9 +3,14 @@ figure tests."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# Hypothesis (tests/test_config_property.py) keeps its caches in the temp dir, not in .hypothesis/ of the checkout
+os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", str(Path(tempfile.gettempdir()) / "bdi_ppl-hypothesis"))
 
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
 
