@@ -13,6 +13,7 @@ import torch
 from pyro.nn.module import PyroModule, PyroParam, to_pyro_module_
 from torch.distributions import constraints
 
+from bdi_ppl.checks import check_bool, check_int, check_number
 from bdi_ppl.mhgp.collapsed.bound import model_bound
 from bdi_ppl.mhgp.collapsed.cavi import DEFAULT_PRUNE_TOL
 from bdi_ppl.mhgp.collapsed.em import run_em
@@ -211,13 +212,10 @@ class MHGP(PyroModule):
 
     def _init(self, num_components, heteroscedastic, kernel, noise_kernel, beta) -> None:
         super().__init__()
-        if not isinstance(num_components, (int, np.integer)) or num_components < 1:
-            raise ValueError(f"num_components must be an integer >= 1; got {num_components!r}")
-        if beta <= 0:
-            raise ValueError(f"beta must be positive; got {beta}")
-        M = int(num_components)
+        M = check_int("num_components", num_components, 1)
+        check_number("beta", beta, low=0.0, low_open=True)
         self.num_components = M
-        self.heteroscedastic = bool(heteroscedastic)
+        self.heteroscedastic = check_bool("heteroscedastic", heteroscedastic)
         kernels = component_kernels(kernel, M)
         self._default_f = kernel is None
         self._default_g = noise_kernel is None

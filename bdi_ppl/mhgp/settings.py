@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bdi_ppl.checks import check_int, check_number
+
 __all__ = ["as_2d", "as_groups", "evenly_spaced", "first_rows", "fit_settings"]
 
 
@@ -31,6 +33,10 @@ def fit_settings(*, max_iter, tol, e_tol, max_e_sweeps, m_steps, optimizer, lr, 
                  warm_lengthscales, warm_max_points, progress, episode_gate=False, continue_resp="predictive") -> dict:
     """:class:`~bdi_ppl.mhgp.MHGP`'s fitting settings (its constructor's keywords of the same names), validated
     and normalised; a bad value raises ``ValueError`` naming the keyword."""
+    check_int("max_iter", max_iter, 1)
+    check_number("tol", tol, low=0.0)
+    if max_points is not None:
+        check_int("max_points", max_points, 2)
     if optimizer not in ("lbfgs", "adam"):
         raise ValueError(f"optimizer must be 'lbfgs' or 'adam'; got {optimizer!r}")
     if rank_tol < 0:
@@ -45,21 +51,22 @@ def fit_settings(*, max_iter, tol, e_tol, max_e_sweeps, m_steps, optimizer, lr, 
         raise ValueError(f"select_min_resp must lie in [0, 1]; got {select_min_resp!r}")
     if continue_resp not in ("predictive", "uniform"):
         raise ValueError(f"continue_resp must be 'predictive' or 'uniform'; got {continue_resp!r}")
-    if episode_gate not in (False, True):
+    if not isinstance(episode_gate, bool):
         raise ValueError(f"episode_gate must be True or False; got {episode_gate!r}")
     if int(select_k) < 1:
         raise ValueError(f"select_k must be >= 1; got {select_k!r}")
     if min_component_mass < 0:
         raise ValueError(f"min_component_mass must be >= 0; got {min_component_mass}")
     for name, value in (("lengthscale_init", lengthscale_init), ("mu0_init", mu0_init)):
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
+        if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating, np.integer))
+                                           and np.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
     factors = tuple(warm_lengthscales) if isinstance(warm_lengthscales, (list, tuple)) else None
     if not factors or not all(isinstance(c, (int, float)) and np.isfinite(c) and c > 0 for c in factors):
         raise ValueError(f"warm_lengthscales must be a non-empty sequence of numbers > 0; got {warm_lengthscales!r}")
     if warm_max_points is not None and not _is_int(warm_max_points, 2):
         raise ValueError(f"warm_max_points must be None or an integer >= 2; got {warm_max_points!r}")
-    if warm_start not in (False, True, "best"):
+    if not (isinstance(warm_start, bool) or warm_start == "best"):
         raise ValueError(f"warm_start must be False, True or 'best'; got {warm_start!r}")
     return dict(
         max_iter=int(max_iter), tol=tol, e_tol=e_tol, max_e_sweeps=int(max_e_sweeps), m_steps=int(m_steps),
