@@ -108,6 +108,24 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
+def latencies(model, s0: np.ndarray) -> tuple[float, float]:
+    """Mean ``predict`` time of one state (all components) over a 10-step rollout from ``s0``, and the median
+    ``as_policy().act`` time over a 200-step one, both in ms."""
+    x, ts = s0.copy(), []
+    for _ in range(10):
+        t = time.perf_counter()
+        p = model.predict(x[None])
+        ts.append(time.perf_counter() - t)
+        x = x + p.action[0]
+    pol, x, acts = model.as_policy(), s0.copy(), []
+    for _ in range(200):
+        t = time.perf_counter()
+        a = pol.act(x)
+        acts.append(time.perf_counter() - t)
+        x = x + a
+    return 1e3 * float(np.mean(ts)), 1e3 * float(np.median(acts))
+
+
 def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dict, svi: dict) -> dict:
     """One cell with the SVI engine (``--engine svi``): fit time split into the start, the epochs and the final
     pass, the time per epoch, prediction and action latency, peak RSS and the exact full-data bound."""
@@ -120,21 +138,10 @@ def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dic
     model.fit(S, A)
     fit_time = time.perf_counter() - t0
     t = engine.timings
-    x, ts = S[0].copy(), []
-    for _ in range(10):
-        t1 = time.perf_counter()
-        p = model.predict(x[None])
-        ts.append(time.perf_counter() - t1)
-        x = x + p.action[0]
-    pol, x, acts = model.as_policy(), S[0].copy(), []
-    for _ in range(200):
-        t1 = time.perf_counter()
-        a = pol.act(x)
-        acts.append(time.perf_counter() - t1)
-        x = x + a
+    predict_ms, act_ms = latencies(model, S[0])
     return {"N": int(S.shape[0]), "M": M, "engine": "svi", "fit_s": fit_time, "start_s": t["start_s"],
             "epochs": t["epochs"], "epoch_s": t["epochs_s"] / max(t["epochs"], 1), "finish_s": t["finish_s"],
-            "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
+            "predict_ms": predict_ms, "act_ms": act_ms,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "elbo": model.elbo(),
             "used_components": int((model.posterior().resp.sum(0) >= 1).sum()), "svi": svi}
 
@@ -172,21 +179,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     t0 = time.perf_counter()
     model.predictor()
     cache_time = time.perf_counter() - t0
-    pol = model.as_policy()
-    x = S[0].copy()
-    ts = []
-    for _ in range(10):  # a 10-step rollout, one state at a time, all components
-        t = time.perf_counter()
-        p = model.predict(x[None])
-        ts.append(time.perf_counter() - t)
-        x = x + p.action[0]
-    acts = []
-    x = S[0].copy()
-    for _ in range(200):
-        t = time.perf_counter()
-        a = pol.act(x)
-        acts.append(time.perf_counter() - t)
-        x = x + a
+    predict_ms, act_ms = latencies(model, S[0])
     resp = model.posterior().resp
     lowrank_elbo = model.elbo()
     with torch.no_grad(), model._hyper_values():  # the Titsias trace terms ½ Σ_n w_n Δ_nn: what the split costs
@@ -200,7 +193,7 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     return {
         "N": N, "M": M, "loop_s": loop_time, "fit_s": fit_time, "loops": n_loops, "ranks": ranks,
         "mean_loop_in_fit_s": fit_time / max(n_loops, 1), "cache_s": cache_time,
-        "predict_ms": 1e3 * float(np.mean(ts)), "act_ms": 1e3 * float(np.median(acts)),
+        "predict_ms": predict_ms, "act_ms": act_ms,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "used_components": int((resp.sum(0) >= 1).sum()), "elbo": lowrank_elbo, "exact_elbo": exact_elbo,
         "gap": exact_elbo - lowrank_elbo, "f_trace_nats": trace_nats,

@@ -90,7 +90,7 @@ def kl_terms(model, q: SparseState) -> torch.Tensor:
     return kl
 
 
-def unit_rows(groups: torch.Tensor | None, units: torch.Tensor, N: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+def unit_rows(groups: torch.Tensor | None, units: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
     """The rows of the chosen ``units`` (points, or groups) and, with groups, each row's position among the chosen
     groups (for summing per group)."""
     if groups is None:
@@ -113,7 +113,7 @@ def minibatch_bound(model, q: SparseState, S: torch.Tensor, A: torch.Tensor, gro
                     units: torch.Tensor, total_units: int) -> tuple[torch.Tensor, torch.Tensor, BatchTerms]:
     """The unbiased estimate of :math:`\\mathcal L` from the batch ``units`` (of ``total_units``), the batch's
     optimal responsibilities per unit ``[U_batch, M]`` and its terms."""
-    rows, pos = unit_rows(groups, units, S.shape[0])
+    rows, pos = unit_rows(groups, units)
     t = batch_terms(model, q, S[rows], A[rows])
     logits = expected_log_pi(q.beta_a, q.beta_b) + unit_loglik(t.ell, pos, units.numel())
     data = torch.logsumexp(logits, dim=1).sum() * (total_units / units.numel())

@@ -17,13 +17,13 @@ Each step, on a batch of ``B`` of the ``U`` units (points, or demonstrations wit
 The bound's running average over each epoch decides when to stop (relative change below ``tol`` after
 ``min_epochs``). After the last epoch one pass over all the data sets q(Z) at every point (``state_.r``) and the
 exact bound. Inducing inputs are training inputs, ``num_inducing`` per GP, evenly spaced along the rows where the
-initial q(Z) (C.2.1's k-means start) puts each component, and along all rows for the noise GP; they stay fixed.
+starting q(Z) puts each component (the subsample start's predictive q(Z), or C.2.1's k-means start), and along all
+rows for the noise GP; they stay fixed.
 """
 
 from __future__ import annotations
 
 import copy
-import math
 import time
 from dataclasses import dataclass
 
@@ -31,46 +31,36 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from bdi_ppl.checks import check_bool, check_int, check_number
 from bdi_ppl.mhgp.collapsed.cavi import update_sticks
-from bdi_ppl.mhgp.collapsed.terms import JITTER, expected_log_pi
+from bdi_ppl.mhgp.collapsed.terms import expected_log_pi
 from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, threads, torch_threads
 from bdi_ppl.mhgp.initialise import setup
 from bdi_ppl.mhgp.predict import predictive_loglik
+from bdi_ppl.mhgp.settings import evenly_spaced
 from bdi_ppl.mhgp.starts import prefix_mismatch
-from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, minibatch_bound, unit_loglik, unit_rows
-from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update
+from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, kl_terms, minibatch_bound, unit_loglik, unit_rows
+from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update, inducing_chol
 
 __all__ = ["SVIEngine"]
 
 
-def _check_int(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
-
-
-def _check_positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
-    return float(value)
-
-
 def _evenly(rows: torch.Tensor, k: int) -> torch.Tensor:
-    """``k`` evenly spaced entries of ``rows`` (all of them when there are fewer)."""
-    if rows.numel() <= k:
-        return rows
-    return rows[torch.as_tensor(np.unique(np.linspace(0, rows.numel() - 1, k).round().astype(np.int64)))]
+    """``k`` evenly spaced entries of ``rows`` (all of them when there are fewer; :func:`evenly_spaced`)."""
+    return rows[torch.as_tensor(evenly_spaced(rows.numel(), k))]
 
 
 def _copy_hyperparameters(model, other) -> None:
     """Every parameter of ``other`` but Λ (whose rows are ``other``'s data), bit for bit (kernels, μ0, the noise,
-    β; the hyper-guide is copied by the caller)."""
+    β), and its hyper-guide's MAP values."""
     values = {k: v.detach().clone() for k, v in other.state_dict().items() if not k.startswith("Lambda")}
     missing = [k for k in model.state_dict() if k not in values and not k.startswith("Lambda")]
     if missing:
         raise ValueError(f"the model to start from has other parameters than this one: {missing}")
     model.load_state_dict(values, strict=False)
+    guide, other_guide = hyper_guide(model), hyper_guide(other)
+    if guide is not None and other_guide is not None:
+        guide.load_state_dict(copy.deepcopy(other_guide.state_dict()))
 
 
 @dataclass
@@ -109,20 +99,16 @@ class SVIEngine:
     progress: bool = False
 
     def __post_init__(self) -> None:
-        self.batch_size = _check_int("batch_size", self.batch_size, 1)
-        self.num_inducing = _check_int("num_inducing", self.num_inducing, 1)
-        self.max_epochs = _check_int("max_epochs", self.max_epochs, 1)
-        self.min_epochs = _check_int("min_epochs", self.min_epochs, 1)
-        self.tol = _check_positive("tol", self.tol)
-        self.lr = _check_positive("lr", self.lr)
-        self.rho_min = _check_positive("rho_min", self.rho_min)
-        self.kappa = _check_positive("kappa", self.kappa)
+        self.batch_size = check_int("batch_size", self.batch_size, 1)
+        self.num_inducing = check_int("num_inducing", self.num_inducing, 1)
+        self.max_epochs = check_int("max_epochs", self.max_epochs, 1)
+        self.min_epochs = check_int("min_epochs", self.min_epochs, 1)
+        for name in ("tol", "lr", "kappa"):
+            setattr(self, name, check_number(name, getattr(self, name), low=0.0, low_open=True))
+        self.rho_min = check_number("rho_min", self.rho_min, low=0.0, low_open=True, high=1.0)
         if self.start_points is not None:
-            self.start_points = _check_int("start_points", self.start_points, 2)
-        if self.learn_hyperparameters not in (True, False):
-            raise ValueError(f"learn_hyperparameters must be True or False; got {self.learn_hyperparameters!r}")
-        if self.rho_min > 1:
-            raise ValueError(f"rho_min must lie in (0, 1]; got {self.rho_min!r}")
+            self.start_points = check_int("start_points", self.start_points, 2)
+        self.learn_hyperparameters = check_bool("learn_hyperparameters", self.learn_hyperparameters)
 
     # ------------------------------------------------------------------ the fit
     def fit(self, model, S: np.ndarray, A: np.ndarray, groups: np.ndarray | None = None, init_from=None):
@@ -153,7 +139,7 @@ class SVIEngine:
         if init_from is not None:
             return self._continue(model, init_from)
         r, mean_g = st.r, None
-        if self.start_points is not None and st.num_points > 2:
+        if self.start_points is not None:
             r, mean_g = self._subsample_start(model)
         D, M, P = st.A.shape[1], model.num_components, self.num_inducing
         label = r.argmax(1)
@@ -169,8 +155,7 @@ class SVIEngine:
             g.prec_tril = g.prec_tril * 10.0  # q(g) near its mean at the start, not the prior's spread
             if mean_g is not None:
                 with torch.no_grad(), hyper_values(model):
-                    L = torch.linalg.cholesky(model.kernel_g(g.Z).to_dense()
-                                              + JITTER * torch.eye(g.Z.shape[0], dtype=g.Z.dtype))
+                    L = inducing_chol(model.kernel_g, g.Z)
                     target = (mean_g[_evenly(everyone, P)] - model.mu0).T  # [D, P]
                     g.mean = torch.linalg.solve_triangular(L, target[..., None], upper=False)[..., 0]
         beta_a, beta_b = st.beta_a.clone(), st.beta_b.clone()
@@ -191,9 +176,6 @@ class SVIEngine:
         sub.engine, sub.max_points, sub.state_ = None, self.start_points, None
         sub.fit(st.S.numpy(), st.A.numpy(), groups=None if st.groups is None else st.groups.numpy())
         _copy_hyperparameters(model, sub)
-        guide, sub_guide = hyper_guide(model), hyper_guide(sub)
-        if guide is not None and sub_guide is not None:
-            guide.load_state_dict(copy.deepcopy(sub_guide.state_dict()))
         pred = sub.predictor()
         X, Y = st.S.numpy(), st.A.numpy()
         ll, gm = [], []
@@ -231,9 +213,6 @@ class SVIEngine:
         if reason is not None:
             raise ValueError(reason)
         _copy_hyperparameters(model, prev)
-        guide, prev_guide = hyper_guide(model), hyper_guide(prev)
-        if guide is not None and prev_guide is not None:
-            guide.load_state_dict(copy.deepcopy(prev_guide.state_dict()))
         old = prev.state_.sparse
         return SparseState(f=[copy.deepcopy(qf.detach()) for qf in old.f],
                            g=None if old.g is None else copy.deepcopy(old.g.detach()),
@@ -298,23 +277,21 @@ class SVIEngine:
         with hyper_values(model), torch.set_grad_enabled(opt is not None):
             self._g_tril(q)
             value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U)
+            beta = model.beta.detach()  # the prior's β this step (its MAP value under a prior)
             if opt is not None:
                 (-value).backward()
         if opt is not None:
             opt.step()
         with torch.no_grad():
-            rows, pos = unit_rows(st.groups, units, st.num_points)
+            rows, pos = unit_rows(st.groups, units)
             r_rows = (resp if pos is None else resp[pos]).detach()
             e_inv, Y = t.e_inv.detach(), st.A[rows]
             for m, parts in enumerate(t.parts_f):
                 q.f[m] = conjugate_update(q.f[m], parts.A.detach(), r_rows[:, m:m + 1] * e_inv, Y, scale, rho)
-            if model.num_components > 1:
-                Nm = resp.detach().sum(0) * scale
-                tail = torch.flip(torch.cumsum(torch.flip(Nm, [0]), 0), [0])
-                with hyper_values(model):
-                    beta = model.beta.detach()
-                q.beta_a = (1 - rho) * q.beta_a + rho * (1.0 + Nm[:-1])
-                q.beta_b = (1 - rho) * q.beta_b + rho * (beta + tail[1:])
+            if model.num_components > 1:  # (B.12)-(B.14) on the batch's counts, weighted to stand for all units
+                a_hat, b_hat = update_sticks(resp.detach() * scale, beta)
+                q.beta_a = (1 - rho) * q.beta_a + rho * a_hat
+                q.beta_b = (1 - rho) * q.beta_b + rho * b_hat
         return float(value.detach())
 
     # ------------------------------------------------------------------ after the last epoch
@@ -337,31 +314,26 @@ class SVIEngine:
         model._predictor = None
 
 
-def responsibilities(model, chunk: int = 8192) -> torch.Tensor:
+def _unit_logliks(model, chunk: int = 8192) -> torch.Tensor:
+    r"""``[U, M]`` :math:`\ell` of every unit (point, or group summed over its rows) under the fitted sparse factors
+    (call inside ``hyper_values``), in chunks of ``chunk`` rows."""
+    st, q = model.state_, model.state_.sparse
+    ell = torch.cat([batch_terms(model, q, st.S[i:i + chunk], st.A[i:i + chunk]).ell
+                     for i in range(0, st.num_points, chunk)])
+    return ell if st.groups is None else unit_loglik(ell, st.groups, st.num_groups)
+
+
+def responsibilities(model) -> torch.Tensor:
     """``[N, M]`` q(Z) at every training point under the fitted sparse factors (one row per group's points equal)."""
     st, q = model.state_, model.state_.sparse
-    ell = []
     with torch.no_grad(), hyper_values(model):
-        for i in range(0, st.num_points, chunk):
-            ell.append(batch_terms(model, q, st.S[i:i + chunk], st.A[i:i + chunk]).ell)
-        ell = torch.cat(ell)
-        elogpi = expected_log_pi(q.beta_a, q.beta_b)
-        if st.groups is None:
-            return torch.softmax(elogpi + ell, dim=1)
-        per_group = unit_loglik(ell, st.groups, st.num_groups)
-        return torch.softmax(elogpi + per_group, dim=1)[st.groups]
+        r = torch.softmax(expected_log_pi(q.beta_a, q.beta_b) + _unit_logliks(model), dim=1)
+    return r if st.groups is None else r[st.groups]
 
 
-def full_bound(model, chunk: int = 8192) -> float:
+def full_bound(model) -> float:
     """The bound of :mod:`~bdi_ppl.mhgp.svi.bound` on all the data (q(Z) at its optimum), exactly."""
-    from bdi_ppl.mhgp.svi.bound import kl_terms
-
-    st, q = model.state_, model.state_.sparse
+    q = model.state_.sparse
     with torch.no_grad(), hyper_values(model):
-        ell = torch.cat([batch_terms(model, q, st.S[i:i + chunk], st.A[i:i + chunk]).ell
-                         for i in range(0, st.num_points, chunk)])
-        if st.groups is not None:
-            ell = unit_loglik(ell, st.groups, st.num_groups)
-        data = torch.logsumexp(expected_log_pi(q.beta_a, q.beta_b) + ell, dim=1).sum()
+        data = torch.logsumexp(expected_log_pi(q.beta_a, q.beta_b) + _unit_logliks(model), dim=1).sum()
         return float(data - kl_terms(model, q))
-

@@ -32,7 +32,7 @@ import torch
 
 from bdi_ppl.mhgp.collapsed.terms import JITTER
 
-__all__ = ["SparseGP", "KernelParts", "kernel_parts", "marginals", "kl_whitened", "conjugate_update",
+__all__ = ["SparseGP", "KernelParts", "inducing_chol", "kernel_parts", "marginals", "kl_whitened", "conjugate_update",
            "predictive_parts"]
 
 
@@ -69,10 +69,15 @@ class KernelParts:
     kxx: torch.Tensor
 
 
+def inducing_chol(kernel, Z: torch.Tensor) -> torch.Tensor:
+    """``L = chol(K_ZZ + δI) [P, P]``, the whitening factor of the inducing variables."""
+    return torch.linalg.cholesky(kernel(Z).to_dense() + JITTER * torch.eye(Z.shape[0], dtype=Z.dtype))
+
+
 def kernel_parts(kernel, Z: torch.Tensor, X: torch.Tensor, L: torch.Tensor | None = None) -> KernelParts:
     """The kernel quantities the marginals need (``L`` may be passed when it is already known)."""
     if L is None:
-        L = torch.linalg.cholesky(kernel(Z).to_dense() + JITTER * torch.eye(Z.shape[0], dtype=Z.dtype))
+        L = inducing_chol(kernel, Z)
     # the jitter is part of the prior (a white process of variance δ, as in the collapsed engine's K + δI): an inducing
     # input that is also a batch input shares it
     Kzx = kernel(Z, X).to_dense() + JITTER * (torch.cdist(Z, X) == 0).to(Z.dtype)

@@ -8,19 +8,17 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from bdi_ppl.mhgp.collapsed.terms import JITTER
 from bdi_ppl.mhgp.hyper import hyper_values
 from bdi_ppl.mhgp.posterior import kernel_hypers
 from bdi_ppl.mhgp.predict import MHGPPredictor
 from bdi_ppl.mhgp.svi.bound import batch_terms
-from bdi_ppl.mhgp.svi.family import SparseGP, predictive_parts
+from bdi_ppl.mhgp.svi.family import SparseGP, inducing_chol, predictive_parts
 
 __all__ = ["sparse_predictor", "sparse_posterior_tensors"]
 
 
 def _part(kernel, q: SparseGP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    L = torch.linalg.cholesky(kernel(q.Z).to_dense() + JITTER * torch.eye(q.Z.shape[0], dtype=q.Z.dtype))
-    coef, Q = predictive_parts(q, L)
+    coef, Q = predictive_parts(q, inducing_chol(kernel, q.Z))
     return q.Z.numpy().copy(), coef.numpy(), Q.numpy()
 
 

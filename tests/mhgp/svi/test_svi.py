@@ -122,11 +122,11 @@ def test_the_same_seed_reproduces_an_svi_fit():
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(batch_size=0), "batch_size must be an integer >= 1"),
-    (dict(num_inducing=0), "num_inducing must be an integer >= 1"),
+    (dict(batch_size=0), "batch_size must be an integer ≥ 1"),
+    (dict(num_inducing=0), "num_inducing must be an integer ≥ 1"),
     (dict(lr=float("nan")), "lr must be a finite number > 0"),
     (dict(max_epochs=1.5), "max_epochs must be an integer"),
-    (dict(rho_min=2.0), "rho_min must lie in"),
+    (dict(rho_min=2.0), "rho_min must be a finite number > 0 and ≤ 1"),
 ])
 def test_bad_engine_settings_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
