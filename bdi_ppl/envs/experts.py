@@ -115,7 +115,7 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
                                  min_clearance=0.1),
 }
 # the aperture task with inertia and an observed velocity: the same demonstrator with its motor noise κ
-# chosen by BC's success alone (issue 12; docs/envs.md): less noise, more copycat failure of BC
+# chosen by BC's success alone (issue 12; docs/tasks/): less noise, more copycat failure of BC
 EXPERT_CONFIGS["aperture_v1"] = replace(EXPERT_CONFIGS["aperture"], noise_scale=0.07)
 
 ROUTE_CHOICES = ("alternate", "random")

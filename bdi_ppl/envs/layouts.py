@@ -286,7 +286,7 @@ WALL_COMPLEX = Layout(
     notes="Figure 4.6: 2.0 cm apertures in two layers (2 + 4), 0.5 cm clearance, 4 routes",
 )
 
-# Aperture-passing with inertia (issue 12, docs/envs.md "Calibrating the aperture task on BC"): the
+# Aperture-passing with inertia (issue 12, docs/tasks/ "Calibrating the aperture task on BC"): the
 # geometry of section 3.5.1 with the wall tasks' inertia α = 0.5, and the state the learners observe is
 # the agent's whole state, position and velocity; its expert has motor noise κ = 0.07 (EXPERT_CONFIGS).
 # Chosen by BC's robot-autonomous success alone (thesis 21 %), with the expert still ≥ 99 % successful.

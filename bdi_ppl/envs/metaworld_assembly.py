@@ -82,7 +82,7 @@ RING_INNER_RADIUS = 0.048 - 0.019  # the on-axis capsules' distance minus their 
 #: metaworld's radial clearance between the ring's hole and its peg (m): 9 mm
 DEFAULT_CLEARANCE = RING_INNER_RADIUS - PEG_RADIUS
 #: ``assembly_v2``'s peg radius (m): 4 mm radial clearance, the narrowest at which the expert keeps a margin to the
-#: 300-step limit (docs/envs.md, "assembly_v2"; the thesis's ring threading has 2 mm, 3.6)
+#: 300-step limit (docs/tasks/, "assembly_v2"; the thesis's ring threading has 2 mm, 3.6)
 NARROW_PEG_RADIUS = 0.025
 #: ``assembly_v1``'s ring start (m): metaworld's (0, 0.6, 0.02) ± 5 cm in x and y (module docstring)
 RANDOM_RING_RANGE = (np.array([-0.05, 0.55, 0.02]), np.array([0.05, 0.65, 0.02]))

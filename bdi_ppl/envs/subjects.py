@@ -14,7 +14,7 @@ A :class:`Subject` is therefore two multipliers applied to **whatever task exper
   ``slow_factor`` for the metaworld ones) and so its slow/fast ratio (the fast speed is kept);
 * ``kappa_scale`` multiplies its motor-noise coefficient ``noise_scale`` (κ).
 
-The four profiles (:data:`SUBJECTS`; measured per task in ``docs/envs.md``, "Simulated subjects"):
+The four profiles (:data:`SUBJECTS`; measured per task in ``docs/tasks/``, "Simulated subjects"):
 
 =============  ==========  ===========  ===================================================================
 name           slow_scale  kappa_scale  who

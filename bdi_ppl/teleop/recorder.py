@@ -47,9 +47,14 @@ def step_timestamps(demos: Demonstrations) -> np.ndarray:
 
 
 class Recorder(gym.Wrapper):
-    """:param env: the task env. :param human: the :class:`~bdi_ppl.teleop.human.HumanExpert`.
-    :param path: where the recording is saved (``.npz``). :param metadata: recording-level metadata
-    (``loop``, ``method``, ``input``...). :param phase: the phase written into each episode's entry."""
+    """A wrapper that records a person's episodes on ``env``.
+
+    :param env: the task env.
+    :param human: the :class:`~bdi_ppl.teleop.human.HumanExpert`.
+    :param path: where the recording is saved (``.npz``).
+    :param metadata: recording-level metadata (``loop``, ``method``, ``input``...).
+    :param phase: the phase written into each episode's entry.
+    """
 
     def __init__(self, env: gym.Env, human: Any, path: str | Path, *, metadata: dict | None = None,
                  phase: str = "") -> None:

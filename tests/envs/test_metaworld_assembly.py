@@ -150,7 +150,7 @@ def expert_demos() -> Any:
 
 
 def test_expert_succeeds_and_is_slow_near_the_peg(expert_demos) -> None:
-    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/envs.md)
+    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/tasks/)
     assert task_speed_ratio(expert_demos, NAME) <= 0.3
     hand, hand_next = expert_demos.states[:, :3], expert_demos.next_states[:, :3]
     np.testing.assert_allclose(expert_demos.speeds, np.sum((hand_next - hand) ** 2, axis=1), rtol=1e-9, atol=1e-15)
@@ -190,7 +190,7 @@ def test_near_hook() -> None:
 def test_assembly_v1_draws_the_ring_start_and_its_expert_succeeds() -> None:
     """``assembly_v1`` (3.5.2's "random initial positions" of the ring): the train and test tasks draw the ring's
     start from ``RANDOM_RING_RANGE`` (the peg's as metaworld's), the ring lies there at reset, and the expert
-    succeeds from the drawn starts (benchmarks/arm_experts.py-style seeding: 100/100 measured, docs/envs.md)."""
+    succeeds from the drawn starts (benchmarks/arm_experts.py-style seeding: 100/100 measured, docs/tasks/)."""
     env = make_task("assembly_v1")
     lo, hi = RANDOM_RING_RANGE
     np.testing.assert_array_equal(env.task_space.low[:3], lo)

@@ -1,7 +1,7 @@
 """The UR5e arm in MuJoCo (issue 13): a model of our own from the published DH table, masses and inertias
 (:mod:`~bdi_ppl.envs.arm.model`, :mod:`~bdi_ppl.envs.arm.kinematics`), Cartesian velocity control by damped
 least squares (:mod:`~bdi_ppl.envs.arm.controller`), weld grasping (:mod:`~bdi_ppl.envs.arm.grasp`) and a
-Gymnasium base env that tasks subclass (:mod:`~bdi_ppl.envs.arm.env`). See "The UR5e arm" in ``docs/envs.md``.
+Gymnasium base env that tasks subclass (:mod:`~bdi_ppl.envs.arm.env`). See "The UR5e arm" in ``docs/tasks/``.
 
 ``MUJOCO_GL`` defaults to ``egl`` here (offscreen rendering without a display), as in ``bdi_ppl.cli``; it only
 takes effect if MuJoCo was not imported before.

@@ -122,7 +122,7 @@ class RingThreadingEnv(ArmEnv):
     :param start_noise: half-width (m) of the uniform start noise in train and test (default 0.02).
     :param clearance: the ring's radial clearance to the peg (m; default 0.002: the ring's inner radius is
         ``PEG_RADIUS + clearance``). The thesis's "only 2 mm" does not say radial or diametral; 0.001 reads it
-        as diametral (docs/envs.md, "Calibrating the chapter-3 robot tasks on BC"). In (0, 0.005] m.
+        as diametral (docs/tasks/, "Calibrating the chapter-3 robot tasks on BC"). In (0, 0.005] m.
     :param variant: ``"v0"`` (``ur5e_ring_threading``, the ``"over"`` scene) or ``"round"``
         (``ur5e_ring_threading_v1``: the neighbour in line between the start and the target, passed round;
         :mod:`~bdi_ppl.envs.arm.ring_scene`) (:data:`RING_THREADING_VARIANTS`).

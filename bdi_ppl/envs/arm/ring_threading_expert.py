@@ -238,7 +238,7 @@ class RoundRingThreadingExpertConfig(RingThreadingExpertConfig):
     """Gains and speeds of a :class:`RoundRingThreadingExpert` (m, m/s, 1/s); the clearances are the round scene's
     (:func:`~bdi_ppl.envs.arm.ring_scene.scene_clearance`: the nearer of the ring's and the gripper's to a peg).
     ``slow_clearance`` / ``fast_clearance`` and ``lane_gap`` were chosen on the expert alone, so that every
-    subject succeeds within the 200 steps (docs/envs.md)."""
+    subject succeeds within the 200 steps (docs/tasks/)."""
 
     fast_speed: float = 0.18  # nominal speed in open space (m/s): the 3.6 expert's 0.12 left ≈ 5 steps spare
     slow_clearance: float = 0.005  # clearance (m) below which the speed is slow_speed

@@ -256,7 +256,7 @@ class PostShaftReachExpertConfig(ShaftReachExpertConfig):
     """Gains and speeds of a :class:`PostShaftReachExpert` (m, m/s, 1/s); the clearances are the gripper's to the
     post and the table (:func:`~bdi_ppl.envs.arm.shaft_scene.scene_clearance`). ``slow_clearance`` /
     ``fast_clearance`` (1.5 / 4 cm) and ``lane_gap`` (2 cm) were chosen on the expert alone, so that the slowest
-    subject still ends well inside the 150 steps (docs/envs.md)."""
+    subject still ends well inside the 150 steps (docs/tasks/)."""
 
     slow_clearance: float = 0.015  # clearance (m) below which the speed is slow_speed
     fast_clearance: float = 0.04  # clearance (m) above which the speed is fast_speed

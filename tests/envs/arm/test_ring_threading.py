@@ -199,7 +199,7 @@ def expert_demos() -> Any:
 
 
 def test_expert_succeeds(expert_demos) -> None:
-    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/envs.md)
+    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/tasks/)
     assert max(e["length"] for e in expert_demos.metadata["episodes"]) < 200
 
 
@@ -374,7 +374,7 @@ def sim_demos() -> Any:
 
 
 def test_sim_expert_succeeds_and_is_slow_in_both_precision_phases(sim_demos) -> None:
-    assert sim_demos.success.mean() == 1.0  # measured 100/100 (docs/envs.md)
+    assert sim_demos.success.mean() == 1.0  # measured 100/100 (docs/tasks/)
     assert max(e["length"] for e in sim_demos.metadata["episodes"]) < 200
     assert task_speed_ratio(sim_demos, SIM) <= 0.3
     near = near_sim(SIM, sim_demos.states)

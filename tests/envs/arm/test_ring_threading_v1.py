@@ -159,7 +159,7 @@ def test_near_hook() -> None:
 
 @pytest.mark.parametrize("subject", list(SUBJECTS))
 def test_expert_succeeds_for_every_subject(subject: str) -> None:
-    """Three seeded episodes per subject (measured over 100: every subject 100/100, docs/envs.md)."""
+    """Three seeded episodes per subject (measured over 100: every subject 100/100, docs/tasks/)."""
     env = make_task(NAME)
     ex = make_expert(env, np.random.default_rng(0), subject=subject)
     assert type(ex) is RoundRingThreadingExpert

@@ -146,7 +146,7 @@ def expert_demos() -> Any:
 
 
 def test_expert_succeeds_in_both_holes(expert_demos) -> None:
-    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/envs.md)
+    assert expert_demos.success.mean() == 1.0  # measured 100/100 (docs/tasks/)
     assert max(e["length"] for e in expert_demos.metadata["episodes"]) < 400
     ends = tip_from_state(np.array([expert_demos.next_states[expert_demos.episode == e][-1]
                                     for e in range(expert_demos.num_episodes)]))

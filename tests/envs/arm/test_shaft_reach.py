@@ -132,14 +132,14 @@ def test_wall_contact_ends_the_episode_in_the_pocket() -> None:
 @pytest.fixture(scope="module", params=NAMES)
 def expert_demos(request) -> tuple[str, Any]:
     """100 seeded expert episodes per variant (alternating shafts for chapter 4): the same episodes as
-    `benchmarks/arm_experts.py` measures (docs/envs.md)."""
+    `benchmarks/arm_experts.py` measures (docs/tasks/)."""
     env = make_task(request.param)
     return request.param, collect(env, make_expert(env, np.random.default_rng(0)), 100, np.random.default_rng(1))
 
 
 def test_expert_succeeds(expert_demos) -> None:
     name, demos = expert_demos
-    assert demos.success.mean() >= 0.98  # measured: 100/100 for both variants (docs/envs.md)
+    assert demos.success.mean() >= 0.98  # measured: 100/100 for both variants (docs/tasks/)
     lengths = [e["length"] for e in demos.metadata["episodes"]]
     assert max(lengths) < get_task(name).make_env().max_steps
 
@@ -147,7 +147,7 @@ def test_expert_succeeds(expert_demos) -> None:
 def test_expert_is_slow_near_clearance(expert_demos) -> None:
     name, demos = expert_demos
     ratio = task_speed_ratio(demos, name)
-    assert ratio <= 0.3  # measured 0.249 for both variants (docs/envs.md)
+    assert ratio <= 0.3  # measured 0.249 for both variants (docs/tasks/)
     # the recorded speed f_v is the tcp's (all three coordinates), from the registry's pos_dims
     tcp, tcp_next = (tcp_from_state(VARIANT[name], x) for x in (demos.states, demos.next_states))
     np.testing.assert_allclose(demos.speeds, np.sum((tcp_next - tcp) ** 2, axis=1), rtol=1e-12, atol=1e-15)

@@ -97,7 +97,7 @@ def test_gap_clearance_agrees_with_the_geometry_and_the_contacts() -> None:
 @pytest.mark.parametrize("subject", list(SUBJECTS))
 def test_expert_goes_through_the_gap_without_touching_a_post(subject: str) -> None:
     """Three seeded episodes per subject: no collision in any, each passes the posts inside the gap, and most reach
-    the target. Over 100 episodes the subjects succeed 90-100 % (the rest time out; docs/envs.md)."""
+    the target. Over 100 episodes the subjects succeed 90-100 % (the rest time out; docs/tasks/)."""
     env = make_task(NAME)
     ex = make_expert(env, np.random.default_rng(0), subject=subject)
     assert type(ex) is GapShaftReachExpert

@@ -132,7 +132,7 @@ def test_near_hook_reads_the_target_from_the_state() -> None:
 
 @pytest.mark.parametrize("subject", list(SUBJECTS))
 def test_expert_succeeds_for_every_subject(subject: str) -> None:
-    """Three seeded episodes per subject (measured over 100: every subject 100/100, docs/envs.md)."""
+    """Three seeded episodes per subject (measured over 100: every subject 100/100, docs/tasks/)."""
     env = make_task(NAME)
     ex = make_expert(env, np.random.default_rng(0), subject=subject)
     assert type(ex) is PostShaftReachExpert

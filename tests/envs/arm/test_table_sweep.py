@@ -159,7 +159,7 @@ def expert_demos(request) -> tuple[str, Any]:
 
 def test_expert_succeeds_on_train_and_test_friction(expert_demos) -> None:
     _, demos = expert_demos
-    assert demos.success.mean() == 1.0  # measured 100/100 on both (docs/envs.md)
+    assert demos.success.mean() == 1.0  # measured 100/100 on both (docs/tasks/)
     assert max(e["length"] for e in demos.metadata["episodes"]) < 400
 
 
@@ -192,7 +192,7 @@ def test_tool_speed_ratio_near_a_gear() -> None:
             p, is_near = env.tcp_position(), bool(near_clearance(NAME, obs[None])[0])
             obs, _, term, trunc, _ = env.step(ex.act(obs))
             (near if is_near else far).append(float(np.linalg.norm(env.tcp_position() - p)))
-    assert np.mean(near) / np.mean(far) <= 0.3  # measured 0.254 / 0.247 over 100 episodes (docs/envs.md)
+    assert np.mean(near) / np.mean(far) <= 0.3  # measured 0.254 / 0.247 over 100 episodes (docs/tasks/)
 
 
 def test_random_order_uses_both_gears_first() -> None:
