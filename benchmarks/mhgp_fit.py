@@ -201,6 +201,22 @@ def run_cell(N: int, M: int, max_iter: int = 0, seed: int = 0, optimizer: str = 
     }
 
 
+
+def collapsed_table(rows: list[dict]) -> str:
+    """The markdown table of the collapsed engine's ``rows`` beside the thesis's Table C.1 (the docs' results page
+    reads the committed rows through this)."""
+    thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
+    lines = ["| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
+             "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] "
+             "| bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        tl, tp = thesis.get((r["N"], r["M"]), (float("nan"), float("nan")))  # other N: no thesis number
+        lines.append(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
+                     f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
+                     f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | "
+                     f"{r['gap']:.1e} | {r['elbo']:.0f} |")
+    return "\n".join(lines) + "\n"
+
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="only N ≈ 700")
@@ -249,17 +265,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                   f"{r['finish_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | {r['act_ms']:.3f} | "
                   f"{r['used_components']} | {r['elbo']:.0f} |")
     else:
-        thesis = {(round(n, -2), m): v for (n, m), v in THESIS.items()}
-        print("| N | M | loop [s] | thesis loop [s] | speed-up | fit [s] (loops) | peak RSS [MB] "
-              "| predict 1 state [ms] | thesis [ms] | act [ms] | comps used | max rank | exact − low-rank bound [nats] "
-              "| bound |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-        for r in rows:
-            tl, tp = thesis.get((r["N"], r["M"]), (float("nan"), float("nan")))  # other N: no thesis number
-            print(f"| {r['N']} | {r['M']} | {r['loop_s']:.3f} | {tl} | {tl / r['loop_s']:.1f}× | "
-                  f"{r['fit_s']:.2f} ({r['loops']}) | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
-                  f"{1e3 * tp:.1f} | {r['act_ms']:.3f} | {r['used_components']} | {r['max_rank']} | {r['gap']:.1e} "
-                  f"| {r['elbo']:.0f} |")
+        print(collapsed_table(rows), end="")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"argv": sys.argv[1:], "rows": rows}, fh, indent=1)

@@ -1,7 +1,7 @@
 """Diagnosis only (issue 14): run ``bdi-ppl`` in-process with the ``ur5e_shaft_reach`` scene's slot narrowed, by
 patching :mod:`bdi_ppl.envs.arm.shaft_scene`'s ``BLOCKS`` (the palm's clearance to each wall becomes
 ``CLEARANCE`` m instead of 15 mm; the centre block keeps the slot's width). The scene is not an env option: this
-measured that narrowing the slot does not make BC fail (docs/envs.md, "Calibrating the chapter-3 robot tasks on
+measured that narrowing the slot does not make BC fail (docs/tasks/, "Calibrating the chapter-3 robot tasks on
 BC"), so no option was added. Needs ``--workers 1`` (the patch lives in this process).
 
     PYTHONPATH=. python benchmarks/probes/ch3_shaft_slot_patch.py 0.004 run experiments/ur5e_shaft_reach_ch3.toml \\

@@ -1,7 +1,7 @@
 """The table-sweep expert's speed ratio measured on the tool itself (the tcp's step length where the registry's
 ``near`` hook holds — the tool within 3 cm of a gear — over the mean elsewhere), next to the state-based
 :func:`bdi_ppl.envs.metrics.task_speed_ratio` that ``benchmarks/arm_experts.py`` reports (which counts a pushed
-gear's two coordinates as still; docs/envs.md, ``ur5e_table_sweep``).
+gear's two coordinates as still; docs/tasks/, ``ur5e_table_sweep``).
 
     nice -n 10 .venv/bin/python benchmarks/probes/sweep_tool_speed.py            # 100 episodes, train and test friction
 

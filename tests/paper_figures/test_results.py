@@ -1,0 +1,32 @@
+"""The docs' results pages are generated: regenerating one from the committed study folders gives the committed page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from paper_figures.results import ITEMS, ROOT, render_item, write_pages
+
+DOCS = ROOT / "docs" / "results"
+
+
+@pytest.mark.parametrize("slug", ["figure_3_7", "table_c_1"])
+def test_a_page_regenerates_as_committed(slug: str) -> None:
+    item = next(i for i in ITEMS if i.slug == slug)
+    assert render_item(item, DOCS) == (DOCS / f"{slug}.md").read_text(encoding="utf-8")
+
+
+def test_every_item_has_a_committed_page_and_its_folders_exist() -> None:
+    for item in ITEMS:
+        assert (DOCS / f"{item.slug}.md").exists(), item.slug
+        for rel, config in item.folders:
+            assert (ROOT / rel / "meta.json").exists(), rel
+            assert (ROOT / config).exists(), config
+
+
+def test_a_readme_without_markers_is_refused(tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text("# no table here\n")
+    with pytest.raises(ValueError, match="readme"):
+        write_pages(tmp_path / "results", readme=readme)
