@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint bench clean setup
+.PHONY: demo test lint bench clean setup docs
 
 setup: $(STAMP)
 
@@ -29,5 +29,18 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/mhgp_fit.py
 
+DOCS_STAMP := $(VENV)/.docs-installed
+
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install -q -c constraints.txt -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+# the results and method pages are generated from studies/ and the registry, then the site is built offline,
+# warnings as errors, the tutorials executed
+docs: $(DOCS_STAMP)
+	$(PY) -m paper_figures.method_pages --out docs/methods
+	$(PY) -m paper_figures.results --out docs/results --readme README.md
+	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache docs/_build
