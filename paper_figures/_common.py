@@ -13,9 +13,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+# every figure lays itself out with the constrained engine: titles, labels and legends never overlap a neighbour
+matplotlib.rcParams["figure.constrained_layout.use"] = True
+
 from bdi_ppl.study import load_results, result_path  # noqa: E402
 
-__all__ = ["RunFolder", "parser", "save", "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
+__all__ = ["RunFolder", "parser", "save", "bootstrap_interval", "panel_letters", "per_seed_points", "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
            "near_label", "write_table", "legend"]
 
 
@@ -94,6 +97,45 @@ def legend(ax: plt.Axes, **kwargs: Any) -> None:
     (or saved no arrays for it) has none, and gets no (empty) legend."""
     if ax.get_legend_handles_labels()[0]:
         ax.legend(**kwargs)
+
+
+def bootstrap_interval(values: Any, axis: int = 0, level: float = 0.95, num: int = 2000,
+                       seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The percentile bootstrap interval of the mean of ``values`` along ``axis`` (NaNs dropped per column).
+
+    Resampled means lie within the data's range, so an interval of success rates never leaves [0, 1] (a mean ± std
+    does, e.g. 90 ± 25 % on a bimodal set of seeds). Seeded: a figure redraws identically.
+
+    >>> lo, hi = bootstrap_interval([[1.0], [1.0], [0.0], [1.0]])
+    >>> bool(0.0 <= lo[0] <= 0.75 <= hi[0] <= 1.0)
+    True
+    """
+    v = np.moveaxis(np.asarray(values, float), axis, 0)
+    if v.ndim == 1:
+        v = v[:, None]
+    rng = np.random.default_rng(seed)
+    lo, hi = np.full(v.shape[1:], np.nan), np.full(v.shape[1:], np.nan)
+    for j in np.ndindex(v.shape[1:]):
+        col = v[(slice(None), *j)]
+        col = col[np.isfinite(col)]
+        if col.size:
+            means = col[rng.integers(0, col.size, (num, col.size))].mean(1)
+            lo[j], hi[j] = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return lo, hi
+
+
+def per_seed_points(ax: plt.Axes, x: Any, values: Any, **kwargs: Any) -> None:
+    """Each seed's value as a small grey point at ``x`` (values ``[seeds, len(x)]``), behind the mean."""
+    v = np.asarray(values, float)
+    for row in np.atleast_2d(v):
+        ax.scatter(x, row, s=6, color=kwargs.get("color", "0.6"), alpha=0.5, zorder=1, linewidths=0)
+
+
+def panel_letters(axes: Any, start: str = "a") -> None:
+    """Label panels (a), (b), ... in their top-left corners, as the thesis's figures do."""
+    for i, ax in enumerate(np.ravel(axes)):
+        ax.text(-0.02, 1.02, f"({chr(ord(start) + i)})", transform=ax.transAxes, ha="right", va="bottom",
+                fontweight="bold", fontsize=10)
 
 
 def save(fig: plt.Figure, run: RunFolder, name: str, out: str | Path | None) -> Path:

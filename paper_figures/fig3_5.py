@@ -15,7 +15,7 @@ import sys
 import numpy as np
 
 from bdi_ppl.report import welch_p
-from paper_figures._common import RunFolder, legend, parser, plt, save
+from paper_figures._common import RunFolder, bootstrap_interval, legend, panel_letters, parser, per_seed_points, plt, save
 
 
 def r_squared(x: np.ndarray, y: np.ndarray) -> float:
@@ -82,7 +82,7 @@ def main(args) -> dict:
         data["path"] = save(fig, run, "fig3_5b", args.out)
         return data
     ref = run.find("DP-OnIL_UCB")
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.4))
     onp = [lab for lab in run.labels if run.by_label[lab][0]["method"] != "BC"]
     vals = [[r["onpolicy_success"] * 100 for r in run.by_label[lab]] for lab in onp]
     a.boxplot(vals)
@@ -102,11 +102,18 @@ def main(args) -> dict:
         x = np.mean([[it["cumulative_expert_actions"] for it in r["iterations"][:n]] for r in rs], axis=0)
         y = np.array([[it["test"]["success_rate"] if it["test"] else np.nan for it in r["iterations"][:n]]
                       for r in rs]) * 100
-        b.errorbar(x, np.nanmean(y, 0), yerr=np.nanstd(y, 0), marker="o", capsize=3, label=lab)
-        data[lab] = (x, np.nanmean(y, 0))
+        mean = np.nanmean(y, 0)
+        lo, hi = bootstrap_interval(y)
+        line = b.plot(x, mean, marker="o", label=lab, zorder=3)[0]
+        b.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15, linewidth=0, zorder=2)
+        per_seed_points(b, x, y, color=line.get_color())
+        data[lab] = (x, mean)
     b.set_xlabel("number of expert actions")
-    b.set_ylabel("robot-autonomous success [%]")
+    b.set_ylabel("robot-autonomous success [%]\n(mean, 95 % bootstrap band, seeds as dots)")
+    b.set_ylim(-3, 103)
+    a.set_ylim(-3, 108)
     legend(b, fontsize=7)
+    panel_letters([a, b])
     fig.suptitle(f"Figure 3.5 (a) / 3.7 (the same two panels) — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig3_5", args.out)
     return data

@@ -61,7 +61,6 @@ def main(args) -> dict[str, Any]:
         legend(axes[0, col], fontsize=6, markerscale=3)
     fig.suptitle(f"Figures 3.9/3.10 analogue — {run.cfg['name']}: on-policy demonstrations by mode "
                  f"(seed {min(r['seed'] for rs in run.by_label.values() for r in rs)})", fontsize=10)
-    fig.tight_layout()
     data["path"] = save(fig, run, "fig3_9", args.out)
     return data
 

@@ -15,6 +15,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from paper_figures._common import (
     RunFolder,
+    panel_letters,
     draw_layout,
     has_layout,
     injected_demos,
@@ -101,6 +102,7 @@ def main(args) -> dict:
     ax[1, 1].set_xlabel("time step")
     ax[1, 1].set_ylabel("injected disturbance ‖σ²(s)‖ (xy)")
     legend(ax[1, 1], fontsize=7)
+    panel_letters(ax)
     fig.suptitle(f"Figure 4.6 — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig4_6", args.out)
     return data

@@ -75,7 +75,6 @@ def main(args) -> dict[str, Any]:
         axes[0, 0].set_title(f"{task}: no injected demonstrations of {[m for m, _ in METHODS]}", fontsize=8)
     fig.suptitle(f"Figures 4.8/4.9 analogue — {run.cfg['name']}: learned disturbance along a demonstration",
                  fontsize=10)
-    fig.tight_layout()
     data["path"] = save(fig, run, "fig4_9", args.out)
     return data
 

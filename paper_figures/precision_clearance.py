@@ -85,7 +85,6 @@ def main(args) -> list[dict[str, Any]]:
         ax.set_xlabel("footprint–wall clearance (cm)")
         ax.set_title(f"{r['task']}, {r['inputs']}\nρ = {r['ucb_rho']:.2f}", fontsize=8)
     axes[0, 0].set_ylabel("Pre^UCB(s)")
-    fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return rows

@@ -149,7 +149,6 @@ def main(args) -> dict[str, Any]:
         ax.set_title(title, fontsize=9)
     legend(axes[0, 0], fontsize=7)
     fig.suptitle(f"{run.cfg['name']}: per simulated subject", fontsize=10)
-    fig.tight_layout()
     path = save(fig, run, "subjects", out)
     return {"path": path, "values": values, "methods": methods, "subjects": subjects, "summary": summary,
             "table": table}
