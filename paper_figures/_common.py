@@ -18,7 +18,8 @@ matplotlib.rcParams["figure.constrained_layout.use"] = True
 
 from bdi_ppl.study import load_results, result_path  # noqa: E402
 
-__all__ = ["RunFolder", "parser", "save", "bootstrap_interval", "panel_letters", "per_seed_points", "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
+__all__ = ["RunFolder", "parser", "save", "bootstrap_interval", "panel_letters", "per_seed_points",
+           "draw_layout", "has_layout", "plt", "add_near_far_arguments", "far_distance",
            "near_label", "write_table", "legend"]
 
 

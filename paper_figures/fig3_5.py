@@ -15,7 +15,16 @@ import sys
 import numpy as np
 
 from bdi_ppl.report import welch_p
-from paper_figures._common import RunFolder, bootstrap_interval, legend, panel_letters, parser, per_seed_points, plt, save
+from paper_figures._common import (
+    RunFolder,
+    bootstrap_interval,
+    legend,
+    panel_letters,
+    parser,
+    per_seed_points,
+    plt,
+    save,
+)
 
 
 def r_squared(x: np.ndarray, y: np.ndarray) -> float:

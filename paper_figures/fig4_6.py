@@ -15,13 +15,13 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from paper_figures._common import (
     RunFolder,
-    panel_letters,
     draw_layout,
     has_layout,
     injected_demos,
     legend,
     near_fn,
     npz_list,
+    panel_letters,
     parser,
     plt,
     save,

@@ -173,7 +173,9 @@ def write_pages(out: str | Path) -> list[Path]:
              "and hyperparameters; the ablation tables are rows of it. These pages are written from it by "
              "`python -m paper_figures.method_pages --out docs/methods`.", ""]
     for loop in LOOPS:
-        index += [f"## {'Chapter 4: disturbance injection (Algorithms 3/4)' if loop == 'disturbance' else 'Chapter 3: on-policy (Algorithms 1/2)'}",
+        heading = ("Chapter 4: disturbance injection (Algorithms 3/4)" if loop == "disturbance"
+                   else "Chapter 3: on-policy (Algorithms 1/2)")
+        index += [f"## {heading}",
                   "", "| method | what it is | page |", "|---|---|---|"]
         for name in list_methods(loop):
             slug = _slug(loop, name)

@@ -241,7 +241,8 @@ def write_pages(out: str | Path, root: str | Path = ROOT, readme: str | Path | N
         paths.append(path)
     index = ["# Results", "", "One page per reproduced thesis figure or table, generated from the study folders "
              "under `studies/` by `python -m paper_figures.results`. Robot-autonomous success (chapter 3) and "
-             "test performance (chapter 4) in %, the mean over a folder's pairs (seeds, or subjects); p: Welch's test over them.", "",
+             "test performance (chapter 4) in %, the mean over a folder's pairs (seeds, or subjects); p: Welch's "
+             "test over them.", "",
              *glance_rows(root, link="."), "", "```{toctree}", ":maxdepth: 1", ":hidden:", "",
              *[item.slug for item in ITEMS], "```", ""]
     (out / "index.md").write_text("\n".join(index), encoding="utf-8")

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from paper_figures.method_pages import PAGES, page
 from bdi_ppl.methods import LOOPS, get_method, list_methods
+from paper_figures.method_pages import PAGES, page
 
 
 def test_every_registry_row_has_a_page_with_its_defaults() -> None:
