@@ -61,7 +61,8 @@ class MethodSpec:
 def _nn(p: dict[str, Any], seed: int | np.random.Generator) -> dict[str, Any]:
     """The network keywords of a row's hyperparameters; ``seed`` (or a seed drawn from a generator)."""
     return dict(hidden=p["hidden"], activation=p["activation"], lr=p["lr"], weight_decay=p["weight_decay"],
-                batch_size=p["batch_size"], max_epochs=p["max_epochs"], constant_actions=p["constant_actions"],
+                batch_size=p["batch_size"], max_epochs=p["max_epochs"], patience=p["patience"],
+                constant_actions=p["constant_actions"],
                 binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"],
                 seed=_seed_of(seed) if isinstance(seed, np.random.Generator) else seed)
 
@@ -199,7 +200,7 @@ class GPMethod:
 # and "fit" keeps the finished chapter-4 folders' behaviour (and their resumability); input_std_floor=0.0: plain
 # standardisation (the table sweep's gear-relative coordinates vary by ≈ 1 mm while a gear is pushed, and are meant)
 _NN_C4 = dict(hidden=(64, 64), activation="tanh", lr=1e-2, weight_decay=1e-5, batch_size=128, max_epochs=300,
-              dart_scale=1.0, constant_actions="fit", binary_actions="fit", input_std_floor=0.0)
+              patience=30, dart_scale=1.0, constant_actions="fit", binary_actions="fit", input_std_floor=0.0)
 _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_size=64, max_epochs=200)
 # max_points=None: every demonstrated point enters the fit, as in the thesis; max_rank=256: a rank budget for each
 # factor of the low-rank path (a valid, looser bound), which keeps a fit on ≈ 10,000 wall_complex points at ≈ 3 min
@@ -238,7 +239,8 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
-               "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0}
+               "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
+               "patience": 30}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -353,9 +355,16 @@ class OnPolicyRecipe:
 # "Chapter 3 on the simulated robot tasks", "With an input-scale floor")
 # gate_hold=0: the thesis's per-state gate (3.5); k > 0 keeps expert mode for at least k steps once the gate hands
 # over (loops.gates.HoldGate; an ablation of Table 3.2's intervention counts, README "A hold on the gate")
+# patience: epochs without improvement of the epoch loss before a fit stops (BatchedPolicy). A chapter-3 fit's loss
+# falls in steps with plateaus of hundreds of epochs between them, and 30 epochs stop most fits on the first plateau,
+# each wherever its initialisation had got to: refit on the same data (benchmarks/onpolicy_refit_seeds.py, shaft
+# reach v2, iteration 2, six fit seeds) BC subject b scored 0 / 93 / 0 / 93 / 7 / 100 % at 300 / 30 and
+# 100 / 93 / 100 / 90 / 100 / 100 % at max_epochs=2000, patience=300; DP-OnIL_UCB subject b 93 / 0 / 93 / 80 / 97 / 83
+# and 100 / 97 / 97 / 97 / 100 / 100 % (docs/changelog.md, 2026-12-24). The longer budget costs 5-8x the fit time
+# and is not yet the default: it has not been measured on the other tasks.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
-              max_epochs=300, constant_actions="exact", binary_actions="threshold", input_std_floor=0.01,
-              gate_hold=0)
+              max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
+              input_std_floor=0.01, gate_hold=0)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

@@ -71,6 +71,37 @@ def test_input_std_floor_reaches_every_chapter_3_network(loop, name):
     assert built.input_std_floor == value
 
 
+@pytest.mark.parametrize("loop, name", [("onpolicy", n) for n in list_methods("onpolicy")]
+                         + [("disturbance", "BC"), ("disturbance", "DART")])
+def test_patience_reaches_the_policy_and_stops_its_fit(loop, name):
+    """Every neural row's ``patience`` (epochs without improvement before the fit stops) is the policy's; a folder
+    that did not record it ran with 30 (``ADDED_LATER``); a fit with patience ``k`` on a loss that has stopped
+    falling ends ``k`` epochs after its best epoch, and one with a longer patience runs at least as long."""
+    from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
+
+    p = get_method(loop, name).defaults
+    assert p["patience"] == 30 and ADDED_LATER["patience"] == 30
+    rng = np.random.default_rng(0)
+    built = (_ensemble if "num_heads" in p else _mlp)({**p, "patience": 7}, rng)
+    assert built.patience == 7
+    with pytest.raises(ValueError, match="patience"):
+        (_ensemble if "num_heads" in p else _mlp)({**p, "patience": 0}, rng)
+    if name not in ("BC", "EnsembleDAgger"):
+        return  # one single-network row and one ensemble row fit below
+    s = np.random.default_rng(1).uniform(-1, 1, (64, 2))
+    a = np.sin(3 * s)
+    epochs = []
+    for patience in (2, 40):
+        pol = (_ensemble if "num_heads" in p else _mlp)({**p, "patience": patience, "max_epochs": 400}, 0)
+        rep = pol.fit(s, a).fit_report
+        assert rep.epochs < 400 or patience == 40  # patience 2 stops early; 40 may use the whole budget
+        if rep.epochs < 400:  # stopped: its last `patience` epochs did not improve by rel_tol (1e-3)
+            before, idle = min(rep.losses[:-patience]), min(rep.losses[-patience:])
+            assert idle > before - 1e-3 * max(abs(before), 1.0)
+        epochs.append(rep.epochs)
+    assert epochs[1] > epochs[0]
+
+
 def test_precision_and_q_function_get_the_floor():
     from bdi_ppl.models.precision import PrecisionEstimator
     from bdi_ppl.models.qfunction import QFunction
