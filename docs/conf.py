@@ -8,6 +8,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+# the tutorials run in their own kernels, which import the checkout's packages (bdi_ppl, paper_figures) the same way
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 project = "bdi_ppl"
