@@ -192,20 +192,32 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if importlib.util.find_spec("pygame") is None or importlib.util.find_spec("minari") is None:
         raise UserError("teleop needs pygame and minari: pip install 'bdi_ppl[teleop]'")
-    from bdi_ppl.teleop.inputs import DeviceUnavailable
-    from bdi_ppl.teleop.session import SessionStopped, run_teleop
-    from bdi_ppl.teleop.window import DisplayUnavailable
+    from bdi_ppl.teleop.window import DisplayUnavailable, check_display
 
+    try:
+        check_display()  # first: without a display nothing else is worth doing
+    except DisplayUnavailable as e:
+        raise UserError(str(e)) from e
+    from bdi_ppl.teleop.inputs import DeviceUnavailable
+    from bdi_ppl.teleop.session import SessionStopped, run_teleop, teleop_tasks
+
+    names = teleop_tasks()
+    if args.task not in names:
+        raise UserError(f"--task must be a 2-D or UR5e task, one of {names}; got {args.task!r}")
+    if args.render_every < 1:
+        raise UserError(f"--render-every must be at least 1; got {args.render_every}")
     sets = _user_errors(parse_overrides, args.set)
     bad = sorted(set(sets) - {"loop_config", "hyperparameters"})
     if bad:
         raise UserError(f"--set: unknown section(s) {bad}; use loop_config.KEY=VALUE or hyperparameters.KEY=VALUE")
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill`: the episode so far is saved, as with Ctrl-C
     try:
         outcome = run_teleop(args.task, args.loop, args.method, args.out, demonstrator=args.demonstrator,
                              input_kind=args.input, practice=args.practice, seed=args.seed, fps=args.fps,
                              require_y=not args.no_y, idle_timeout_s=args.idle_timeout,
                              loop_options=sets.get("loop_config"), hyperparameters=sets.get("hyperparameters"),
-                             export_minari=not args.no_minari, viewer=args.viewer, render_every=args.render_every)
+                             export_minari=not args.no_minari, viewer=args.viewer, render_every=args.render_every,
+                             shadows=args.shadows)
     except (DisplayUnavailable, DeviceUnavailable, ValueError, TypeError) as e:
         raise UserError(str(e)) from e
     except SessionStopped as e:
@@ -338,7 +350,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UR5e tasks: window (MuJoCo rendered offscreen into the pygame window; runs headless) or "
                         "passive (MuJoCo's passive viewer; needs a display)")
     t.add_argument("--render-every", type=int, default=1,
-                   help="UR5e tasks: re-render the 3-D view every N frames (default 1; raise it on a slow CPU)")
+                   help="UR5e tasks: re-render the 3-D view at most every N frames (default 1: whenever the arm "
+                        "moved; raise it on a slow CPU)")
+    t.add_argument("--shadows", action="store_true",
+                   help="UR5e tasks: draw shadows in the 3-D view (slower without a GPU)")
     t.add_argument("--practice", action="store_true",
                    help="first practise, low to high risk, 5 successes in a row each")
     t.add_argument("--seed", type=int, default=0, help="root seed (default 0)")

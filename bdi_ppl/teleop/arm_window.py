@@ -4,18 +4,24 @@ Layout (pixels): the banner of :class:`~bdi_ppl.teleop.window.PygameWindow` on t
 buttons, the status line; the red border flashes on a hand-over request), below it the 3-D view on the
 left and two panels on the right — a top view (x–y) and a side view (x–z) of the tool-centre-point path
 (m, world frame), red while the person was in control, blue while the robot ran, the injected disturbance
-of the last step as an orange arrow (``noise_arrow_gain`` s × ε m/s). The path is drawn into the 3-D view
-too (line segments in MuJoCo's scene), and the bottom of the panel lists the task's keys.
+of the last step as an orange arrow (``noise_arrow_gain`` s × ε m/s), over the footprints of the task's
+objects (every geom that is not the robot's or the floor: shafts, posts, holes' markers, the ring, the table,
+in their own colours, so the target shaft is the one of its colour). The path is drawn into the 3-D view
+too (line segments in MuJoCo's scene), and the bottom of the panel lists the keys (or gamepad controls) of
+the input in use, the A / B / Y buttons included.
 
 Two 3-D views (``viewer``):
 
 * ``"window"`` (default): the task's ``scene`` camera rendered offscreen by ``mujoco.Renderer`` into the
   pygame window. ``Renderer.render()`` returns the image top row first; pygame's surfaces are indexed
   ``[x, y]``, so the frame is transposed (``swapaxes(0, 1)``) — without that the view comes out mirrored
-  and rotated. Headless: ``SDL_VIDEODRIVER=dummy`` and ``MUJOCO_GL=egl`` (set before mujoco is imported).
-  Offscreen rendering costs about 0.1–0.2 s a frame on a busy CPU without a GPU, so ``render_every``
-  re-renders the 3-D view only every that many frames (the banner, the cue and the panels are redrawn at
-  every frame).
+  and rotated. With ``MUJOCO_GL=egl`` (what ``bdi-ppl`` sets) MuJoCo's EGL context and SDL's window only
+  work together if SDL does not take a GL context for the window's framebuffer itself, so :meth:`ArmWindow.open`
+  sets ``SDL_FRAMEBUFFER_ACCELERATION=0`` before the window is created (unless the user set it). Headless:
+  ``SDL_VIDEODRIVER=dummy`` as well. Without a GPU MuJoCo renders in software (Mesa llvmpipe), where its
+  4096² shadow map and 4× multisampling cost 0.1–0.16 s a frame; the view is drawn without shadows and
+  without multisampling (``shadows=True`` puts the shadows back, at a 1024² map), about 10–30 ms a
+  frame, and only when the pose or the path changed (or every ``render_every`` frames at most).
 * ``"passive"``: ``mujoco.viewer.launch_passive`` opens MuJoCo's interactive viewer on the env's model and
   data (rotate / zoom with the mouse) and is synchronised at every frame; the pygame window stays open for
   the banner, the cue, the panels and the input — keep it focused for the keys, or use a gamepad
@@ -38,7 +44,8 @@ from bdi_ppl.teleop.window import BANNER_PX, MODE_COLORS, DisplayUnavailable, Fr
 __all__ = ["ArmWindow", "VIEWERS", "key_help"]
 
 VIEWERS = ("window", "passive")
-PANEL_W = 260
+PANEL_W = 270
+_LINE_PX = 17
 _MAX_TRACE_GEOMS = 400
 _ARM_HELP = {
     "expert": "EXPERT MODE  -  A: sync   hold B: drive",
@@ -47,11 +54,27 @@ _ARM_HELP = {
 }
 _KEY_HELP = {"x": "x: Right/Left", "y": "y: Up/Down", "z": "z: W/S, PgUp/PgDn", "rx": "rot x: I/K",
              "ry": "rot y: L/J", "rz": "rot z: E/Q", "grip": "gripper: C close, O open"}
+_PAD_HELP = {"x": "x: left stick left/right", "y": "y: left stick up/down", "z": "z: right stick up/down",
+             "grip": "gripper: LB open, RB close"}
+_BUTTONS_HELP = {"keyboard": ["A = a / Enter: sync", "B = b / Space (hold): drive", "Y = y (hold): run robot"],
+                 "gamepad": ["A = pad A: sync", "B = pad B (hold): drive", "Y = pad Y (hold): run robot"]}
 
 
-def key_help(channels: Sequence[str]) -> list[str]:
-    """The keyboard help lines for a task's channels (:mod:`~bdi_ppl.teleop.velocity`)."""
-    return [_KEY_HELP[c] for c in channels] + ["Shift: slow (x0.25)", "Esc: stop (the episode is kept)"]
+def key_help(channels: Sequence[str], kind: str = "keyboard") -> list[str]:
+    """The help lines of input ``kind`` (``"keyboard"`` or ``"gamepad"``) for a task's channels
+    (:mod:`~bdi_ppl.teleop.velocity`): the A / B / Y buttons, then one line per channel."""
+    from bdi_ppl.teleop.inputs import gamepad_layout
+
+    if kind not in _BUTTONS_HELP:
+        raise ValueError(f"kind must be 'keyboard' or 'gamepad'; got {kind!r}")
+    if kind == "keyboard":
+        return _BUTTONS_HELP[kind] + [_KEY_HELP[c] for c in channels] + ["Shift: slow (x0.25)",
+                                                                          "Esc: stop (the episode is kept)"]
+    axes, hat = gamepad_layout(tuple(channels))
+    rot = [f"{ch}: right stick left/right" for a, (ch, _) in axes.items() if a == 3]
+    rot += [f"{ch}: D-pad {'left/right' if i == 0 else 'up/down'}" for i, ch in hat.items()]
+    return (_BUTTONS_HELP[kind] + [_PAD_HELP[c] for c in channels if c in _PAD_HELP] + rot
+            + ["Esc (keyboard): stop"])
 
 
 def _has_display() -> bool:
@@ -70,11 +93,13 @@ class ArmWindow(PygameWindow):
     :param viewer: ``"window"`` or ``"passive"``.
     :param noise_arrow_gain: seconds of the injected velocity the noise arrow shows.
     :param camera: the model camera of the 3-D view.
+    :param input_kind: ``"keyboard"`` or ``"gamepad"``: whose controls the panel lists.
+    :param shadows: render the 3-D view with shadows (slower without a GPU; module docstring).
     """
 
     def __init__(self, env: Any, *, view: tuple[int, int] = (480, 360), render_every: int = 1,
                  viewer: str = "window", noise_arrow_gain: float = 2.0, camera: str = "scene",
-                 title: str | None = None) -> None:
+                 title: str | None = None, input_kind: str = "keyboard", shadows: bool = False) -> None:
         from bdi_ppl.teleop.velocity import velocity_mapping
 
         inner = getattr(env, "unwrapped", env)
@@ -92,9 +117,13 @@ class ArmWindow(PygameWindow):
         self.mapping = velocity_mapping(env)
         self.title = title or f"bdi_ppl teleop: {self.mapping.task or type(inner).__name__}"
         self.help = _ARM_HELP
-        self.size = (w + PANEL_W, max(h, 2 * 140 + 16 * len(key_help(self.mapping.channels)) + 14) + BANNER_PX)
+        self.help_lines = key_help(self.mapping.channels, input_kind)  # checks input_kind
+        self.shadows = bool(shadows)
+        self.size = (w + PANEL_W, max(h, 2 * 140 + _LINE_PX * len(self.help_lines) + 24) + BANNER_PX)
         self.frames = 0
         self.renders = 0
+        self._rendered: tuple[Any, int] | None = None  # (what the 3-D view showed, at which frame)
+        self._objects: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int]]] = []
         self._renderer = None
         self._passive = None
         self._view_surface = None
@@ -106,6 +135,7 @@ class ArmWindow(PygameWindow):
                 "--viewer passive needs a display (DISPLAY / WAYLAND_DISPLAY is not set): MuJoCo's passive viewer "
                 "opens a real window; run headless with the default --viewer window (SDL_VIDEODRIVER=dummy, "
                 "MUJOCO_GL=egl)")
+        os.environ.setdefault("SDL_FRAMEBUFFER_ACCELERATION", "0")  # SDL must leave the GL context to MuJoCo
         super().open()
         import mujoco
 
@@ -116,12 +146,10 @@ class ArmWindow(PygameWindow):
                 self._passive = mujoco.viewer.launch_passive(self.env.model, self.env.data, show_left_ui=False,
                                                              show_right_ui=False)
             else:
-                self._renderer = mujoco.Renderer(self.env.model, self.view[1], self.view[0])
+                self._renderer = _offscreen_renderer(self.env.model, self.view, self.shadows)
         except Exception as e:  # no GL context (MUJOCO_GL unset on a headless machine), no GLFW display
             super().close()
-            what = "MuJoCo's passive viewer" if self.viewer == "passive" else "MuJoCo's offscreen renderer"
-            raise DisplayUnavailable(f"{what} could not start ({type(e).__name__}: {e}); headless, set MUJOCO_GL=egl "
-                                     "before starting Python") from e
+            raise DisplayUnavailable(_renderer_advice(self.viewer, e)) from None
         return self
 
     def close(self) -> None:
@@ -160,22 +188,34 @@ class ArmWindow(PygameWindow):
             self._passive.sync()
             s.blit(self._font.render("3-D view: the MuJoCo viewer window", True, (0, 0, 0)), (12, BANNER_PX + 12))
         else:
-            if self._view_surface is None or self.frames % self.render_every == 0:
+            shown = self._pose_key(frame)
+            stale = self._rendered is None or (self._rendered[0] != shown
+                                               and self.frames - self._rendered[1] >= self.render_every)
+            if self._view_surface is None or stale:
                 self._view_surface = pygame.surfarray.make_surface(self._render(frame).swapaxes(0, 1))
                 self.renders += 1
+                self._rendered = (shown, self.frames)
             s.blit(self._view_surface, (0, BANNER_PX))
         self.frames += 1
         x0 = self.view[0]
-        lines = key_help(self.mapping.channels)
-        ph = (self.size[1] - BANNER_PX - 16 * len(lines) - 14) // 2
+        lines = self.help_lines
+        self._objects = _scene_objects(self.env)
+        ph = (self.size[1] - BANNER_PX - _LINE_PX * len(lines) - 24) // 2
         pts = np.array([p for p, _ in frame.trace] + [frame.position], dtype=np.float64).reshape(-1, 3)
         for k, (i, j, name) in enumerate(((0, 1, "top view  x-y (m)"), (0, 2, "side view  x-z (m)"))):
             self._panel(frame, pts, (x0 + 6, BANNER_PX + 6 + k * (ph + 4), PANEL_W - 12, ph), i, j, name)
         y = BANNER_PX + 2 * (ph + 4) + 8
         for line in lines:
             s.blit(self._font.render(line, True, (60, 60, 60)), (x0 + 8, y))
-            y += 16
+            y += _LINE_PX
         self._banner_and_flip(frame)
+
+    def _pose_key(self, frame: Frame) -> bytes:
+        """What the 3-D view shows: the joint and mocap poses, the objects' placement and the path's end."""
+        d, m = self.env.data, self.env.model
+        last = frame.trace[-1][0] if len(frame.trace) else ()
+        return b"".join(np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in (
+            d.qpos, d.mocap_pos, d.mocap_quat, m.body_pos, m.geom_pos, m.site_pos, last, [len(frame.trace)]))
 
     def _render(self, frame: Frame) -> np.ndarray:
         """The 3-D view ``[H, W, 3]`` uint8, top row first, with the tool path drawn in."""
@@ -184,6 +224,7 @@ class ArmWindow(PygameWindow):
         r = self._renderer
         r.update_scene(self.env.data, camera=self.camera)
         scn = r.scene
+        scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
         trace = list(frame.trace)[-_MAX_TRACE_GEOMS:]
         for (p0, _), (p1, m) in zip(trace[:-1], trace[1:], strict=True):
             if scn.ngeom >= scn.maxgeom:
@@ -205,8 +246,10 @@ class ArmWindow(PygameWindow):
         pygame.draw.rect(s, (245, 245, 245), rect)
         pygame.draw.rect(s, (0, 0, 0), rect, 1)
         s.blit(self._font.render(name, True, (0, 0, 0)), (x + 4, y + 3))
-        lo, hi = pts[:, [i, j]].min(axis=0), pts[:, [i, j]].max(axis=0)
-        centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.15, 0.05)  # >= 10 cm across
+        boxes = [(lo_[[i, j]], hi_[[i, j]], rgb) for lo_, hi_, rgb in self._objects]
+        corners = np.vstack([pts[:, [i, j]]] + [np.vstack([b[0], b[1]]) for b in boxes])
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.1, 0.05)  # >= 10 cm across
 
         def px(p: np.ndarray) -> tuple[int, int]:
             u = (p[i] - centre[0]) / half
@@ -214,6 +257,14 @@ class ArmWindow(PygameWindow):
             side = min(w, h - 20) / 2 - 4
             return int(x + w / 2 + u * side), int(y + 20 + (h - 20) / 2 - v * side)
 
+        def px2(q: np.ndarray) -> tuple[int, int]:
+            p = np.zeros(3)
+            p[[i, j]] = q
+            return px(p)
+
+        for b_lo, b_hi, rgb in sorted(boxes, key=lambda b: -float(np.prod(b[1] - b[0]))):  # small ones on top
+            (u0, v1), (u1, v0) = px2(b_lo), px2(b_hi)
+            pygame.draw.rect(s, rgb, (min(u0, u1), min(v0, v1), max(abs(u1 - u0), 2), max(abs(v1 - v0), 2)))
         for k in range(1, len(frame.trace)):
             (p0, _), (p1, m) = frame.trace[k - 1], frame.trace[k]
             pygame.draw.line(s, MODE_COLORS["expert" if m else "auto"], px(p0), px(p1), 2)
@@ -227,3 +278,61 @@ class ArmWindow(PygameWindow):
                 tip = pos + self.noise_arrow_gain * eps
                 pygame.draw.line(s, (255, 127, 14), px(pos), px(tip), 3)
                 pygame.draw.circle(s, (255, 127, 14), px(tip), 3)
+
+
+def _scene_objects(env: Any) -> list[tuple[np.ndarray, np.ndarray, tuple[int, int, int]]]:
+    """``(lo, hi, rgb)`` world bounding boxes (m) of the task's visible objects: the geoms outside the robot's
+    body tree (the tool-centre point's root body), except planes (the floor) and invisible geoms."""
+    import mujoco
+
+    m, d = env.model, env.data
+    robot = m.body_rootid[m.site_bodyid[env.tcp_id]]
+    out = []
+    for g in range(m.ngeom):
+        if (m.body_rootid[m.geom_bodyid[g]] == robot or m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
+                or m.geom_rgba[g][3] == 0 or m.geom_group[g] > 2):
+            continue
+        centre, half = m.geom_aabb[g][:3], m.geom_aabb[g][3:]
+        R = d.geom_xmat[g].reshape(3, 3)
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        world = d.geom_xpos[g] + (centre + signs * half) @ R.T
+        rgb = tuple(int(round(255 * min(max(c, 0.0), 1.0))) for c in m.geom_rgba[g][:3])
+        out.append((world.min(axis=0), world.max(axis=0), rgb))
+    return out
+
+
+def _offscreen_renderer(model: Any, view: tuple[int, int], shadows: bool) -> Any:
+    """A ``mujoco.Renderer`` of ``view`` (width, height) pixels without multisampling (and with a 1024² shadow
+    map when ``shadows``). If it cannot start, whatever it made is freed and its error raised — nothing is left
+    for ``Renderer.__del__`` to fail on later."""
+    import mujoco
+
+    q = model.vis.quality
+    saved = (q.offsamples, q.shadowsize)
+    q.offsamples, q.shadowsize = 0, 1024 if shadows else saved[1]  # read once, when the GL context is made
+    r = mujoco.Renderer.__new__(mujoco.Renderer)
+    try:
+        r.__init__(model, view[1], view[0])
+        return r
+    except Exception:
+        for name in ("_mjr_context", "_gl_context"):
+            ctx, _ = getattr(r, name, None), setattr(r, name, None)
+            try:
+                if ctx is not None:
+                    ctx.free()
+            except Exception:  # the context that failed may not free cleanly either; it is dropped
+                pass
+        raise
+    finally:
+        q.offsamples, q.shadowsize = saved
+
+
+def _renderer_advice(viewer: str, e: BaseException) -> str:
+    gl = os.environ.get("MUJOCO_GL", "(unset)")
+    if viewer == "passive":
+        return (f"MuJoCo's passive viewer could not start ({type(e).__name__}: {e}); use the default --viewer "
+                "window")
+    return (f"MuJoCo's offscreen renderer could not start with MUJOCO_GL={gl} ({type(e).__name__}: {e}). "
+            "With MUJOCO_GL=egl, SDL must not take the GL context itself: leave SDL_FRAMEBUFFER_ACCELERATION "
+            f"unset or 0 (it is {os.environ.get('SDL_FRAMEBUFFER_ACCELERATION', 'unset')!r}); without EGL "
+            "(libegl1), try MUJOCO_GL=osmesa (libosmesa6)")

@@ -21,12 +21,27 @@ in the window and waits for the person:
 The mode comes from :class:`HandoverGate`, the on-policy loop's gate wrapped by :class:`HumanMethod`: the
 gate is asked once per step, in ``act`` (before the person acts, so the window shows the mode of the step
 being taken), and the loop's own query for that state gets the same answer. A switch auto → expert is the
-hand-over request: the window flashes red and :class:`~bdi_ppl.teleop.cue.ToneCue` sounds. Without a gate
-(expert demonstrations, disturbance injection) the person is always in control ("demonstrate").
+hand-over request: the window's border turns red for ``flash_s`` (1 s), a notice says "YOUR TURN" and
+:class:`~bdi_ppl.teleop.cue.ToneCue` sounds. The switch back (expert → auto) is the take-over: the banner turns
+blue, a notice says "THE ROBOT TAKES OVER" and ``takeover_cue`` sounds (a lower tone). Without a gate (expert
+demonstrations, disturbance injection) the person is always in control ("demonstrate").
+
+What else the window tells the person: the banner's first line names each button's job and its key or button
+on the input device in use (:func:`~bdi_ppl.teleop.inputs.button_help`); at the end of an episode "SUCCESS" or
+"FAILED: <why>" stays on screen until the next episode starts (the person has ``result_hold_s``, 1 s, to read
+it; A goes on at once); while the loop refits the policy (:meth:`HumanExpert.busy`, used by
+:class:`HumanMethod`) the fit runs in a thread and the window shows "fitting the policy…" with the seconds
+so far, and while it tests the policy on robot-only episodes it shows their progress
+(:meth:`HumanExpert.robot_step`); the window stays responsive (Escape, closing it) throughout. The injected
+disturbance is shown only where there is one (``show_noise``).
+
+Waiting for the person costs little: the window is polled ``IDLE_HZ`` (30) times a second with a sleep in
+between, and a frame is drawn again only when what it shows changed (or every ``REDRAW_S`` s).
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,13 +52,20 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.envs.layouts import Layout
 from bdi_ppl.protocols import Expert, Gate, Policy
-from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted
+from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted, button_help
 from bdi_ppl.teleop.velocity import VelocityMapping
 from bdi_ppl.teleop.window import Frame, TeleopWindow
 
 __all__ = ["HumanExpert", "HandoverGate", "HumanMethod", "StepInput"]
 
-FLASH_FRAMES = 20
+#: polls a second while waiting for the person (the loop sleeps in between)
+IDLE_HZ = 30.0
+#: an unchanged frame is drawn again after this long (s), e.g. after the window was uncovered
+REDRAW_S = 0.5
+#: the hand-over / take-over notices stay this long (s)
+NOTICE_S = 1.5
+#: frames a second of the "fitting…" / "testing…" progress notices
+BUSY_HZ = 10.0
 
 
 @dataclass(frozen=True)
@@ -65,7 +87,12 @@ class HumanExpert:
     :param window: an opened :class:`~bdi_ppl.teleop.window.TeleopWindow` (2-D) or
         :class:`~bdi_ppl.teleop.arm_window.ArmWindow` (UR5e); ``window.position(state)`` is what the trace draws.
     :param inputs: an opened :class:`~bdi_ppl.teleop.inputs.PygameInput`.
-    :param cue: the audible cue (``play()``); None for none.
+    :param cue: the audible hand-over cue (``play()``); None for none.
+    :param takeover_cue: the audible cue when the robot takes over again; None for none.
+    :param flash_s: how long the hand-over's red border shows (s, >= 0.5 to be seen).
+    :param result_hold_s: how long the episode's "SUCCESS" / "FAILED" message holds the window before the next
+        episode (s; A goes on at once; not with ``fps=None``, i.e. scripted input).
+    :param show_noise: show the injected disturbance (its arrow and size); None: once one was seen.
     :param fps: steps per second while the person drives (None: as fast as the input comes, for scripts).
     :param require_y: in auto mode the robot moves only while Y is held.
     :param idle_timeout_s: give up (:class:`~bdi_ppl.teleop.inputs.TeleopAborted`) after this long waiting
@@ -75,7 +102,9 @@ class HumanExpert:
 
     def __init__(self, task: Layout | VelocityMapping, window: TeleopWindow, inputs: PygameInput, *, cue: Any = None,
                  fps: float | None = 20.0, require_y: bool = True, idle_timeout_s: float | None = None,
-                 demonstrator: str = "anonymous", clock: Callable[[], float] = time.monotonic) -> None:
+                 demonstrator: str = "anonymous", clock: Callable[[], float] = time.monotonic,
+                 takeover_cue: Any = None, flash_s: float = 1.0, result_hold_s: float = 1.0,
+                 show_noise: bool | None = None) -> None:
         if isinstance(task, Layout):
             layout, mapping = task, VelocityMapping.planar_task(task.max_action, task.name)
         elif isinstance(task, VelocityMapping):
@@ -93,6 +122,13 @@ class HumanExpert:
             raise ValueError(f"idle_timeout_s must be > 0 or None; got {idle_timeout_s!r}")
         if not isinstance(demonstrator, str) or not demonstrator.strip():
             raise ValueError(f"demonstrator must be a non-empty string; got {demonstrator!r}")
+        for name, v in (("flash_s", flash_s), ("result_hold_s", result_hold_s)):
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number of seconds >= 0; got {v!r}")
+        self.takeover_cue, self.flash_s, self.result_hold_s = takeover_cue, float(flash_s), float(result_hold_s)
+        self.show_noise = show_noise
+        self.test_episodes: int | None = None  # the loop's robot-only test episodes per test (for the progress)
+        self.fits = 0
         self.layout, self.mapping, self.window, self.inputs, self.cue = layout, mapping, window, inputs, cue
         self.fps, self.require_y, self.idle_timeout_s = fps, require_y, idle_timeout_s
         self.demonstrator, self.clock = demonstrator, clock
@@ -108,7 +144,11 @@ class HumanExpert:
         self._next_gate: HandoverGate | None = None
         self._anchor: tuple[np.ndarray, np.ndarray] | None = None
         self._b_held = False
-        self._flash = 0
+        self._flash_until = -np.inf
+        self._notice: tuple[str, str, float] | None = None  # (text, kind, shown until)
+        self._drawn: tuple[Any, float] | None = None  # (what the last frame showed, when)
+        self._busy_drawn = -np.inf
+        self._noise_seen = False
         self._trace: list[tuple[np.ndarray, bool]] = []
         self._noise: np.ndarray | None = None
         self._last_step_time = -np.inf
@@ -121,7 +161,8 @@ class HumanExpert:
         s = self._check(state)
         self._gate, self._next_gate = self._next_gate, None
         self.mode = "demonstrate" if self._gate is None else "auto"
-        self.synced, self._anchor, self._flash, self.steps = False, None, 0, 0
+        self.synced, self._anchor, self._flash_until, self.steps = False, None, -np.inf, 0
+        self._notice = None
         self._trace, self._noise = [(self._position(s), True)], None
         self.episodes += 1
         if self.recorder is not None:
@@ -133,11 +174,16 @@ class HumanExpert:
         self.current_state = s
         mode = self._mode_at(s)
         if mode == "expert" and self.mode != "expert":  # the hand-over request
-            self._flash = FLASH_FRAMES
+            self._flash_until = self.clock() + self.flash_s
+            self._say("YOUR TURN: the robot asks for help\npress A, then hold B", "handover", NOTICE_S)
             if self.cue is not None:
                 self.cue.play()
         if mode == "auto" and self.mode != "auto":
             self.synced, self._anchor = False, None
+            if self.mode == "expert":  # the robot takes over again
+                self._say("THE ROBOT TAKES OVER\nhold Y to let it run", "takeover", NOTICE_S)
+                if self.takeover_cue is not None:
+                    self.takeover_cue.play()
         self.mode = mode
         waited = self.clock()
         while True:
@@ -156,7 +202,7 @@ class HumanExpert:
                 waited = self.clock()
             if self.idle_timeout_s is not None and self.clock() - waited > self.idle_timeout_s:
                 raise TeleopAborted(f"no input from the person for {self.idle_timeout_s:g} s")
-            self._pace()
+            self._idle()
         a = self._action(s, inp) if following else np.zeros(self.mapping.dim)
         self._pace()
         self._last_step_time = self.clock()
@@ -174,9 +220,60 @@ class HumanExpert:
         """The step's outcome: extend the trace; the injected disturbance is executed − label."""
         self._trace.append((self._position(np.asarray(next_state, dtype=np.float64)), step.expert))
         self._noise = (np.asarray(executed, dtype=np.float64) - step.label) if step.expert else None
+        self._noise_seen |= self._noise is not None and bool(np.any(self._noise != 0))
 
-    def episode_end(self, final_state: np.ndarray, termination: str | None) -> None:
-        self._draw(np.asarray(final_state, dtype=np.float64), False, status=f"episode ended: {termination}")
+    def episode_end(self, final_state: np.ndarray, termination: str | None, success: bool | None = None) -> None:
+        """Show "SUCCESS" or "FAILED: <termination>" until the next episode starts, and give the person
+        ``result_hold_s`` to read it (A goes on at once)."""
+        ok = termination == "success" if success is None else bool(success)
+        text = "SUCCESS" if ok else f"FAILED: {termination or 'episode over'}"
+        self._say(f"{text}\nnext episode in a moment", "success" if ok else "failure", np.inf)
+        s = np.asarray(final_state, dtype=np.float64)
+        status = f"{self.demonstrator}   episode {self.episodes} ended: {termination}"
+        self._draw(s, False, status=status)
+        if self.fps is None:
+            return
+        end = self.clock() + self.result_hold_s
+        while self.clock() < end:
+            if "A" in self.inputs.poll(scripted=False).pressed:
+                break
+            self._draw(s, False, status=status)
+            time.sleep(1.0 / IDLE_HZ)
+
+    def busy(self, message: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)`` in a worker thread while the window shows ``message`` with the seconds so
+        far (and stays responsive: Escape or closing the window stops the session). Returns what ``fn``
+        returns; raises what it raises."""
+        out: dict[str, Any] = {}
+
+        def work() -> None:
+            try:
+                out["value"] = fn(*args, **kwargs)
+            except BaseException as e:  # re-raised in the caller's thread
+                out["error"] = e
+
+        worker = threading.Thread(target=work, name="bdi_ppl-teleop-busy", daemon=True)
+        t0 = self.clock()
+        worker.start()
+        while True:
+            worker.join(1.0 / BUSY_HZ)
+            if not worker.is_alive():
+                break
+            self._busy(f"{message}\n{self.clock() - t0:.0f} s so far", force=True)
+        if "error" in out:
+            raise out["error"]
+        return out["value"]
+
+    def fit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """A refit of the policy (``fn(*args, **kwargs)``) under a "fitting the policy…" notice."""
+        self.fits += 1
+        return self.busy(f"fitting the policy (fit {self.fits})...", fn, *args, **kwargs)
+
+    def robot_step(self, state: np.ndarray, run: int, step: int) -> None:
+        """A step of a robot-only (test) episode: the window shows the robot there and the tests' progress
+        (at most ``BUSY_HZ`` frames a second)."""
+        of = f" of {self.test_episodes}" if self.test_episodes else ""
+        self._busy(f"testing the policy...\nrun {run}{of}, step {step}", np.asarray(state, dtype=np.float64))
 
     # ------------------------------------------------------------------ internals
     def _mode_at(self, s: np.ndarray) -> str:
@@ -209,26 +306,64 @@ class HumanExpert:
             return np.clip(target - s[:2], -m, m)
         return self.mapping.action(inp.stick)
 
+    def _say(self, text: str, kind: str, seconds: float) -> None:
+        self._notice = (text, kind, self.clock() + seconds)
+
+    def _busy(self, text: str, state: np.ndarray | None = None, *, force: bool = False) -> None:
+        """A progress notice over the last state shown (or ``state``); watches for Escape / window closed."""
+        now = self.clock()
+        if not force and now - self._busy_drawn < 1.0 / BUSY_HZ:
+            return
+        self._busy_drawn = now
+        self.inputs.poll(scripted=False)
+        s = self.current_state if state is None else state
+        if s is None:
+            return
+        trace = self._trace if state is None else []
+        self.window.draw(Frame(self._position(s), "auto" if state is not None else self.mode,
+                               f"{self.demonstrator}   please wait", trace, None, None, False,
+                               self._help(), text, "busy"))
+        self._drawn = None
+
+    def _help(self) -> str:
+        return button_help(self.inputs.kind, self.mode, verb="follow" if self.inputs.leader_following else "drive")
+
     def _draw(self, s: np.ndarray, following: bool, status: str | None = None) -> None:
         hand = None
+        show_noise = self._noise_seen if self.show_noise is None else self.show_noise
         if following and self.inputs.leader_following and self._anchor is not None:
             hand = self._anchor[0] + (self._input.pointer - self._anchor[1])
         if status is None:
             what = "following" if following else ("synced: hold B" if self.synced else "press A to sync")
             if self.mode == "auto":
                 what = "robot running" if following or not self.require_y or "Y" in self._input.held else "hold Y"
-            noise = "" if self._noise is None else \
+            noise = "" if self._noise is None or not show_noise else \
                 f"   injected noise |e| = {np.linalg.norm(self._noise[list(self.mapping.translation)]):.3g} " \
                 f"{self.mapping.units}"
             status = f"{self.demonstrator}   episode {self.episodes}  step {self.steps}   {what}{noise}"
-        self.window.draw(Frame(self._position(s), self.mode, status, self._trace, hand, self._noise, self._flash > 0))
-        self._flash = max(self._flash - 1, 0)
+        now = self.clock()
+        notice = self._notice if self._notice is not None and now < self._notice[2] else None
+        flash = now < self._flash_until
+        frame = Frame(self._position(s), self.mode, status, self._trace, hand,
+                      self._noise if show_noise else None, flash, self._help(), *(notice[:2] if notice else ("",)))
+        shown = (frame.mode, frame.status, len(frame.trace), None if hand is None else tuple(hand), flash,
+                 frame.notice, tuple(frame.position), frame.help)
+        if self._drawn is not None and self._drawn[0] == shown and now - self._drawn[1] < REDRAW_S:
+            return  # nothing changed: no need to draw it again
+        self.window.draw(frame)
+        self._drawn = (shown, now)
+
+    def _idle(self) -> None:
+        """Between polls while waiting for the person: sleep (no sleep with ``fps=None``, scripted input)."""
+        if self.fps is not None:
+            time.sleep(1.0 / IDLE_HZ)
 
     def _pace(self) -> None:
         if self.fps is None:
             return
         wait = self._last_step_time + 1.0 / self.fps - self.clock()
-        time.sleep(max(wait, 0.0) if wait > 0 else 0.002)
+        if wait > 0:
+            time.sleep(wait)
 
     @staticmethod
     def _check(state: np.ndarray) -> np.ndarray:
@@ -277,14 +412,24 @@ class HandoverGate:
 
 
 class HumanMethod:
-    """An on-policy method whose gates are :class:`HandoverGate`\\ s bound to ``human``; fitting is the
-    wrapped method's."""
+    """A loop's method seen through the person's window: an on-policy method's gates are
+    :class:`HandoverGate`\\ s bound to ``human``; its fits (``fit``, and a disturbance method's
+    ``next_disturbance``) are the wrapped method's, run under :meth:`HumanExpert.fit`'s "fitting…" notice.
+    Any other attribute is the wrapped method's."""
 
     def __init__(self, method: Any, human: HumanExpert) -> None:
         self.method, self.human = method, human
 
-    def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None, rng: np.random.Generator) -> Policy:
-        return self.method.fit(demos, robot_rollouts, rng)
+    def __getattr__(self, name: str) -> Any:
+        if name in ("method", "human"):
+            raise AttributeError(name)
+        return getattr(self.method, name)
+
+    def fit(self, *args: Any, **kwargs: Any) -> Policy:
+        return self.human.fit(self.method.fit, *args, **kwargs)
+
+    def next_disturbance(self, *args: Any, **kwargs: Any) -> Any:
+        return self.human.busy("estimating the disturbance...", self.method.next_disturbance, *args, **kwargs)
 
     def gate(self, iteration: int, policy: Policy, demos: Demonstrations, expert: Expert,
              rng: np.random.Generator) -> Gate:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["INPUT_KINDS", "InputState", "PygameInput", "TeleopAborted", "DeviceLost", "DeviceUnavailable",
-           "gamepad_layout", "key_table", "GRIP_BUTTONS"]
+           "gamepad_layout", "key_table", "GRIP_BUTTONS", "button_help", "check_gamepad"]
 
 INPUT_KINDS = ("mouse", "keyboard", "gamepad")
 DEAD_ZONE = 0.1
@@ -59,6 +59,41 @@ def gamepad_layout(channels: tuple[str, ...]) -> tuple[dict[int, tuple[str, floa
     if rots:
         axes[3] = (rots[0], 1.0)
     return axes, dict(enumerate(rots[1:]))
+
+
+#: what the person presses for A, B, Y on each device (the banner shows it in every mode)
+_BUTTON_NAMES = {
+    "keyboard": {"A": "a / Enter", "B": "b / Space", "Y": "y"},
+    "mouse": {"A": "left click", "B": "left button", "Y": "right button"},
+    "gamepad": {"A": "pad A", "B": "pad B", "Y": "pad Y"},
+}
+
+
+def button_help(kind: str, mode: str, *, verb: str = "follow") -> str:
+    """The banner's line for ``mode`` (``"expert"``, ``"auto"``, ``"demonstrate"``) on input device ``kind``
+    (:data:`INPUT_KINDS`): each button's job and its key or button, e.g. ``"EXPERT  -  sync: A (a / Enter)
+    drive: hold B (b / Space)"``. ``verb`` is what holding B does (``"follow"`` the mouse, ``"drive"``)."""
+    if kind not in _BUTTON_NAMES:
+        raise ValueError(f"kind must be one of {INPUT_KINDS}; got {kind!r}")
+    n = _BUTTON_NAMES[kind]
+    if kind == "mouse":
+        a, b = f"sync: click ({n['A']})", f"{verb}: keep it held"
+    else:
+        a, b = f"sync: A ({n['A']})", f"{verb}: hold B ({n['B']})"
+    if mode == "auto":
+        take = "take over: A then hold B" if kind != "mouse" else "take over: click and hold"
+        return f"AUTO  -  run the robot: hold Y ({n['Y']})    {take}"
+    return f"{'EXPERT' if mode == 'expert' else 'DEMONSTRATE'}  -  {a}   {b}"
+
+
+def check_gamepad() -> None:
+    """Raise :class:`DeviceUnavailable` if no gamepad is plugged in (opens no window)."""
+    import pygame
+
+    pygame.joystick.init()
+    if pygame.joystick.get_count() == 0:
+        raise DeviceUnavailable("--input gamepad: no gamepad found; plug one in, or use --input keyboard "
+                                "(or --input mouse on a 2-D task)")
 
 
 class TeleopAborted(RuntimeError):
@@ -125,16 +160,16 @@ class PygameInput:
         import pygame
 
         if self.kind == "gamepad" and self.joystick is None:
-            pygame.joystick.init()
-            if pygame.joystick.get_count() == 0:
-                raise DeviceUnavailable("no gamepad found: plug one in, or use --input mouse or --input keyboard")
+            check_gamepad()
             self.joystick = pygame.joystick.Joystick(0)
         return self
 
-    def poll(self) -> InputState:
+    def poll(self, *, scripted: bool = True) -> InputState:
+        """Read the events since the last poll (``before_poll`` first, unless ``scripted`` is False: a wait
+        that is not a step, such as a refit, only watches for Escape / the window closing)."""
         import pygame
 
-        if self.before_poll is not None:
+        if self.before_poll is not None and scripted:
             self.before_poll()
         pressed: set[str] = set()
         for e in pygame.event.get():

@@ -67,6 +67,8 @@ class Recorder(gym.Wrapper):
         self._open: dict[str, Any] | None = None
         self._reset_info: dict[str, Any] = {}
         self._state: np.ndarray | None = None
+        self._robot_run = 0  # robot-only (test) episodes since the person's last episode
+        self._robot_steps = 0
 
     # ------------------------------------------------------------------ gym API
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
@@ -74,6 +76,7 @@ class Recorder(gym.Wrapper):
             self._finish(None, False, cut=True)  # the caller cut the previous episode short
         self._open = None
         obs, info = self.env.reset(**kwargs)
+        self._robot_run, self._robot_steps = self._robot_run + 1, 0
         self._state = np.asarray(obs, dtype=np.float64).copy()
         self._reset_info = {"seed": kwargs.get("seed"), "noise": (kwargs.get("options") or {}).get("noise", "train")}
         return obs, info
@@ -94,14 +97,19 @@ class Recorder(gym.Wrapper):
             ep["modes"].append(last.expert)
             ep["times"].append(last.time)
             self.human.observe(obs, executed, last)
+        else:  # a robot-only episode (the loop testing its policy): the window shows its progress
+            self._robot_steps += 1
+            if callable(getattr(self.human, "robot_step", None)):
+                self.human.robot_step(obs, self._robot_run, self._robot_steps)
         self._state = np.asarray(obs, dtype=np.float64).copy()
         if ep is not None and (terminated or truncated):
             self._finish(info.get("termination"), bool(info.get("is_success", False)))
-            self.human.episode_end(obs, info.get("termination"))
+            self.human.episode_end(obs, info.get("termination"), bool(info.get("is_success", False)))
         return obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ called by the HumanExpert
     def begin_episode(self, *, handover: bool) -> None:
+        self._robot_run = 0
         self._open = {"states": [], "labels": [], "executed": [], "next_states": [], "modes": [], "times": [],
                       "handover": bool(handover)}
 

@@ -14,6 +14,10 @@ Run folder ``out``:
 * ``result.json`` — the loop's metrics (as a study's per-seed result) and the session's settings;
 * ``minari/`` — the recording as a Minari dataset (unless ``$MINARI_DATASETS_PATH`` says elsewhere).
 
+Everything that can be checked is checked before the run folder is made — the task (one of
+:func:`teleop_tasks`), the loop, the method, the input device (a gamepad must be plugged in), the display
+and the window itself — so a session that cannot start creates nothing.
+
 If the person stops (window closed, Escape), the gamepad is unplugged or the run is interrupted, the
 episode so far is kept in ``recording.npz`` (and exported) and :class:`SessionStopped` says where.
 """
@@ -31,7 +35,8 @@ import numpy as np
 
 from bdi_ppl.seeding import spawn
 
-__all__ = ["run_teleop", "SessionStopped", "SessionOutcome", "INPUTS", "render_screenshot", "open_task_window"]
+__all__ = ["run_teleop", "SessionStopped", "SessionOutcome", "INPUTS", "render_screenshot", "open_task_window",
+           "teleop_tasks"]
 
 INPUTS = ("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad")
 
@@ -49,13 +54,21 @@ class SessionOutcome:
     practice: list[Any] = field(default_factory=list)
 
 
+def teleop_tasks() -> list[str]:
+    """The registered tasks a person can teleoperate: the 2-D tasks and the UR5e tasks."""
+    import bdi_ppl.envs  # noqa: F401  (registers the tasks)
+    from bdi_ppl.envs.registry import TASKS
+
+    return [name for name, spec in TASKS.items() if spec.layout or name.startswith("ur5e_")]
+
+
 def _check_task(task: str):
     from bdi_ppl.envs.registry import get_task
 
-    spec = get_task(task)
-    if not spec.layout and not task.startswith("ur5e_"):
-        raise ValueError(f"task must be a 2-D task or a UR5e task for teleoperation; got {task!r}")
-    return spec
+    names = teleop_tasks()
+    if task not in names:
+        raise ValueError(f"task must be a 2-D or UR5e task, one of {names}; got {task!r}")
+    return get_task(task)
 
 
 def _input_kind(spec: Any, input_kind: str | None) -> tuple[str, bool]:
@@ -74,9 +87,11 @@ def _input_kind(spec: Any, input_kind: str | None) -> tuple[str, bool]:
     return input_kind, False
 
 
-def open_task_window(env: Any, *, viewer: str = "window", render_every: int = 1) -> Any:
+def open_task_window(env: Any, *, viewer: str = "window", render_every: int = 1, input_kind: str = "keyboard",
+                     shadows: bool = False) -> Any:
     """The opened window for a task env: a 2-D task's :class:`~bdi_ppl.teleop.window.TeleopWindow`, a UR5e
-    task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow` (``viewer``, ``render_every``)."""
+    task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow` (``viewer``, ``render_every``, ``shadows``, and the
+    input device ``input_kind`` whose controls it lists)."""
     from bdi_ppl.teleop.arm_window import VIEWERS, ArmWindow
     from bdi_ppl.teleop.window import TeleopWindow
 
@@ -87,7 +102,7 @@ def open_task_window(env: Any, *, viewer: str = "window", render_every: int = 1)
         if viewer != "window":
             raise ValueError(f"viewer {viewer!r} is for the UR5e tasks; a 2-D task is drawn in its own window")
         return TeleopWindow(layout).open()
-    return ArmWindow(env, render_every=render_every, viewer=viewer).open()
+    return ArmWindow(env, render_every=render_every, viewer=viewer, input_kind=input_kind, shadows=shadows).open()
 
 
 def _person(env: Any, window: Any, kind: str, scripted: bool, rng: np.random.Generator, **human_options: Any):
@@ -139,17 +154,19 @@ def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrat
                input_kind: str | None = None, practice: bool = False, seed: int = 0, fps: float | None = 20.0,
                require_y: bool = True, idle_timeout_s: float | None = None,
                loop_options: dict[str, Any] | None = None, hyperparameters: dict[str, Any] | None = None,
-               export_minari: bool = True, viewer: str = "window", render_every: int = 1) -> SessionOutcome:
+               export_minari: bool = True, viewer: str = "window", render_every: int = 1,
+               shadows: bool = False) -> SessionOutcome:
     """Run a session (see the module docstring). ``input_kind`` is one of :data:`INPUTS` (default: mouse on
     a 2-D task, keyboard on a UR5e task; ``scripted``: the task's expert posts the events — mouse events on a
     2-D task, gamepad events on a UR5e task — for trying the interface headless); ``loop_options`` go to the
     loop's config (``num_initial_demos``, ``pairs_per_iteration``, ...), ``hyperparameters`` to the method;
-    ``viewer`` and ``render_every`` to a UR5e task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow`."""
+    ``viewer``, ``render_every`` and ``shadows`` to a UR5e task's :class:`~bdi_ppl.teleop.arm_window.ArmWindow`.
+    Nothing is created (no run folder) unless the window opens."""
     from bdi_ppl.envs import make_task
     from bdi_ppl.methods import LOOPS, build_method
     from bdi_ppl.teleop.cue import ToneCue
     from bdi_ppl.teleop.human import HumanMethod
-    from bdi_ppl.teleop.inputs import TeleopAborted
+    from bdi_ppl.teleop.inputs import TeleopAborted, check_gamepad
     from bdi_ppl.teleop.practice import run_practice
     from bdi_ppl.teleop.recorder import Recorder
 
@@ -162,19 +179,27 @@ def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrat
                          "has none (run without practice)")
     cfg = _loop_config(loop, dict(loop_options or {}))
     meth = build_method(loop, method, hyperparameters)  # an unknown method name lists the known ones
+    if kind == "gamepad" and not scripted:
+        check_gamepad()
     folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"out must be a folder; {folder} is a file")
     env = make_task(task)
     layout = getattr(env.unwrapped, "layout", None)
     rng_person, rng_practice = spawn(seed + 7919, 2)
     try:
-        window = open_task_window(env, viewer=viewer, render_every=render_every)
+        window = open_task_window(env, viewer=viewer, render_every=render_every,
+                                  input_kind="keyboard" if kind == "mouse" else kind, shadows=shadows)
     except BaseException:
         env.close()
         raise
     try:
         human = _person(env, window, kind, scripted, rng_person, cue=ToneCue(), fps=None if scripted else fps,
-                        require_y=require_y, idle_timeout_s=idle_timeout_s, demonstrator=demonstrator)
+                        require_y=require_y, idle_timeout_s=idle_timeout_s, demonstrator=demonstrator,
+                        takeover_cue=ToneCue(frequency_hz=440.0, duration_s=0.25),
+                        show_noise=loop == "disturbance")
+        human.test_episodes = getattr(cfg, "test_episodes", None) or None
+        folder.mkdir(parents=True, exist_ok=True)
         settings = {"loop": loop, "method": method, "input": input_kind or kind, "seed": seed}
         outcome = SessionOutcome(folder, None, None)
         recorder = None
@@ -184,7 +209,7 @@ def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrat
                                                 metadata=settings)
                 if not outcome.practice[-1].passed:
                     raise SessionStopped(f"practice stopped at level {outcome.practice[-1].name!r} without "
-                                         "5 successes in a row; practice episodes are in {folder / 'practice.npz'}")
+                                         f"5 successes in a row; practice episodes are in {folder / 'practice.npz'}")
             recorder = Recorder(env, human, folder / "recording.npz", metadata=settings, phase=loop)
             if loop == "onpolicy":
                 from bdi_ppl.loops.onpolicy import run_onpolicy_loop
@@ -193,9 +218,9 @@ def run_teleop(task: str, loop: str, method: str, out: str | Path, *, demonstrat
             else:
                 from bdi_ppl.loops.disturbance import run_disturbance_loop
 
-                result = run_disturbance_loop(recorder, human, meth, cfg, seed)
+                result = run_disturbance_loop(recorder, human, HumanMethod(meth, human), cfg, seed)
         except (TeleopAborted, KeyboardInterrupt) as e:
-            why = str(e) or type(e).__name__
+            why = str(e) if isinstance(e, TeleopAborted) else "interrupted (Ctrl-C or kill)"
             saved = recorder.abort(why) if recorder is not None else None
             if export_minari and recorder is not None and recorder.episodes:
                 _export(recorder, task, env, folder)

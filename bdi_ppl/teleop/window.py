@@ -1,19 +1,26 @@
 """The pygame window of a 2-D task: walls, apertures, goal, the agent, its trace and the current mode.
 
 The view maps task centimetres to pixels (``px_per_cm``, y up in the task, down on screen) below a banner
-that names the mode and what the buttons do (Figure 3.8). A hand-over request (auto → expert) flashes a
-thick red border for ``flash_frames`` frames; under disturbance injection the injected noise ``ε`` of the
-last step is drawn as an orange arrow at the agent (scaled ×``noise_arrow_gain``), so the person sees the
-push act on the agent.
+that names the mode, what the buttons do and which key or button each is (Figure 3.8; the person's
+:class:`~bdi_ppl.teleop.human.HumanExpert` writes the line for its input device into ``Frame.help``). A
+hand-over request (auto → expert) draws a thick red border round the window (inside it the banner's text is
+inset, so the border never covers it); ``Frame.notice`` is a large message in the middle of the view (the
+hand-over and take-over cues, the episode's success or failure, "fitting the policy…"). Under disturbance
+injection the injected noise ``ε`` of the last step is drawn as an orange arrow at the agent
+(×``noise_arrow_gain``), so the person sees the push act on the agent.
 
-Headless (CI, tests): ``SDL_VIDEODRIVER=dummy`` gives an off-screen surface; :meth:`TeleopWindow.screenshot`
-writes it as a PNG. With no video device at all :meth:`TeleopWindow.open` raises :class:`DisplayUnavailable`
-with what to do.
+Opening the window checks that there is a display to open it on: on Linux with neither ``DISPLAY`` nor
+``WAYLAND_DISPLAY`` set, or if SDL can only fall back to an invisible (offscreen / dummy) video driver the
+user did not ask for, :meth:`PygameWindow.open` raises :class:`DisplayUnavailable` at once, saying what to do.
+Headless on purpose (CI, tests): ``SDL_VIDEODRIVER=dummy`` gives an off-screen surface;
+:meth:`PygameWindow.screenshot` writes it as a PNG. SDL's own SIGTERM handler (which would turn a ``kill``
+into a "window closed" event) is switched off with ``SDL_NO_SIGNAL_HANDLERS=1`` unless the user set it.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,19 +31,39 @@ from bdi_ppl.envs.layouts import Layout
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
-__all__ = ["TeleopWindow", "PygameWindow", "DisplayUnavailable", "Frame", "MODE_COLORS"]
+__all__ = ["TeleopWindow", "PygameWindow", "DisplayUnavailable", "Frame", "MODE_COLORS", "NOTICE_COLORS",
+           "check_display", "NO_DISPLAY"]
 
 BANNER_PX = 56
+#: the flash's border (pixels); the banner's text starts inside it
+FLASH_BORDER_PX = 8
 MODE_COLORS = {"expert": (214, 39, 40), "auto": (31, 119, 180), "demonstrate": (44, 160, 44)}
+#: the notices' box colours
+NOTICE_COLORS = {"handover": (214, 39, 40), "takeover": (31, 119, 180), "success": (44, 160, 44),
+                 "failure": (120, 30, 30), "busy": (90, 90, 90)}
 _HELP = {
     "expert": "EXPERT MODE  -  A: sync   hold B: follow",
     "auto": "AUTO MODE  -  hold Y: run the robot",
     "demonstrate": "DEMONSTRATE  -  A: sync   hold B: follow",
 }
+#: what to do without a display (the one-line error of ``bdi-ppl teleop``)
+NO_DISPLAY = ("no display to open the teleoperation window on (DISPLAY and WAYLAND_DISPLAY are not set): run it "
+              "in a desktop session, over ssh -X, or under a virtual X server (xvfb-run -a bdi-ppl teleop ...); "
+              "to try it with no screen at all, set SDL_VIDEODRIVER=dummy and use --input scripted")
+_INVISIBLE_DRIVERS = ("offscreen", "dummy", "evdev")
 
 
 class DisplayUnavailable(RuntimeError):
     """No video device: the window cannot open."""
+
+
+def check_display() -> None:
+    """Raise :class:`DisplayUnavailable` (with what to do) if a window could not be shown: on Linux, neither
+    ``DISPLAY`` nor ``WAYLAND_DISPLAY`` is set and no ``SDL_VIDEODRIVER`` was chosen. Touches nothing."""
+    if os.environ.get("SDL_VIDEODRIVER"):
+        return
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise DisplayUnavailable(NO_DISPLAY)
 
 
 @dataclass
@@ -50,6 +77,9 @@ class Frame:
     hand: np.ndarray | None = None  # the leader-following target (cm), when following
     noise: np.ndarray | None = None  # the injected disturbance ε of the last step (cm/step)
     flash: bool = False
+    help: str = ""  # the banner's first line (default: the window's line for the mode)
+    notice: str = ""  # a large message in the middle of the view ("" for none)
+    notice_kind: str = "busy"  # its colour, a key of NOTICE_COLORS
 
 
 class PygameWindow:
@@ -66,18 +96,26 @@ class PygameWindow:
 
     # ------------------------------------------------------------------ life cycle
     def open(self) -> PygameWindow:
+        check_display()
+        os.environ.setdefault("SDL_NO_SIGNAL_HANDLERS", "1")
         import pygame
 
         try:
             pygame.display.init()
+            driver = pygame.display.get_driver()
+            if not os.environ.get("SDL_VIDEODRIVER") and driver in _INVISIBLE_DRIVERS:
+                pygame.display.quit()
+                raise DisplayUnavailable(f"{NO_DISPLAY} (SDL found only its invisible {driver!r} video driver)")
             pygame.font.init()
             self.surface = pygame.display.set_mode(self.size)
         except pygame.error as e:
+            pygame.display.quit()
             raise DisplayUnavailable(
                 f"no display to open the teleoperation window on ({e}); run on a machine with a screen, or set "
                 "SDL_VIDEODRIVER=dummy to run headless with scripted input (--input scripted)") from e
         pygame.display.set_caption(self.title)
         self._font = pygame.font.Font(None, 22)
+        self._big_font = pygame.font.Font(None, 40)
         return self
 
     def close(self) -> None:
@@ -109,12 +147,30 @@ class PygameWindow:
         s = self.surface
         colour = MODE_COLORS.get(frame.mode, (0, 0, 0))
         pygame.draw.rect(s, colour, (0, 0, self.size[0], BANNER_PX))
-        text = self.help.get(frame.mode, frame.mode)
-        s.blit(self._font.render(text, True, (255, 255, 255)), (8, 6))
-        s.blit(self._font.render(frame.status, True, (255, 255, 255)), (8, 30))
+        text = frame.help or self.help.get(frame.mode, frame.mode)
+        inset = FLASH_BORDER_PX + 4
+        s.blit(self._font.render(text, True, (255, 255, 255)), (inset, inset))
+        s.blit(self._font.render(frame.status, True, (255, 255, 255)), (inset, inset + 20))
+        if frame.notice:
+            self._notice(frame.notice, NOTICE_COLORS.get(frame.notice_kind, NOTICE_COLORS["busy"]))
         if frame.flash:
-            pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), 10)
+            pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), FLASH_BORDER_PX)
         pygame.display.flip()
+
+    def _notice(self, text: str, colour: tuple[int, int, int]) -> None:
+        """``text`` (lines split at "\\n") in a box of ``colour`` across the middle of the view."""
+        import pygame
+
+        lines = [self._big_font.render(t, True, (255, 255, 255)) for t in text.split("\n")]
+        w = min(max(im.get_width() for im in lines) + 32, self.size[0] - 2 * FLASH_BORDER_PX - 8)
+        h = sum(im.get_height() + 6 for im in lines) + 20
+        x, y = (self.size[0] - w) // 2, BANNER_PX + (self.size[1] - BANNER_PX - h) // 2
+        pygame.draw.rect(self.surface, colour, (x, y, w, h), border_radius=8)
+        pygame.draw.rect(self.surface, (255, 255, 255), (x, y, w, h), 2, border_radius=8)
+        yy = y + 13
+        for im in lines:
+            self.surface.blit(im, (x + (w - im.get_width()) // 2, yy))
+            yy += im.get_height() + 6
 
 
 class TeleopWindow(PygameWindow):

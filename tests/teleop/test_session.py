@@ -116,8 +116,11 @@ def test_practice_runs_low_to_high_risk_until_five_in_a_row(tmp_path):
 
 
 def test_bad_arguments_are_named(tmp_path):
-    with pytest.raises(ValueError, match="2-D task"):
-        run_teleop("peg_insert_side", "onpolicy", "BC", tmp_path)
+    with pytest.raises(ValueError, match="task must be a 2-D or UR5e task") as e:
+        run_teleop("peg_insert_side", "onpolicy", "BC", tmp_path / "new")
+    assert "'aperture'" in str(e.value) and "'ur5e_shaft_reach'" in str(e.value)
+    assert "peg_insert_side'," not in str(e.value)  # only the tasks teleop supports are listed
+    assert not (tmp_path / "new").exists()  # nothing created
     with pytest.raises(ValueError, match="unknown onpolicy method"):
         run_teleop("aperture", "onpolicy", "NoSuchMethod", tmp_path)
     with pytest.raises(ValueError, match="loop_options has unknown key"):
