@@ -21,7 +21,10 @@ Two 3-D views (``viewer``):
   ``SDL_VIDEODRIVER=dummy`` as well. Without a GPU MuJoCo renders in software (Mesa llvmpipe), where its
   4096² shadow map and 4× multisampling cost 0.1–0.16 s a frame; the view is drawn without shadows and
   without multisampling (``shadows=True`` puts the shadows back, at a 1024² map), about 10–30 ms a
-  frame, and only when the pose or the path changed (or every ``render_every`` frames at most).
+  frame, and only when the pose or the path changed (at most every ``render_every`` frames). The rendering
+  runs in a thread of its own (the GL context is made and used there only): the window's frame shows the
+  newest finished 3-D image (at most a frame behind) and the loop's 20 Hz steps never wait for the renderer.
+  :meth:`ArmWindow.screenshot` waits for the current pose's image first.
 * ``"passive"``: ``mujoco.viewer.launch_passive`` opens MuJoCo's interactive viewer on the env's model and
   data (rotate / zoom with the mouse) and is synchronised at every frame; the pygame window stays open for
   the banner, the cue, the panels and the input — keep it focused for the keys, or use a gamepad
@@ -33,7 +36,9 @@ Two 3-D views (``viewer``):
 from __future__ import annotations
 
 import os
+import queue
 import sys
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -124,6 +129,7 @@ class ArmWindow(PygameWindow):
         self.renders = 0
         self._rendered: tuple[Any, int] | None = None  # (what the 3-D view showed, at which frame)
         self._objects: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int]]] = []
+        self._last_frame: Frame | None = None
         self._renderer = None
         self._passive = None
         self._view_surface = None
@@ -146,7 +152,7 @@ class ArmWindow(PygameWindow):
                 self._passive = mujoco.viewer.launch_passive(self.env.model, self.env.data, show_left_ui=False,
                                                              show_right_ui=False)
             else:
-                self._renderer = _offscreen_renderer(self.env.model, self.view, self.shadows)
+                self._renderer = RenderThread(self.env.model, self.view, self.shadows)
         except Exception as e:  # no GL context (MUJOCO_GL unset on a headless machine), no GLFW display
             super().close()
             raise DisplayUnavailable(_renderer_advice(self.viewer, e)) from None
@@ -188,13 +194,7 @@ class ArmWindow(PygameWindow):
             self._passive.sync()
             s.blit(self._font.render("3-D view: the MuJoCo viewer window", True, (0, 0, 0)), (12, BANNER_PX + 12))
         else:
-            shown = self._pose_key(frame)
-            stale = self._rendered is None or (self._rendered[0] != shown
-                                               and self.frames - self._rendered[1] >= self.render_every)
-            if self._view_surface is None or stale:
-                self._view_surface = pygame.surfarray.make_surface(self._render(frame).swapaxes(0, 1))
-                self.renders += 1
-                self._rendered = (shown, self.frames)
+            self._update_view(frame, wait=self._view_surface is None)
             s.blit(self._view_surface, (0, BANNER_PX))
         self.frames += 1
         x0 = self.view[0]
@@ -217,11 +217,49 @@ class ArmWindow(PygameWindow):
         return b"".join(np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in (
             d.qpos, d.mocap_pos, d.mocap_quat, m.body_pos, m.geom_pos, m.site_pos, last, [len(frame.trace)]))
 
-    def _render(self, frame: Frame) -> np.ndarray:
-        """The 3-D view ``[H, W, 3]`` uint8, top row first, with the tool path drawn in."""
+    def screenshot(self, path: Any) -> Any:
+        """Write the current frame as a PNG, its 3-D view of the current pose (waits for the renderer)."""
+        if self._renderer is not None and self._last_frame is not None:
+            self._renderer.wait()
+            self._update_view(self._last_frame, wait=True)
+            s = self.surface
+            s.blit(self._view_surface, (0, BANNER_PX))
+            if self._last_frame.flash:  # the border goes over the view
+                import pygame
+
+                from bdi_ppl.teleop.window import FLASH_BORDER_PX
+
+                pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), FLASH_BORDER_PX)
+        return super().screenshot(path)
+
+    def _update_view(self, frame: Frame, *, wait: bool) -> None:
+        """Hand the renderer the scene of ``frame`` if the pose changed (and it is free, and ``render_every``
+        frames went by), and take its newest finished image; ``wait``: until the image of this pose is in."""
+        import pygame
+
+        self._last_frame = frame
+        r = self._renderer
+        shown = self._pose_key(frame)
+        due = self._rendered is None or (self._rendered[0] != shown
+                                         and (wait or self.frames - self._rendered[1] >= self.render_every))
+        if due and (wait or not r.busy):
+            r.wait()
+            self._scene(frame)
+            r.submit()
+            self.renders += 1
+            self._rendered = (shown, self.frames)
+        if wait:
+            r.wait()
+        image = r.take()
+        if image is not None:
+            self._view_surface = pygame.surfarray.make_surface(image.swapaxes(0, 1))
+
+    def _scene(self, frame: Frame) -> None:
+        """The renderer's scene for ``frame``: the model as it is now, with the tool path drawn in (called
+        only while the render thread is idle)."""
         import mujoco
 
-        r = self._renderer
+        r = self._renderer.renderer
         r.update_scene(self.env.data, camera=self.camera)
         scn = r.scene
         scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
@@ -235,7 +273,6 @@ class ArmWindow(PygameWindow):
             mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 3.0, np.asarray(p0, np.float64),
                                  np.asarray(p1, np.float64))
             scn.ngeom += 1
-        return r.render()
 
     def _panel(self, frame: Frame, pts: np.ndarray, rect: tuple[int, int, int, int], i: int, j: int,
                name: str) -> None:
@@ -336,3 +373,75 @@ def _renderer_advice(viewer: str, e: BaseException) -> str:
             "With MUJOCO_GL=egl, SDL must not take the GL context itself: leave SDL_FRAMEBUFFER_ACCELERATION "
             f"unset or 0 (it is {os.environ.get('SDL_FRAMEBUFFER_ACCELERATION', 'unset')!r}); without EGL "
             "(libegl1), try MUJOCO_GL=osmesa (libosmesa6)")
+
+
+class RenderThread:
+    """MuJoCo's offscreen renderer in a thread of its own: the GL context is made, used and freed there.
+
+    The caller prepares ``renderer.scene`` (``renderer.update_scene``: CPU only) while the thread is idle
+    (``not busy``; :meth:`wait`), then :meth:`submit` has the thread render it and read the pixels;
+    :meth:`take` returns the newest finished image (``[H, W, 3]`` uint8, top row first) once, else None. An
+    error in the thread is raised by the next call. :param view: ``(width, height)``.
+    """
+
+    def __init__(self, model: Any, view: tuple[int, int], shadows: bool = False) -> None:
+        self._jobs: queue.Queue = queue.Queue()
+        self._idle = threading.Event()
+        self._started = threading.Event()
+        self._image: np.ndarray | None = None
+        self._error: BaseException | None = None
+        self.renderer: Any = None
+        self._thread = threading.Thread(target=self._run, args=(model, view, shadows), daemon=True,
+                                        name="bdi_ppl-teleop-render")
+        self._thread.start()
+        self._started.wait()
+        if self._error is not None:
+            raise self._error
+
+    @property
+    def busy(self) -> bool:
+        return not self._idle.is_set()
+
+    def submit(self) -> None:
+        self._check()
+        self._idle.clear()
+        self._jobs.put("render")
+
+    def wait(self, timeout: float = 30.0) -> None:
+        self._idle.wait(timeout)
+        self._check()
+
+    def take(self) -> np.ndarray | None:
+        self._check()
+        image, self._image = self._image, None
+        return image
+
+    def close(self) -> None:
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join(10.0)
+
+    def _check(self) -> None:
+        if self._error is not None:
+            e, self._error = self._error, None
+            raise RuntimeError(f"the 3-D view's renderer failed: {type(e).__name__}: {e}") from e
+
+    def _run(self, model: Any, view: tuple[int, int], shadows: bool) -> None:
+        try:
+            self.renderer = _offscreen_renderer(model, view, shadows)
+        except BaseException as e:
+            self._error = e
+            self._started.set()
+            return
+        self._idle.set()
+        self._started.set()
+        try:
+            while self._jobs.get() is not None:
+                try:
+                    self._image = self.renderer.render()
+                except BaseException as e:
+                    self._error = e
+                self._idle.set()
+        finally:
+            self.renderer.close()
+            self._idle.set()

@@ -205,7 +205,6 @@ class HumanExpert:
             self._idle()
         a = self._action(s, inp) if following else np.zeros(self.mapping.dim)
         self._pace()
-        self._last_step_time = self.clock()
         self.last = StepInput(a.copy(), mode != "auto", self._last_step_time - self.t0, self.steps)
         self.steps += 1
         return a
@@ -359,11 +358,18 @@ class HumanExpert:
             time.sleep(1.0 / IDLE_HZ)
 
     def _pace(self) -> None:
+        """Wait for this step's slot: steps are ``1 / fps`` apart, on a fixed schedule (the env's step and the
+        drawing happen within the period, not after it); a late step starts the schedule again from now."""
+        now = self.clock()
         if self.fps is None:
+            self._last_step_time = now
             return
-        wait = self._last_step_time + 1.0 / self.fps - self.clock()
-        if wait > 0:
-            time.sleep(wait)
+        due = self._last_step_time + 1.0 / self.fps
+        if due > now:
+            time.sleep(due - now)
+            self._last_step_time = due
+        else:
+            self._last_step_time = now
 
     @staticmethod
     def _check(state: np.ndarray) -> np.ndarray:

@@ -47,9 +47,9 @@ _HELP = {
     "demonstrate": "DEMONSTRATE  -  A: sync   hold B: follow",
 }
 #: what to do without a display (the one-line error of ``bdi-ppl teleop``)
-NO_DISPLAY = ("no display to open the teleoperation window on (DISPLAY and WAYLAND_DISPLAY are not set): run it "
-              "in a desktop session, over ssh -X, or under a virtual X server (xvfb-run -a bdi-ppl teleop ...); "
-              "to try it with no screen at all, set SDL_VIDEODRIVER=dummy and use --input scripted")
+_HOWTO = ("run it in a desktop session, over ssh -X, or under a virtual X server (xvfb-run -a bdi-ppl teleop ...); "
+          "to try it with no screen at all, set SDL_VIDEODRIVER=dummy and use --input scripted")
+NO_DISPLAY = f"no display to open the teleoperation window on (DISPLAY and WAYLAND_DISPLAY are not set): {_HOWTO}"
 _INVISIBLE_DRIVERS = ("offscreen", "dummy", "evdev")
 
 
@@ -105,7 +105,10 @@ class PygameWindow:
             driver = pygame.display.get_driver()
             if not os.environ.get("SDL_VIDEODRIVER") and driver in _INVISIBLE_DRIVERS:
                 pygame.display.quit()
-                raise DisplayUnavailable(f"{NO_DISPLAY} (SDL found only its invisible {driver!r} video driver)")
+                where = ", ".join(f"{k}={os.environ[k]!r}" for k in ("DISPLAY", "WAYLAND_DISPLAY") if k in os.environ)
+                raise DisplayUnavailable(f"no display to open the teleoperation window on ({where or 'no DISPLAY'} "
+                                         f"could not be opened; SDL found only its invisible {driver!r} video "
+                                         f"driver): {_HOWTO}")
             pygame.font.init()
             self.surface = pygame.display.set_mode(self.size)
         except pygame.error as e:

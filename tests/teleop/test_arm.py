@@ -124,7 +124,10 @@ def test_arm_window_shows_the_upright_mujoco_frame_banner_and_flash(arm, tmp_pat
     img = pygame.surfarray.array3d(w.surface).swapaxes(0, 1)  # [H, W, 3]
     view = img[BANNER_PX:BANNER_PX + 120, 12:150].astype(float)  # inside the flash's border
     assert view[:10].mean() < 20 < view[-10:].mean()  # black sky on top, the lit floor at the bottom
-    frame = w._renderer.render()
+    w._renderer.wait()
+    w._renderer.submit()  # the same scene again
+    w._renderer.wait()
+    frame = w._renderer.take()
     assert np.array_equal(img[BANNER_PX + 20:BANNER_PX + 100, 20:140], frame[20:100, 20:140])  # not transposed
     assert tuple(img[3, w.size[0] // 2]) == MODE_COLORS["expert"] and tuple(img[w.size[1] // 2, 2]) == \
         MODE_COLORS["expert"]  # banner, and the flash's red border
