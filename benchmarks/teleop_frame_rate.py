@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     from bdi_ppl.envs import make_task
     from bdi_ppl.teleop.inputs import TeleopAborted
     from bdi_ppl.teleop.recorder import Recorder
-    from bdi_ppl.teleop.session import _input_kind, _person, _check_task, open_task_window
+    from bdi_ppl.teleop.session import _check_task, _input_kind, _person, open_task_window
 
     spec = _check_task(args.task)
     env = make_task(args.task)

@@ -181,7 +181,6 @@ class ArmWindow(PygameWindow):
     # ------------------------------------------------------------------ drawing
     def draw(self, frame: Frame) -> None:
         """Draw ``frame`` (3-D view, panels, banner) and flip the display."""
-        import pygame
 
         self._check_open()
         s = self.surface
@@ -220,16 +219,8 @@ class ArmWindow(PygameWindow):
     def screenshot(self, path: Any) -> Any:
         """Write the current frame as a PNG, its 3-D view of the current pose (waits for the renderer)."""
         if self._renderer is not None and self._last_frame is not None:
-            self._renderer.wait()
             self._update_view(self._last_frame, wait=True)
-            s = self.surface
-            s.blit(self._view_surface, (0, BANNER_PX))
-            if self._last_frame.flash:  # the border goes over the view
-                import pygame
-
-                from bdi_ppl.teleop.window import FLASH_BORDER_PX
-
-                pygame.draw.rect(s, MODE_COLORS["expert"], (0, 0, *self.size), FLASH_BORDER_PX)
+            self.draw(self._last_frame)  # the whole frame again, over the current pose's view
         return super().screenshot(path)
 
     def _update_view(self, frame: Frame, *, wait: bool) -> None:

@@ -52,7 +52,7 @@ import numpy as np
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.envs.layouts import Layout
 from bdi_ppl.protocols import Expert, Gate, Policy
-from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted, button_help
+from bdi_ppl.teleop.inputs import InputState, PygameInput, TeleopAborted, button_help, button_name
 from bdi_ppl.teleop.velocity import VelocityMapping
 from bdi_ppl.teleop.window import Frame, TeleopWindow
 
@@ -175,13 +175,17 @@ class HumanExpert:
         mode = self._mode_at(s)
         if mode == "expert" and self.mode != "expert":  # the hand-over request
             self._flash_until = self.clock() + self.flash_s
-            self._say("YOUR TURN: the robot asks for help\npress A, then hold B", "handover", NOTICE_S)
+            a, b = (button_name(self.inputs.kind, k) for k in "AB")
+            how = "click and keep the button down" if self.inputs.leader_following else f"press {a}, then hold {b}"
+            self._say(f"YOUR TURN: the robot asks for help\n{how}", "handover", NOTICE_S)
             if self.cue is not None:
                 self.cue.play()
         if mode == "auto" and self.mode != "auto":
             self.synced, self._anchor = False, None
-            if self.mode == "expert":  # the robot takes over again
-                self._say("THE ROBOT TAKES OVER\nhold Y to let it run", "takeover", NOTICE_S)
+            if self.mode == "expert":  # the robot takes over again: the hand-over request is over
+                self._flash_until = -np.inf
+                y = button_name(self.inputs.kind, "Y")
+                self._say(f"THE ROBOT TAKES OVER\nhold {y} to let it run", "takeover", NOTICE_S)
                 if self.takeover_cue is not None:
                     self.takeover_cue.play()
         self.mode = mode
@@ -225,6 +229,7 @@ class HumanExpert:
         """Show "SUCCESS" or "FAILED: <termination>" until the next episode starts, and give the person
         ``result_hold_s`` to read it (A goes on at once)."""
         ok = termination == "success" if success is None else bool(success)
+        self._flash_until = -np.inf
         text = "SUCCESS" if ok else f"FAILED: {termination or 'episode over'}"
         self._say(f"{text}\nnext episode in a moment", "success" if ok else "failure", np.inf)
         s = np.asarray(final_state, dtype=np.float64)

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["INPUT_KINDS", "InputState", "PygameInput", "TeleopAborted", "DeviceLost", "DeviceUnavailable",
-           "gamepad_layout", "key_table", "GRIP_BUTTONS", "button_help", "check_gamepad"]
+           "gamepad_layout", "key_table", "GRIP_BUTTONS", "button_help", "button_name", "check_gamepad"]
 
 INPUT_KINDS = ("mouse", "keyboard", "gamepad")
 DEAD_ZONE = 0.1
@@ -64,26 +64,27 @@ def gamepad_layout(channels: tuple[str, ...]) -> tuple[dict[int, tuple[str, floa
 #: what the person presses for A, B, Y on each device (the banner shows it in every mode)
 _BUTTON_NAMES = {
     "keyboard": {"A": "a / Enter", "B": "b / Space", "Y": "y"},
-    "mouse": {"A": "left click", "B": "left button", "Y": "right button"},
+    "mouse": {"A": "left click", "B": "left button (keep it down)", "Y": "right button"},
     "gamepad": {"A": "pad A", "B": "pad B", "Y": "pad Y"},
 }
 
 
-def button_help(kind: str, mode: str, *, verb: str = "follow") -> str:
-    """The banner's line for ``mode`` (``"expert"``, ``"auto"``, ``"demonstrate"``) on input device ``kind``
-    (:data:`INPUT_KINDS`): each button's job and its key or button, e.g. ``"EXPERT  -  sync: A (a / Enter)
-    drive: hold B (b / Space)"``. ``verb`` is what holding B does (``"follow"`` the mouse, ``"drive"``)."""
+def button_name(kind: str, button: str) -> str:
+    """The key or button that is ``button`` (``"A"``, ``"B"``, ``"Y"``) on input device ``kind``."""
     if kind not in _BUTTON_NAMES:
         raise ValueError(f"kind must be one of {INPUT_KINDS}; got {kind!r}")
-    n = _BUTTON_NAMES[kind]
-    if kind == "mouse":
-        a, b = f"sync: click ({n['A']})", f"{verb}: keep it held"
-    else:
-        a, b = f"sync: A ({n['A']})", f"{verb}: hold B ({n['B']})"
+    return _BUTTON_NAMES[kind][button]
+
+
+def button_help(kind: str, mode: str, *, verb: str = "follow") -> str:
+    """The banner's line for ``mode`` (``"expert"``, ``"auto"``, ``"demonstrate"``) on input device ``kind``
+    (:data:`INPUT_KINDS`): each button's job and its key or button, e.g. ``"EXPERT  -  sync: A = a / Enter
+    drive: hold B = b / Space"``. ``verb`` is what holding B does (``"follow"`` the mouse, ``"drive"``)."""
+    n = {b: button_name(kind, b) for b in "ABY"}
     if mode == "auto":
-        take = "take over: A then hold B" if kind != "mouse" else "take over: click and hold"
-        return f"AUTO  -  run the robot: hold Y ({n['Y']})    {take}"
-    return f"{'EXPERT' if mode == 'expert' else 'DEMONSTRATE'}  -  {a}   {b}"
+        take = "click and keep it down" if kind == "mouse" else "A, then hold B"
+        return f"AUTO  -  run the robot: hold Y = {n['Y']}    take over: {take}"
+    return f"{'EXPERT' if mode == 'expert' else 'DEMONSTRATE'}  -  sync: A = {n['A']}   {verb}: hold B = {n['B']}"
 
 
 def check_gamepad() -> None:
