@@ -148,3 +148,39 @@ def test_cli_teleop_and_replay(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["teleop", "--set", "task=aperture"])
     assert e.value.code == 2
+
+
+def _cli(args, env_update, drop=()):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, **env_update}
+    for k in drop:
+        env.pop(k, None)
+    code = "import sys; from bdi_ppl.cli import main; sys.exit(main())"
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=120)
+    return p, time.perf_counter() - t
+
+
+def test_cli_without_a_display_says_so_in_one_line_and_creates_nothing(tmp_path):
+    out = tmp_path / "run"
+    p, seconds = _cli(["teleop", "--task", "ur5e_shaft_reach", "--out", str(out)], {},
+                      drop=("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith("bdi-ppl: error: no display"), p.stderr
+    assert "xvfb-run" in lines[0] and "Traceback" not in p.stderr
+    assert not out.exists()
+    assert seconds < 20  # about 0.7 s on an idle machine: nothing but the CLI's imports runs
+
+
+def test_cli_checks_the_task_and_the_gamepad_before_making_the_run_folder(tmp_path):
+    out = tmp_path / "run"
+    p, _ = _cli(["teleop", "--task", "nonexistent", "--out", str(out)], {"SDL_VIDEODRIVER": "dummy"})
+    assert p.returncode == 2 and "--task must be a 2-D or UR5e task" in p.stderr and "'aperture'" in p.stderr
+    assert "peg_insert_side" not in p.stderr and not out.exists()
+    p, _ = _cli(["teleop", "--task", "aperture", "--input", "gamepad", "--out", str(out)],
+                {"SDL_VIDEODRIVER": "dummy", "SDL_JOYSTICK_DEVICE": ""})
+    assert p.returncode == 2 and "--input gamepad: no gamepad found" in p.stderr and not out.exists()
