@@ -212,7 +212,8 @@ def _teleop(args: argparse.Namespace) -> int:
         raise UserError(f"--set: unknown section(s) {bad}; use loop_config.KEY=VALUE or hyperparameters.KEY=VALUE")
     signal.signal(signal.SIGTERM, _interrupt)  # `kill`: the episode so far is saved, as with Ctrl-C
     try:
-        outcome = run_teleop(args.task, args.loop, args.method, args.out, demonstrator=args.demonstrator,
+        method = args.method or {"onpolicy": "DP-OnIL_UCB", "disturbance": "MHGP-BDI"}[args.loop]
+        outcome = run_teleop(args.task, args.loop, method, args.out, demonstrator=args.demonstrator,
                              input_kind=args.input, practice=args.practice, seed=args.seed, fps=args.fps,
                              require_y=not args.no_y, idle_timeout_s=args.idle_timeout,
                              loop_options=sets.get("loop_config"), hyperparameters=sets.get("hyperparameters"),
@@ -339,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "or a UR5e task (ur5e_shaft_reach, ur5e_ring_threading_sim, ...)")
     t.add_argument("--loop", default="onpolicy", choices=("onpolicy", "disturbance"),
                    help="which loop (default onpolicy)")
-    t.add_argument("--method", default="DP-OnIL_UCB", help="a method of that loop (default DP-OnIL_UCB)")
+    t.add_argument("--method", default=None,
+                   help="a method of that loop (default DP-OnIL_UCB for onpolicy, MHGP-BDI for disturbance)")
     t.add_argument("--out", default="runs/teleop", help="run folder (default runs/teleop)")
     t.add_argument("--demonstrator", default="anonymous", help="the person's id, written into the recording")
     t.add_argument("--input", default=None, choices=("mouse", "keyboard", "gamepad", "scripted", "scripted-gamepad"),
