@@ -335,6 +335,7 @@ def _offscreen_renderer(model: Any, view: tuple[int, int], shadows: bool) -> Any
     for ``Renderer.__del__`` to fail on later."""
     import mujoco
 
+    _probe_gl_context(view)
     q = model.vis.quality
     saved = (q.offsamples, q.shadowsize)
     q.offsamples, q.shadowsize = 0, 1024 if shadows else saved[1]  # read once, when the GL context is made
@@ -355,15 +356,44 @@ def _offscreen_renderer(model: Any, view: tuple[int, int], shadows: bool) -> Any
         q.offsamples, q.shadowsize = saved
 
 
+class _Dropped:
+    """What a GL context object that failed half-way becomes: nothing for its ``__del__`` to fail on."""
+
+
+def _probe_gl_context(view: tuple[int, int]) -> None:
+    """Make, make current and free one GL context of MuJoCo's ``MUJOCO_GL`` backend, so that a backend that
+    cannot start fails here, cleanly (MuJoCo's context classes raise from ``__del__`` when their ``__init__``
+    failed)."""
+    from mujoco import gl_context
+
+    cls = gl_context.GLContext
+    if cls is None:
+        return
+    ctx = cls.__new__(cls)
+    ctx._context = None
+    try:
+        ctx.__init__(*view)
+        ctx.make_current()
+    except BaseException:
+        if ctx._context:
+            try:
+                ctx.free()
+            except Exception:  # a context that failed may not free cleanly either
+                pass
+        ctx.__class__ = _Dropped
+        raise
+    ctx.free()
+
+
 def _renderer_advice(viewer: str, e: BaseException) -> str:
     gl = os.environ.get("MUJOCO_GL", "(unset)")
     if viewer == "passive":
         return (f"MuJoCo's passive viewer could not start ({type(e).__name__}: {e}); use the default --viewer "
                 "window")
-    return (f"MuJoCo's offscreen renderer could not start with MUJOCO_GL={gl} ({type(e).__name__}: {e}). "
-            "With MUJOCO_GL=egl, SDL must not take the GL context itself: leave SDL_FRAMEBUFFER_ACCELERATION "
-            f"unset or 0 (it is {os.environ.get('SDL_FRAMEBUFFER_ACCELERATION', 'unset')!r}); without EGL "
-            "(libegl1), try MUJOCO_GL=osmesa (libosmesa6)")
+    return (f"MuJoCo's offscreen renderer could not start with MUJOCO_GL={gl} ({type(e).__name__}: {e}); check "
+            "the EGL libraries (Debian/Ubuntu: libegl1 libgl1) and MUJOCO_EGL_DEVICE_ID, or try MUJOCO_GL=osmesa "
+            "(libosmesa6), or --viewer passive on a desktop; with EGL keep SDL_FRAMEBUFFER_ACCELERATION at 0 (it is "
+            f"{os.environ.get('SDL_FRAMEBUFFER_ACCELERATION', 'unset')!r})")
 
 
 class RenderThread:

@@ -288,3 +288,17 @@ def test_scripted_gamepad_person_threads_the_ring_with_the_six_d_action(tmp_path
     assert d.success[0] and rec.entries[-1]["termination"] == "success" and d.action_dim == 6
     grip = d.actions[:, 5]
     assert set(np.unique(grip)) == {-1.0, 1.0} and grip[0] == -1.0 and grip[-1] == 1.0  # opened, then grasped
+
+
+def test_a_renderer_that_cannot_start_says_what_to_do_without_a_traceback():
+    import os
+    import subprocess
+    import sys
+
+    code = ("from bdi_ppl.envs import make_task\nfrom bdi_ppl.teleop.arm_window import ArmWindow\n"
+            "from bdi_ppl.teleop.window import DisplayUnavailable\nenv = make_task('ur5e_shaft_reach')\n"
+            "try:\n    ArmWindow(env).open()\nexcept DisplayUnavailable as e:\n    print('ERROR', e)\n")
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MUJOCO_GL": "egl", "MUJOCO_EGL_DEVICE_ID": "99"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0 and "ERROR MuJoCo's offscreen renderer could not start with MUJOCO_GL=egl" in p.stdout
+    assert "MUJOCO_GL=osmesa" in p.stdout and "Traceback" not in p.stderr and "Exception ignored" not in p.stderr
