@@ -177,7 +177,7 @@ class PygameWindow:
 
 
 class TeleopWindow(PygameWindow):
-    """A window for ``layout``. :param px_per_cm: the scale. :param flash_frames: frames a hand-over cue lasts."""
+    """A window for ``layout``. :param px_per_cm: the scale. :param noise_arrow_gain: arrow length per cm/step."""
 
     def __init__(self, layout: Layout, *, px_per_cm: float = 25.0, title: str | None = None,
                  noise_arrow_gain: float = 5.0) -> None:
