@@ -253,9 +253,9 @@ def render_screenshot(task: str, path: str | Path, *, steps: int = 70, seed: int
     spec = _check_task(task)
     env = make_task(task)
     variance = (0.1 * np.asarray(velocity_mapping(env).scale)) ** 2
-    window = open_task_window(env)
+    kind, _ = _input_kind(spec, "scripted")
+    window = open_task_window(env, input_kind="keyboard" if kind == "mouse" else kind)
     try:
-        kind, _ = _input_kind(spec, "scripted")
         human = _person(env, window, kind, True, np.random.default_rng(seed), fps=None, demonstrator="scripted")
         import tempfile
 
