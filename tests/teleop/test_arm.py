@@ -124,7 +124,10 @@ def test_arm_window_shows_the_upright_mujoco_frame_banner_and_flash(arm, tmp_pat
     img = pygame.surfarray.array3d(w.surface).swapaxes(0, 1)  # [H, W, 3]
     view = img[BANNER_PX:BANNER_PX + 120, 12:150].astype(float)  # inside the flash's border
     assert view[:10].mean() < 20 < view[-10:].mean()  # black sky on top, the lit floor at the bottom
-    frame = w._renderer.render()
+    w._renderer.wait()
+    w._renderer.submit()  # the same scene again
+    w._renderer.wait()
+    frame = w._renderer.take()
     assert np.array_equal(img[BANNER_PX + 20:BANNER_PX + 100, 20:140], frame[20:100, 20:140])  # not transposed
     assert tuple(img[3, w.size[0] // 2]) == MODE_COLORS["expert"] and tuple(img[w.size[1] // 2, 2]) == \
         MODE_COLORS["expert"]  # banner, and the flash's red border
@@ -285,3 +288,17 @@ def test_scripted_gamepad_person_threads_the_ring_with_the_six_d_action(tmp_path
     assert d.success[0] and rec.entries[-1]["termination"] == "success" and d.action_dim == 6
     grip = d.actions[:, 5]
     assert set(np.unique(grip)) == {-1.0, 1.0} and grip[0] == -1.0 and grip[-1] == 1.0  # opened, then grasped
+
+
+def test_a_renderer_that_cannot_start_says_what_to_do_without_a_traceback():
+    import os
+    import subprocess
+    import sys
+
+    code = ("from bdi_ppl.envs import make_task\nfrom bdi_ppl.teleop.arm_window import ArmWindow\n"
+            "from bdi_ppl.teleop.window import DisplayUnavailable\nenv = make_task('ur5e_shaft_reach')\n"
+            "try:\n    ArmWindow(env).open()\nexcept DisplayUnavailable as e:\n    print('ERROR', e)\n")
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MUJOCO_GL": "egl", "MUJOCO_EGL_DEVICE_ID": "99"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0 and "ERROR MuJoCo's offscreen renderer could not start with MUJOCO_GL=egl" in p.stdout
+    assert "MUJOCO_GL=osmesa" in p.stdout and "Traceback" not in p.stderr and "Exception ignored" not in p.stderr
