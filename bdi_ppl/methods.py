@@ -360,8 +360,9 @@ class OnPolicyRecipe:
 # each wherever its initialisation had got to: refit on the same data (benchmarks/onpolicy_refit_seeds.py, shaft
 # reach v2, iteration 2, six fit seeds) BC subject b scored 0 / 93 / 0 / 93 / 7 / 100 % at 300 / 30 and
 # 100 / 93 / 100 / 90 / 100 / 100 % at max_epochs=2000, patience=300; DP-OnIL_UCB subject b 93 / 0 / 93 / 80 / 97 / 83
-# and 100 / 97 / 97 / 97 / 100 / 100 % (docs/changelog.md, 2026-12-24). The longer budget costs 5-8x the fit time
-# and is not yet the default: it has not been measured on the other tasks.
+# and 100 / 97 / 97 / 97 / 100 / 100 %; on aperture_v1 it removes DP-OnIL_UCB's coin flip on three seeds but makes one
+# of EnsembleDAgger's, and BC stays one (docs/changelog.md, 2026-12-24). The longer budget runs 7-10x the epochs
+# and is not the default: it changes which fits fail more than whether some do.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
               input_std_floor=0.01, gate_hold=0)
