@@ -223,9 +223,17 @@ class BatchedPolicy(NeuralModel):
         self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
         binary = two_valued(a) if self.binary_actions == "threshold" else None
         self._binary = binary if binary is not None and binary[0].size else None
+        self._derive()
+        return self
+
+    #: what a fit determines, besides the network's parameters (:func:`bdi_ppl.models.saving.save_model` keeps these)
+    _FITTED = ("fit_report", "_weights", "_out_std", "_binary", "state_dim", "action_dim", "x_scaler", "y_scaler")
+    _DERIVED = ("_act_cache",)  # computed from the fitted attributes by _derive
+
+    def _derive(self) -> None:
+        """The cheap ``act`` path's cache, from the fitted weights and scalers."""
         self._act_cache = (self.x_scaler.mean, self.x_scaler.std, self.y_scaler.mean, self._out_std,
                            single_input_weights(self._weights), ACTIVATIONS[self.net.activation][1])
-        return self
 
     # ------------------------------------------------------------------ the Policy protocol
     def reset(self, rng: np.random.Generator | None = None) -> None:

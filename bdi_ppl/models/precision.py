@@ -201,9 +201,17 @@ class PrecisionEstimator(NeuralModel):
             self.fit_report = train_elbo(self, self._guide, batches, max_epochs=self.max_epochs,
                                          patience=self.patience, weight_decay=self.weight_decay, **kw)
             self._weights = snapshot(self.net, self._guide)
+        self._derive()
+        return self
+
+    #: what a fit determines, besides the network's parameters (:func:`bdi_ppl.models.saving.save_model` keeps these)
+    _FITTED = ("fit_report", "_weights", "_full_dim", "state_dim", "_frozen_sigma", "x_scaler", "v_scale")
+    _DERIVED = ("_dense", "_phi")  # computed from the fitted weights by _derive
+
+    def _derive(self) -> None:
+        """The one-state path's dense weights and activation, from the fitted weights."""
         self._dense = single_input_weights(self._weights)
         self._phi = ACTIVATIONS[self.net.activation][1]
-        return self
 
     def _select(self, s: np.ndarray, fitting: bool = False) -> np.ndarray:
         """The ``input_dims`` columns of full states ``s [N, Q]`` (all of them if ``input_dims`` is None)."""

@@ -84,3 +84,28 @@ class PolicyContract:
             pi.predict(s[:, :1])
         with pytest.raises(RuntimeError, match="not fitted"):
             self.make(0).predict(s)
+
+
+class SaveLoadContract:
+    """A fitted model saved and loaded (:mod:`bdi_ppl.models.saving`) predicts bit-identically; uses the policy
+    contract's ``fitted`` fixture."""
+
+    def test_save_load_predicts_identically(self, fitted, tmp_path):
+        pi, s, _ = fitted
+        path = pi.save(tmp_path / "policy.pt")
+        back = type(pi).load(path)
+        assert type(back) is type(pi) and back is not pi
+        for got, want in zip(back.predict(s), pi.predict(s), strict=True):
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.stack([back.act(x) for x in s[:5]]), np.stack([pi.act(x) for x in s[:5]]))
+        assert back.uncertainty_one(s[0]) == pi.uncertainty_one(s[0])
+
+    def test_every_attribute_of_a_fit_is_kept(self, fitted):
+        """A new attribute set by ``fit`` must be declared in ``_FITTED`` (kept in a file) or ``_DERIVED``."""
+        from bdi_ppl.models.saving import settings_of
+
+        pi = fitted[0]
+        known = set(vars(type(pi)(**settings_of(pi)))) | set(pi._FITTED) | set(pi._DERIVED)  # beyond a fresh one
+        own = {k for k in vars(pi) if not k.startswith(("_pyro", "_forward", "_backward", "_state_dict", "_load"))}
+        own -= {"_parameters", "_buffers", "_modules", "_non_persistent_buffers_set", "_is_full_backward_hook"}
+        assert own <= known, f"undeclared fitted attributes: {sorted(own - known)}"

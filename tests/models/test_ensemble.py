@@ -9,10 +9,10 @@ from pyro.infer import Trace_ELBO
 
 from bdi_ppl.models.ensemble import EnsemblePolicy
 from bdi_ppl.models.nets import empty_guide, local_params
-from tests.models.contracts import PolicyContract, toy_data
+from tests.models.contracts import PolicyContract, SaveLoadContract, toy_data
 
 
-class TestEnsembleContract(PolicyContract):
+class TestEnsembleContract(PolicyContract, SaveLoadContract):
     def make(self, seed):
         return EnsemblePolicy(max_epochs=60, seed=seed)
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bdi_ppl.models.mlp import MLPPolicy
-from tests.models.contracts import PolicyContract, toy_data
+from tests.models.contracts import PolicyContract, SaveLoadContract, toy_data
 
 
-class TestMLPContract(PolicyContract):
+class TestMLPContract(PolicyContract, SaveLoadContract):
     def make(self, seed):
         return MLPPolicy(max_epochs=60, seed=seed)
 
