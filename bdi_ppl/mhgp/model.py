@@ -5,6 +5,7 @@ math and how the parts fit together."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import gpytorch
 import numpy as np
@@ -363,6 +364,22 @@ class MHGP(PyroModule):
 
         return to_inference_data(self, num_samples=num_samples, chains=chains,
                                  seed=self.seed if seed is None else seed, points=points, **kwargs)
+
+    # ------------------------------------------------------------------ keeping a fitted model
+    def save(self, path) -> Path:
+        """Write the fitted model to ``path`` (versioned, tensors only; :mod:`bdi_ppl.mhgp.saving` says what is
+        stored); returns the path."""
+        from bdi_ppl.mhgp.saving import save_mhgp
+
+        return save_mhgp(self, path)
+
+    @classmethod
+    def load(cls, path, model: MHGP | None = None) -> MHGP:
+        """The model saved at ``path`` (:func:`~bdi_ppl.mhgp.saving.load_mhgp`; ``model``: a model built like the
+        saved one, needed for a custom kernel or a prior)."""
+        from bdi_ppl.mhgp.saving import load_mhgp
+
+        return load_mhgp(path, model)
 
     # ------------------------------------------------------------------ the fitted state, attribute by attribute
     def _check_fitted(self) -> None:
