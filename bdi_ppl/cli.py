@@ -266,8 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run study configs (TOML) into run folders; resumes if interrupted")
     r.add_argument("config", nargs="+",
-                   help="path to a study config, e.g. experiments/ch4_wall_wide.toml; several run as one suite "
-                        "through one worker pool, each into its own folder")
+                   help="a study config: a TOML path, or the name of a thesis study shipped with the package "
+                        "(e.g. ch4_wall_complex_kappa; bdi_ppl.resources.study_names() lists them); several run as one "
+                        "suite through one worker pool, each into its own folder")
     r.add_argument("--out", default=None, help="run folder of a single config (default: runs/<config name>)")
     r.add_argument("--out-dir", default=None, help="parent of the run folders: DIR/<config name> for each config")
     r.add_argument("--methods", nargs="+", default=None, help="subset of the config's methods (of every config)")

@@ -250,10 +250,11 @@ def run_sections(cfg: dict[str, Any], run: dict[str, Any]) -> dict[str, dict[str
 
 def load_config(path: str | Path, *, quick: bool = False, overrides: dict[str, Any] | None = None
                 ) -> dict[str, Any]:
-    """Read and resolve a TOML study config (see :func:`resolve_config`)."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"config {path} does not exist")
+    """Read and resolve a TOML study config (see :func:`resolve_config`); ``path`` is a file or the name of a shipped
+    study config (:func:`bdi_ppl.resources.config_path`)."""
+    from bdi_ppl.resources import config_path
+
+    path = config_path(path)
     if path.is_dir():
         raise ValueError(f"config {path} is a folder, not a TOML file")
     try:

@@ -220,21 +220,19 @@ def step_intervention(ctx: DemoContext) -> None:
         ["task", "episodes", "success", "expert-mode fraction", "interventions / episode"], rows))
 
 
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
 
 
 def _quick_study(ctx: DemoContext, config: str, methods: Sequence[str], title: str) -> None:
     """Run a study config's ``[quick]`` variant for ``methods`` into ``ctx.out`` and draw its figures."""
     import sys
 
+    from bdi_ppl.resources import config_path
     from bdi_ppl.study import run_study
 
-    path = EXPERIMENTS / config
-    if not path.exists():
-        raise FileNotFoundError(f"config {path} not found: the demo runs from a source checkout")
+    path = config_path(config)
     folder = run_study(path, out=ctx.out / path.stem, methods=list(methods), quick=True, print_table=False)
-    root = str(EXPERIMENTS.parent)
-    if root not in sys.path:  # paper_figures/ sits beside the package
+    root = str(Path(__file__).resolve().parent.parent)
+    if root not in sys.path:  # a source checkout: paper_figures/ sits beside the package (a wheel installs it)
         sys.path.insert(0, root)
     from paper_figures import draw_all
 
