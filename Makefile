@@ -20,8 +20,10 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(VENV)/bin/bdi-ppl demo --out runs/demo
 
+# one pytest-xdist worker per core (each single-threaded: tests/conftest.py); NPROC=0 runs in one process, no workers
+NPROC ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(NPROC)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bdi_ppl tests paper_figures benchmarks

@@ -12,20 +12,41 @@ import pytest
 # Hypothesis (tests/test_config_property.py) keeps its caches in the temp dir, not in .hypothesis/ of the checkout
 os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", str(Path(tempfile.gettempdir()) / "bdi_ppl-hypothesis"))
 
+#: under pytest-xdist (``make test``: one worker per core) each worker computes single-threaded: the workers already
+#: fill the cores, and more threads per worker only contend (torch's batched LU with > 1 thread can even hang)
+XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER")
+if XDIST_WORKER is not None:
+    for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        os.environ[_var] = "1"  # before torch / numpy start their thread pools
+    import torch
+
+    torch.set_num_threads(1)
+
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
 
 
 @pytest.fixture(scope="session")
 def quick_study(tmp_path_factory):
-    """``quick_study(name) -> run folder`` of ``experiments/<name>.toml`` run with ``--quick``."""
+    """``quick_study(name) -> run folder`` of ``experiments/<name>.toml`` run with ``--quick``, once per test run: under
+    pytest-xdist the workers share the folders (the first worker to ask runs the study under a file lock, the others
+    wait for it and read its folder). Tests read the folders and write what they draw into their own ``tmp_path``."""
+    from filelock import FileLock
+
     from bdi_ppl.study import run_study
 
+    # the workers' base temp dirs (.../popen-gw0, ...) share a parent; without xdist, the session's own dir
+    root = tmp_path_factory.getbasetemp() if XDIST_WORKER is None else tmp_path_factory.getbasetemp().parent
+    shared = root / "quick_studies"
+    shared.mkdir(exist_ok=True)
     done: dict[str, Path] = {}
 
     def run(name: str) -> Path:
         if name not in done:
-            out = tmp_path_factory.mktemp(name) / "run"
-            done[name] = run_study(EXPERIMENTS / f"{name}.toml", out=out, quick=True, progress=False)
+            out = shared / name / "run"
+            with FileLock(str(shared / f"{name}.lock")):
+                if not (out / "summary.md").is_file():  # a finished study writes its table last
+                    run_study(EXPERIMENTS / f"{name}.toml", out=out, quick=True, progress=False)
+            done[name] = out
         return done[name]
 
     return run

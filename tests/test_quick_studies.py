@@ -44,11 +44,11 @@ def test_quick_study_end_to_end(quick_study, name):
 
 
 @pytest.mark.parametrize("name", QUICK)
-def test_quick_study_figures(quick_study, name):
+def test_quick_study_figures(quick_study, name, tmp_path):
     from paper_figures import draw_all
 
     folder = quick_study(name)
-    paths = draw_all(folder)
+    paths = draw_all(folder, out=tmp_path)
     assert paths and all(p.exists() and p.stat().st_size > 10_000 for p in paths)
 
 

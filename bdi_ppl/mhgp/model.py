@@ -5,7 +5,6 @@ math and how the parts fit together."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 import gpytorch
 import numpy as np
@@ -26,6 +25,7 @@ from bdi_ppl.mhgp.policy import MHGPPolicy
 from bdi_ppl.mhgp.posterior import MHGPPosterior, posterior_tensors
 from bdi_ppl.mhgp.predict import MHGPPrediction, MHGPPredictor
 from bdi_ppl.mhgp.program import generative_program, guide_program
+from bdi_ppl.mhgp.saving import load_mhgp, save_mhgp
 from bdi_ppl.mhgp.settings import fit_settings
 from bdi_ppl.mhgp.starts import continue_from, prefix_mismatch, starts, warm_init
 from bdi_ppl.mhgp.state import MHGPState
@@ -365,21 +365,9 @@ class MHGP(PyroModule):
         return to_inference_data(self, num_samples=num_samples, chains=chains,
                                  seed=self.seed if seed is None else seed, points=points, **kwargs)
 
-    # ------------------------------------------------------------------ keeping a fitted model
-    def save(self, path) -> Path:
-        """Write the fitted model to ``path`` (versioned, tensors only; :mod:`bdi_ppl.mhgp.saving` says what is
-        stored); returns the path."""
-        from bdi_ppl.mhgp.saving import save_mhgp
-
-        return save_mhgp(self, path)
-
-    @classmethod
-    def load(cls, path, model: MHGP | None = None) -> MHGP:
-        """The model saved at ``path`` (:func:`~bdi_ppl.mhgp.saving.load_mhgp`; ``model``: a model built like the
-        saved one, needed for a custom kernel or a prior)."""
-        from bdi_ppl.mhgp.saving import load_mhgp
-
-        return load_mhgp(path, model)
+    # ------------------------------------------------------------------ keeping a fitted model (versioned)
+    save = save_mhgp  # save(path) -> path (bdi_ppl.mhgp.saving says what is stored)
+    load = classmethod(load_mhgp)  # load(path, model=None): model built like the saved one for a custom kernel / prior
 
     # ------------------------------------------------------------------ the fitted state, attribute by attribute
     def _check_fitted(self) -> None:

@@ -70,9 +70,7 @@ def kernel_recipe(kernel: torch.nn.Module) -> str | None:
 
 
 def _settings(model) -> dict:
-    from bdi_ppl.mhgp.model import MHGP
-
-    names = [p for p in inspect.signature(MHGP.__init__).parameters if p != "self" and p not in _NOT_SETTINGS]
+    names = [p for p in inspect.signature(type(model).__init__).parameters if p != "self" and p not in _NOT_SETTINGS]
     return {n: getattr(model, n) for n in names}
 
 
@@ -102,9 +100,7 @@ def _site_names(model) -> list[str]:
     return [f"{names[id(mod)]}.{name}".lstrip(".") for mod, name in sample_sites(model)]
 
 
-def _build(data: dict, path: Path):
-    from bdi_ppl.mhgp.model import MHGP
-
+def _build(cls: type, data: dict, path: Path):
     ks = data["kernels"]
     if data["priors"]:
         raise ValueError(f"path {path} holds an MHGP with priors on {', '.join(data['priors'])}: a prior is code, "
@@ -115,14 +111,12 @@ def _build(data: dict, path: Path):
     s = data["settings"]
     kf = None if ks["default_f"] else [_RECIPES[r]() for r in ks["f_recipe"]]
     kg = None if ks["default_g"] else _RECIPES[ks["g_recipe"]]()
-    return MHGP(kernel=kf, noise_kernel=kg, **s)
+    return cls(kernel=kf, noise_kernel=kg, **s)
 
 
-def _check_like(model, data: dict, path: Path) -> None:
-    from bdi_ppl.mhgp.model import MHGP
-
-    if not isinstance(model, MHGP):
-        raise TypeError(f"model must be an MHGP built like the saved one; got {type(model).__name__}")
+def _check_like(cls: type, model, data: dict, path: Path) -> None:
+    if not isinstance(model, cls):
+        raise TypeError(f"model must be an {cls.__name__} built like the saved one; got {type(model).__name__}")
     ks = data["kernels"]
     if model.num_components != data["settings"]["num_components"]:
         raise ValueError(f"model has num_components={model.num_components}, the file at {path} "
@@ -150,9 +144,10 @@ def _resize_params(model, state_dict: dict) -> None:
             mod._parameters[name] = torch.nn.Parameter(torch.empty_like(value, dtype=p.dtype))
 
 
-def load_mhgp(path: str | Path, model=None):
-    """The MHGP saved at ``path`` by :func:`save_mhgp`.
+def load_mhgp(cls: type, path: str | Path, model=None):
+    """The MHGP saved at ``path`` by :func:`save_mhgp` (``MHGP.load(path, model)``).
 
+    :param cls: the model class (:class:`~bdi_ppl.mhgp.MHGP`; this module never imports it).
     :param model: ``None`` (a model with the package's kernels and no priors is rebuilt from the file), or an
         unfitted MHGP built like the saved one (the same kernels, the same ``PyroSample`` priors), which receives the
         file's settings, parameters and fitted state.
@@ -161,9 +156,9 @@ def load_mhgp(path: str | Path, model=None):
     path = Path(path)
     data = read_model_file(path, KIND)
     if model is None:
-        model = _build(data, path)
+        model = _build(cls, data, path)
     else:
-        _check_like(model, data, path)
+        _check_like(cls, model, data, path)
         for k, v in data["settings"].items():
             setattr(model, k, v)
     _resize_params(model, data["state_dict"])

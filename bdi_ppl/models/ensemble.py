@@ -79,6 +79,7 @@ from bdi_ppl.models.nets import (
     std_floor,
     train_elbo,
 )
+from bdi_ppl.models.saving import load_as, register, save_model
 
 __all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
 
@@ -226,6 +227,10 @@ class BatchedPolicy(NeuralModel):
         self._derive()
         return self
 
+    # keeping a fitted model (bdi_ppl.models.saving: versioned, tensors only)
+    save = save_model  # save(path) -> path
+    load = classmethod(load_as)  # load(path) -> the fitted model saved there
+
     #: what a fit determines, besides the network's parameters (:func:`bdi_ppl.models.saving.save_model` keeps these)
     _FITTED = ("fit_report", "_weights", "_out_std", "_binary", "state_dim", "action_dim", "x_scaler", "y_scaler")
     _DERIVED = ("_act_cache",)  # computed from the fitted attributes by _derive
@@ -299,6 +304,7 @@ class BatchedPolicy(NeuralModel):
                                        seed=self.seed if seed is None else seed)
 
 
+@register
 class EnsemblePolicy(BatchedPolicy):
     """EnsembleDAgger / DP-OnIL policy: 5 bootstrap heads, 2 × 64 Hardswish (Table A.1, aperture task).
 

@@ -24,10 +24,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from bdi_ppl.models.ensemble import BatchedPolicy
+from bdi_ppl.models.saving import register
 
 __all__ = ["MLPPolicy"]
 
 
+@register
 class MLPPolicy(BatchedPolicy):
     """One MLP trained by BC; arguments as :class:`~bdi_ppl.models.ensemble.BatchedPolicy` (no
     ``heads``/``bootstrap``: one head on all data)."""

@@ -42,7 +42,6 @@ import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pyro
@@ -411,24 +410,6 @@ class NeuralModel(PyroModule):
         self.fit_report: FitReport | None = None
         self._weights: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._set_guide(_empty_guide)
-
-    def save(self, path) -> Path:
-        """Write the fitted model to ``path`` (versioned, tensors only; :mod:`bdi_ppl.models.saving`); returns the
-        path."""
-        from bdi_ppl.models.saving import save_model
-
-        return save_model(self, path)
-
-    @classmethod
-    def load(cls, path) -> NeuralModel:
-        """The fitted model saved at ``path`` by :meth:`save` (:func:`~bdi_ppl.models.saving.load_model`); it must be
-        a ``cls``."""
-        from bdi_ppl.models.saving import load_model
-
-        model = load_model(path)
-        if not isinstance(model, cls):
-            raise ValueError(f"path {path} holds a {type(model).__name__}, not a {cls.__name__}")
-        return model
 
     def _set_guide(self, guide: Callable) -> None:
         """Keep the guide out of the module tree (an AutoDelta is itself a PyroModule: registering it

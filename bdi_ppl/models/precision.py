@@ -61,12 +61,14 @@ from bdi_ppl.models.nets import (
     std_floor,
     train_elbo,
 )
+from bdi_ppl.models.saving import load_as, register, save_model
 
 __all__ = ["PrecisionEstimator"]
 
 _LOGVAR_MIN, _LOGVAR_MAX = -14.0, 4.0  # log σ² bounds in scaled speed units (σ ∈ [9e-4, 7.4])
 
 
+@register
 class PrecisionEstimator(NeuralModel):
     """Heteroscedastic speed model ``V_λ`` and the precision ``Pre(s)`` of section 3.4.1.
 
@@ -203,6 +205,10 @@ class PrecisionEstimator(NeuralModel):
             self._weights = snapshot(self.net, self._guide)
         self._derive()
         return self
+
+    # keeping a fitted model (bdi_ppl.models.saving: versioned, tensors only)
+    save = save_model  # save(path) -> path
+    load = classmethod(load_as)  # load(path) -> the fitted model saved there
 
     #: what a fit determines, besides the network's parameters (:func:`bdi_ppl.models.saving.save_model` keeps these)
     _FITTED = ("fit_report", "_weights", "_full_dim", "state_dim", "_frozen_sigma", "x_scaler", "v_scale")

@@ -29,21 +29,18 @@ import torch
 from bdi_ppl.models.nets import BatchedMLP, NeuralModel, local_params
 from bdi_ppl.persist import read_model_file, write_model_file
 
-__all__ = ["MODEL_CLASSES", "KIND", "save_model", "load_model"]
+__all__ = ["MODEL_CLASSES", "KIND", "register", "save_model", "load_model", "load_as"]
 
 KIND = "chapter3-model"
 
-
-def _classes() -> dict[str, type]:
-    from bdi_ppl.models.ensemble import EnsemblePolicy
-    from bdi_ppl.models.mlp import MLPPolicy
-    from bdi_ppl.models.precision import PrecisionEstimator
-
-    return {c.__name__: c for c in (EnsemblePolicy, MLPPolicy, PrecisionEstimator)}
+#: the classes a file may name, by name (nothing else is constructed from a file); filled by :func:`register`
+MODEL_CLASSES: dict[str, type] = {}
 
 
-#: the classes a file may name (nothing else is constructed from a file)
-MODEL_CLASSES = ("EnsemblePolicy", "MLPPolicy", "PrecisionEstimator")
+def register(cls: type) -> type:
+    """Class decorator: ``cls`` may be saved and loaded (its module imports this one, never the reverse)."""
+    MODEL_CLASSES[cls.__name__] = cls
+    return cls
 
 
 def settings_of(model: NeuralModel) -> dict:
@@ -62,7 +59,7 @@ def save_model(model: NeuralModel, path: str | Path) -> Path:
     :raises RuntimeError: ``model`` is not fitted.
     """
     name = type(model).__name__
-    if name not in MODEL_CLASSES or not isinstance(model, _classes()[name]):
+    if MODEL_CLASSES.get(name) is not type(model):
         raise TypeError(f"model must be one of {', '.join(MODEL_CLASSES)}; got {type(model).__name__}")
     if getattr(model, "_weights", None) is None:
         raise RuntimeError(f"model ({name}) is not fitted: call fit first, then save")
@@ -86,7 +83,7 @@ def load_model(path: str | Path) -> NeuralModel:
     name = data["class"]
     if name not in MODEL_CLASSES:
         raise ValueError(f"path {path} holds a {name!r}, which is not one of {', '.join(MODEL_CLASSES)}")
-    model = _classes()[name](**data["settings"])
+    model = MODEL_CLASSES[name](**data["settings"])
     spec = data["net"]
     with local_params():
         if not hasattr(model, "net"):
@@ -97,4 +94,12 @@ def load_model(path: str | Path) -> NeuralModel:
     for k, v in data["fitted"].items():
         setattr(model, k, v)
     model._derive()
+    return model
+
+
+def load_as(cls: type, path: str | Path) -> NeuralModel:
+    """:func:`load_model`, refusing a file that holds no ``cls`` (the models' ``load`` classmethod)."""
+    model = load_model(path)
+    if not isinstance(model, cls):
+        raise ValueError(f"path {path} holds a {type(model).__name__}, not a {cls.__name__}")
     return model
