@@ -377,6 +377,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import warnings
+
+    # ArviZ 0.23 announces its 1.0 refactor at the first import of each day: nothing a user of the CLI can act on,
+    # and it would stand before the one line a user error prints
+    warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
