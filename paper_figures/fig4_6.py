@@ -21,6 +21,7 @@ from paper_figures._common import (
     legend,
     near_fn,
     npz_list,
+    panel_letters,
     parser,
     plt,
     save,
@@ -101,6 +102,7 @@ def main(args) -> dict:
     ax[1, 1].set_xlabel("time step")
     ax[1, 1].set_ylabel("injected disturbance ‖σ²(s)‖ (xy)")
     legend(ax[1, 1], fontsize=7)
+    panel_letters(ax)
     fig.suptitle(f"Figure 4.6 — {run.cfg['name']}")
     data["path"] = save(fig, run, "fig4_6", args.out)
     return data

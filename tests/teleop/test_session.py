@@ -116,8 +116,11 @@ def test_practice_runs_low_to_high_risk_until_five_in_a_row(tmp_path):
 
 
 def test_bad_arguments_are_named(tmp_path):
-    with pytest.raises(ValueError, match="2-D task"):
-        run_teleop("peg_insert_side", "onpolicy", "BC", tmp_path)
+    with pytest.raises(ValueError, match="task must be a 2-D or UR5e task") as e:
+        run_teleop("peg_insert_side", "onpolicy", "BC", tmp_path / "new")
+    assert "'aperture'" in str(e.value) and "'ur5e_shaft_reach'" in str(e.value)
+    assert "peg_insert_side'," not in str(e.value)  # only the tasks teleop supports are listed
+    assert not (tmp_path / "new").exists()  # nothing created
     with pytest.raises(ValueError, match="unknown onpolicy method"):
         run_teleop("aperture", "onpolicy", "NoSuchMethod", tmp_path)
     with pytest.raises(ValueError, match="loop_options has unknown key"):
@@ -145,3 +148,39 @@ def test_cli_teleop_and_replay(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["teleop", "--set", "task=aperture"])
     assert e.value.code == 2
+
+
+def _cli(args, env_update, drop=()):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, **env_update}
+    for k in drop:
+        env.pop(k, None)
+    code = "import sys; from bdi_ppl.cli import main; sys.exit(main())"
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=120)
+    return p, time.perf_counter() - t
+
+
+def test_cli_without_a_display_says_so_in_one_line_and_creates_nothing(tmp_path):
+    out = tmp_path / "run"
+    p, seconds = _cli(["teleop", "--task", "ur5e_shaft_reach", "--out", str(out)], {},
+                      drop=("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith("bdi-ppl: error: no display"), p.stderr
+    assert "xvfb-run" in lines[0] and "Traceback" not in p.stderr
+    assert not out.exists()
+    assert seconds < 20  # about 0.7 s on an idle machine: nothing but the CLI's imports runs
+
+
+def test_cli_checks_the_task_and_the_gamepad_before_making_the_run_folder(tmp_path):
+    out = tmp_path / "run"
+    p, _ = _cli(["teleop", "--task", "nonexistent", "--out", str(out)], {"SDL_VIDEODRIVER": "dummy"})
+    assert p.returncode == 2 and "--task must be a 2-D or UR5e task" in p.stderr and "'aperture'" in p.stderr
+    assert "peg_insert_side" not in p.stderr and not out.exists()
+    p, _ = _cli(["teleop", "--task", "aperture", "--input", "gamepad", "--out", str(out)],
+                {"SDL_VIDEODRIVER": "dummy", "SDL_JOYSTICK_DEVICE": ""})
+    assert p.returncode == 2 and "--input gamepad: no gamepad found" in p.stderr and not out.exists()
