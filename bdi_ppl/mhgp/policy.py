@@ -17,6 +17,11 @@ class MHGPPolicy:
         self._p = predictor
         self._loglik = np.zeros(predictor.M)  # the episode's log-likelihood per component (``episode_gate``)
 
+    @property
+    def model(self):
+        """The fitted :class:`~bdi_ppl.mhgp.MHGP` this policy reads (e.g. to keep it: ``policy.model.save(path)``)."""
+        return self._p.model
+
     def reset(self, rng: np.random.Generator | None = None) -> None:
         """A new episode: under ``episode_gate`` its components' log-likelihoods start at zero; otherwise a
         no-op."""

@@ -107,3 +107,13 @@ def test_custom_kernel_without_model_is_refused(tmp_path):
 def test_unfitted_model_cannot_be_saved(tmp_path):
     with pytest.raises(RuntimeError, match="fit"):
         MHGP(2).save(tmp_path / "u.pt")
+
+
+def test_a_policy_keeps_its_model(tmp_path):
+    """A loop hands back the policy view; its ``model`` is the fitted MHGP, which saves and loads as usual."""
+    S, A = _data()
+    m = MHGP(2, max_iter=3).fit(S, A)
+    policy = m.as_policy()
+    assert policy.model is m
+    back = MHGP.load(policy.model.save(tmp_path / "p.pt")).as_policy()
+    np.testing.assert_array_equal(back.act(S[3]), policy.act(S[3]))
