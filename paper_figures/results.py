@@ -49,6 +49,10 @@ class Item:
     thesis: str = ""
     #: a note on how our setting differs from the thesis's
     note: str = ""
+    #: the results key the at-a-glance row shows (None: the loop's headline, robot-autonomous success or test
+    #: performance) and the method it is compared with (None: the best other method by that key)
+    metric: str | None = None
+    versus: str | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -95,7 +99,8 @@ ITEMS: tuple[Item, ...] = (
          ((f"{_RS}/ur5e_shaft_reach_ch3_v2", "experiments/ur5e_shaft_reach_ch3_v2.toml"),
           (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml")), "subjects.png",
          table="subjects",
-         thesis="DP-OnIL_UCB 10.5 (shaft reach) and 16.0 (ring threading) interventions; EnsembleDAgger 16.5 / 20.3"),
+         thesis="DP-OnIL_UCB 10.5 (shaft reach) and 16.0 (ring threading) interventions; EnsembleDAgger 16.5 / 20.3",
+         metric="interventions", versus="EnsembleDAgger"),
     Item("table_4_4", "Table 4.4", "test success on the simulated UR5e tasks (5 seeds)",
          ((f"{_RS}/ur5e_table_sweep", "experiments/ur5e_table_sweep.toml"),
           (f"{_RS}/ur5e_shaft_reach", "experiments/ur5e_shaft_reach.toml"),
@@ -180,13 +185,16 @@ def render_item(item: Item, out_dir: str | Path, root: str | Path = ROOT) -> str
     return "\n".join(lines)
 
 
-def _headline(folder: Path) -> tuple[str, str]:
-    """(the proposed method's headline metric, the best other method's) of one folder, as mean over seeds."""
+def _headline(folder: Path, metric: str | None = None, versus: str | None = None) -> tuple[str, str]:
+    """(the proposed method's ``metric``, the compared method's) of one folder, as mean over seeds; by default the
+    loop's headline metric (in %) against the best other method."""
     from paper_figures._common import RunFolder
 
     run = RunFolder(folder)
     onpolicy = run.cfg["loop"] == "onpolicy"
     key, proposed = ("autonomous_success", "DP-OnIL_UCB") if onpolicy else ("test_performance", "MHGP-BDI")
+    key = metric or key
+    scale = 1.0 if key == "interventions" else 100.0
     by_method: dict[str, list[float]] = {}
     for label in run.labels:
         for r in run.by_label[label]:
@@ -195,17 +203,21 @@ def _headline(folder: Path) -> tuple[str, str]:
     if proposed not in by_method:
         return "—", "—"
     others = {m: v for m, v in by_method.items() if m != proposed and not m.startswith(proposed.split("_")[0])}
-    best = max(others, key=lambda m: np.mean(others[m])) if others else None
-    ours = f"{proposed} {100 * np.mean(by_method[proposed]):.1f}"
+    if versus is not None:
+        best = versus if versus in others else None
+    else:
+        best = max(others, key=lambda m: np.mean(others[m])) if others else None
+    ours = f"{proposed} {scale * np.mean(by_method[proposed]):.1f}"
     if best is None:
         return ours, "—"
     p = welch_p(by_method[proposed], others[best])
-    return ours, f"{best} {100 * np.mean(others[best]):.1f}" + (f" (p = {p:.2g})" if np.isfinite(p) else "")
+    return ours, f"{best} {scale * np.mean(others[best]):.1f}" + (f" (p = {p:.2g})" if np.isfinite(p) else "")
 
 
 def glance_rows(root: str | Path = ROOT, link: str = "docs/results") -> list[str]:
     """The results-at-a-glance table: one row per item, the thesis beside the proposed method and the best other
-    method in each folder (robot-autonomous success on the on-policy loop, test performance on the other)."""
+    method in each folder (robot-autonomous success on the on-policy loop, test performance on the other, in %), or
+    the item's own ``metric`` against its ``versus`` method (Table 3.2: interventions against EnsembleDAgger)."""
     root = Path(root)
     rows = ["| thesis | what | thesis reports | ours: proposed method | ours: best other method | page |",
             "|---|---|---|---|---|---|"]
@@ -218,7 +230,7 @@ def glance_rows(root: str | Path = ROOT, link: str = "docs/results") -> list[str
             continue
         cells_ours, cells_best = [], []
         for rel, _ in item.folders:
-            ours, best = _headline(root / rel)
+            ours, best = _headline(root / rel, item.metric, item.versus)
             cells_ours.append(f"{Path(rel).name}: {ours}")
             cells_best.append(best)
         rows.append(f"| {item.title} | {item.what} | {item.thesis} | {'; '.join(cells_ours)} | "

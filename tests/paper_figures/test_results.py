@@ -30,3 +30,15 @@ def test_a_readme_without_markers_is_refused(tmp_path: Path) -> None:
     readme.write_text("# no table here\n")
     with pytest.raises(ValueError, match="readme"):
         write_pages(tmp_path / "results", readme=readme)
+
+
+def test_the_readme_table_is_the_generated_one() -> None:
+    """The README's results-at-a-glance table is what ``glance_rows`` writes from the folders (so every number in it
+    is a folder's), and Table 3.2's row compares interventions with EnsembleDAgger's, as the thesis does."""
+    from paper_figures.results import glance_rows
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = glance_rows()
+    assert "\n".join(rows) in readme
+    row = next(r for r in rows if r.startswith("| Table 3.2 |"))
+    assert row.count("EnsembleDAgger ") == 3  # the thesis cell and one comparison per folder
