@@ -10,11 +10,31 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as _pyplot  # noqa: E402
 import numpy as np  # noqa: E402
 
-# every figure lays itself out with the constrained engine: titles, labels and legends never overlap a neighbour
-matplotlib.rcParams["figure.constrained_layout.use"] = True
+
+class _ConstrainedPyplot:
+    """``matplotlib.pyplot`` for the figure scripts (``from paper_figures._common import plt``), whose new figures
+    lay themselves out with the constrained engine, so titles, labels and legends never overlap a neighbour. Only the
+    scripts' figures: importing ``paper_figures`` leaves matplotlib's global settings (``rcParams``) as they were, so
+    figures drawn elsewhere in the same process (the package's own, a user's) keep their layout."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(_pyplot, name)
+
+    @staticmethod
+    def subplots(*args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("layout", "constrained")
+        return _pyplot.subplots(*args, **kwargs)
+
+    @staticmethod
+    def figure(*args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("layout", "constrained")
+        return _pyplot.figure(*args, **kwargs)
+
+
+plt = _ConstrainedPyplot()
 
 from bdi_ppl.study import load_results, result_path  # noqa: E402
 

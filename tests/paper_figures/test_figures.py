@@ -352,3 +352,27 @@ def test_draw_all_adds_the_robot_and_subject_figures():
            "runs": [{"label": "BC subject=subject_a", "overrides": {"expert": {"subject": "subject_a"}}}]}
     assert figure_names(cfg) == ["fig3_5", "fig3_3", "fig3_4", "fig3_9", "subjects"]
     assert figure_names({**cfg, "task": "aperture", "runs": [{"label": "BC"}]}) == ["fig3_5", "fig3_3", "fig3_4"]
+
+
+def test_figure_scripts_lay_out_constrained_and_leave_matplotlib_as_it_was(tmp_path):
+    """The scripts' figures use the constrained layout engine; importing ``paper_figures`` changes no global
+    matplotlib setting, so a figure the package draws afterwards in the same process (the SBC rank histograms, which
+    call ``tight_layout``) draws without a layout warning (warnings are errors here)."""
+    import matplotlib
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    keys = ("figure.constrained_layout.use", "figure.autolayout")  # the layout settings (the scripts select Agg)
+    before = {k: matplotlib.rcParams[k] for k in keys}
+    import paper_figures  # noqa: F401
+    from paper_figures._common import plt
+
+    fig, _ = plt.subplots(1, 2)
+    assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    plt.close(fig)
+    assert {k: matplotlib.rcParams[k] for k in keys} == before
+
+    from bdi_ppl.inference.sbc_ranks import plot_rank_histograms
+
+    rng = np.random.default_rng(0)
+    out = plot_rank_histograms({"a": rng.integers(0, 10, 50)}, 9, tmp_path / "ranks.png", bins=5)
+    assert (tmp_path / "ranks.png").exists() and not isinstance(out.get_layout_engine(), ConstrainedLayoutEngine)
