@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import inspect
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "RECORDS", "encode", "decode", "write_model_file", "read_model_file"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "RECORDS", "constructor_settings", "encode", "decode", "write_model_file",
+           "read_model_file"]
 
 FORMAT = "bdi_ppl-model"
 #: bumped whenever a saved payload's meaning changes; a file of another version is refused
@@ -41,6 +43,16 @@ RECORDS = {
     "SparseGP": "bdi_ppl.mhgp.svi.family:SparseGP",
 }
 _TAG_OF = {path: tag for tag, path in RECORDS.items()}
+
+
+def constructor_settings(obj: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The keywords that rebuild ``obj``: every argument of its class's ``__init__`` but ``skip``, read from the
+    attribute of the same name (the saved models keep each constructor argument under its own name)."""
+    names = [p for p in inspect.signature(type(obj).__init__).parameters if p != "self" and p not in skip]
+    missing = [n for n in names if not hasattr(obj, n)]
+    if missing:  # pragma: no cover - a class that renames an argument must say how to save it
+        raise TypeError(f"{type(obj).__name__} keeps no attribute for constructor argument(s) {missing}")
+    return {n: getattr(obj, n) for n in names}
 
 
 def _record_class(tag: str) -> type:

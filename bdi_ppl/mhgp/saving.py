@@ -30,7 +30,6 @@ True
 from __future__ import annotations
 
 import dataclasses
-import inspect
 from pathlib import Path
 
 import torch
@@ -39,7 +38,7 @@ from pyro.nn.module import to_pyro_module_
 from bdi_ppl.mhgp.hyper import hyper_guide, sample_sites
 from bdi_ppl.mhgp.kernels import default_kernel, unit_rbf
 from bdi_ppl.mhgp.state import MHGPState
-from bdi_ppl.persist import read_model_file, write_model_file
+from bdi_ppl.persist import constructor_settings, read_model_file, write_model_file
 
 __all__ = ["KIND", "save_mhgp", "load_mhgp"]
 
@@ -69,11 +68,6 @@ def kernel_recipe(kernel: torch.nn.Module) -> str | None:
     return next((name for name in _RECIPES if _reference(name) == own), None)
 
 
-def _settings(model) -> dict:
-    names = [p for p in inspect.signature(type(model).__init__).parameters if p != "self" and p not in _NOT_SETTINGS]
-    return {n: getattr(model, n) for n in names}
-
-
 def save_mhgp(model, path: str | Path) -> Path:
     """Write the fitted ``model`` to ``path`` (conventionally ``*.pt``); returns the path (see the module docstring).
 
@@ -82,7 +76,7 @@ def save_mhgp(model, path: str | Path) -> Path:
     model._check_fitted()
     guide = hyper_guide(model)
     payload = {
-        "settings": _settings(model),
+        "settings": constructor_settings(model, _NOT_SETTINGS),
         "kernels": {"f": [kernel_structure(k) for k in model.kernel_f], "g": kernel_structure(model.kernel_g),
                     "f_recipe": [kernel_recipe(k) for k in model.kernel_f], "g_recipe": kernel_recipe(model.kernel_g),
                     "default_f": model._default_f, "default_g": model._default_g},

@@ -21,13 +21,12 @@ True
 
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 
 import torch
 
 from bdi_ppl.models.nets import BatchedMLP, NeuralModel, local_params
-from bdi_ppl.persist import read_model_file, write_model_file
+from bdi_ppl.persist import constructor_settings, read_model_file, write_model_file
 
 __all__ = ["MODEL_CLASSES", "KIND", "register", "save_model", "load_model", "load_as"]
 
@@ -41,15 +40,6 @@ def register(cls: type) -> type:
     """Class decorator: ``cls`` may be saved and loaded (its module imports this one, never the reverse)."""
     MODEL_CLASSES[cls.__name__] = cls
     return cls
-
-
-def settings_of(model: NeuralModel) -> dict:
-    """The constructor keywords that rebuild ``model`` (every ``__init__`` argument, as the attribute of that name)."""
-    names = [p for p in inspect.signature(type(model).__init__).parameters if p != "self"]
-    missing = [n for n in names if not hasattr(model, n)]
-    if missing:  # pragma: no cover - a class that renames an argument must say how to save it
-        raise TypeError(f"{type(model).__name__} keeps no attribute for constructor argument(s) {missing}")
-    return {n: getattr(model, n) for n in names}
 
 
 def save_model(model: NeuralModel, path: str | Path) -> Path:
@@ -66,7 +56,7 @@ def save_model(model: NeuralModel, path: str | Path) -> Path:
     net = model.net
     payload = {
         "class": name,
-        "settings": settings_of(model),
+        "settings": constructor_settings(model),
         "net": {"heads": net.heads, "in_dim": net.in_dim, "out_dim": net.out_dim, "hidden": net.hidden,
                 "activation": net.activation, "state_dict": dict(net.state_dict())},
         "fitted": {k: getattr(model, k) for k in model._FITTED},

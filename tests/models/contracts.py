@@ -102,10 +102,11 @@ class SaveLoadContract:
 
     def test_every_attribute_of_a_fit_is_kept(self, fitted):
         """A new attribute set by ``fit`` must be declared in ``_FITTED`` (kept in a file) or ``_DERIVED``."""
-        from bdi_ppl.models.saving import settings_of
+        from bdi_ppl.persist import constructor_settings
 
         pi = fitted[0]
-        known = set(vars(type(pi)(**settings_of(pi)))) | set(pi._FITTED) | set(pi._DERIVED)  # beyond a fresh one
+        fresh = type(pi)(**constructor_settings(pi))
+        known = set(vars(fresh)) | set(pi._FITTED) | set(pi._DERIVED)  # beyond a fresh one
         own = {k for k in vars(pi) if not k.startswith(("_pyro", "_forward", "_backward", "_state_dict", "_load"))}
         own -= {"_parameters", "_buffers", "_modules", "_non_persistent_buffers_set", "_is_full_backward_hook"}
         assert own <= known, f"undeclared fitted attributes: {sorted(own - known)}"
