@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from bdi_ppl.report import welch_p
+from bdi_ppl.study import load_results
 
 __all__ = ["Item", "ITEMS", "render_item", "glance_rows", "write_pages", "main"]
 
@@ -140,8 +141,7 @@ def _table(kind: str, folder: Path) -> str:
 
 def _commits(folder: Path) -> str:
     """The commits the folder's pairs ran at (each result records its own), most pairs first, and the start date."""
-    counts = Counter(json.loads(p.read_text()).get("git_commit", "unrecorded")[:7]
-                     for p in sorted((folder / "results").glob("*/seed*.json")))
+    counts = Counter(r.get("git_commit", "unrecorded")[:7] for r in load_results(folder)[1])
     meta = json.loads((folder / "meta.json").read_text())
     runs = ", ".join(f"`{c}` ({n} pair{'s' * (n != 1)})" for c, n in counts.most_common())
     return f"started {meta.get('started', '?')[:10]}; pairs ran at {runs}"
