@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import gpytorch
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from bdi_ppl.mhgp.collapsed.bound import collapsed_bound
 from bdi_ppl.mhgp.collapsed.grams import grams_f, qg
@@ -121,6 +122,7 @@ class MHGPPredictor:
         st = model.state_
         A, r = st.A, st.r
         self.S = st.S.numpy().copy()
+        self._tree = None  # a k-d tree of S, built at the first gated or local selection
         self.D = A.shape[1]
         self.M = model.num_components
         # per component: basis inputs (active points, Nyström pivots or inducing inputs), coefficients, variance forms
@@ -238,10 +240,13 @@ class MHGPPredictor:
     def _local_resp(self, x: np.ndarray) -> np.ndarray:
         """``[M]``: each component's mean responsibility ``r_nm`` over the ``select_k`` training points
         nearest to ``x`` (Euclidean, in state space)."""
-        d2 = ((self.S - x[None, :]) ** 2).sum(-1)
-        k = min(self.select_k, d2.shape[0])
-        near = np.argpartition(d2, k - 1)[:k] if k < d2.shape[0] else np.arange(d2.shape[0])
-        return self.resp[near].mean(0)
+        k = min(self.select_k, self.S.shape[0])
+        if k == self.S.shape[0]:
+            return self.resp.mean(0)
+        if self._tree is None:  # O(log N) a query instead of a pass over every training state
+            self._tree = cKDTree(self.S)
+        _, near = self._tree.query(x, k=k)
+        return self.resp[np.atleast_1d(near)].mean(0)
 
     def _local_choice(self, x: np.ndarray) -> int:
         """``select="local"``: the active component with the largest local responsibility at ``x``."""

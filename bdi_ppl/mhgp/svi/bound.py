@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import torch
 
 from bdi_ppl.mhgp.collapsed.terms import LOG_2PI, expected_log_pi, kl_beta
-from bdi_ppl.mhgp.svi.family import SparseGP, kernel_parts, kl_whitened, marginals
+from bdi_ppl.mhgp.svi.family import KernelParts, SparseGP, kernel_parts, kl_whitened, marginals
 
 __all__ = ["SparseState", "BatchTerms", "batch_terms", "minibatch_bound", "r_bound", "kl_terms", "unit_rows"]
 
@@ -50,8 +50,9 @@ class SparseState:
 
 @dataclass
 class BatchTerms:
-    """Per-point terms of a batch: ``ell [B, M]`` (:math:`\\ell_{nm}`), ``mean_f, var_f [M, B, D]``, ``mean_g,
-    var_g, e_inv [B, D]`` and the kernel parts of each component (for the conjugate step)."""
+    """Per-point terms of a batch: ``ell [B, M]`` (:math:`\\ell_{nm}`; ``-inf`` where a component is pruned),
+    ``mean_f, var_f [M, B, D]`` (zero where pruned), ``mean_g, var_g, e_inv [B, D]``, and per component the kernel
+    parts at its rows of the batch and those rows (``None``: all; for the conjugate step)."""
 
     ell: torch.Tensor
     mean_f: torch.Tensor
@@ -60,24 +61,45 @@ class BatchTerms:
     var_g: torch.Tensor
     e_inv: torch.Tensor
     parts_f: list
+    rows_f: list
+    parts_g: KernelParts | None = None
 
 
-def batch_terms(model, q: SparseState, X: torch.Tensor, Y: torch.Tensor) -> BatchTerms:
-    """Marginals of q(f), q(g) at the batch states ``X [B, Q]`` and the expected log-likelihoods of ``Y [B, D]``."""
-    parts_f = [kernel_parts(k, qf.Z, X) for k, qf in zip(model.kernel_f, q.f, strict=True)]
-    covs = [torch.cholesky_inverse(qf.prec_tril.detach()) for qf in q.f]  # the components' q(u) are constants here
-    mf, vf = zip(*[marginals(qf, p, c) for qf, p, c in zip(q.f, parts_f, covs, strict=True)], strict=True)
-    mean_f, var_f = torch.stack(mf), torch.stack(vf)  # [M, B, D]
+def batch_terms(model, q: SparseState, X: torch.Tensor, Y: torch.Tensor,
+                active: torch.Tensor | None = None) -> BatchTerms:
+    """Marginals of q(f), q(g) at the batch states ``X [B, Q]`` and the expected log-likelihoods of ``Y [B, D]``;
+    with ``active [B, M]`` (bool) component ``m`` is evaluated only at its active rows: elsewhere q(Z) is held at
+    zero, which keeps the bound a lower bound (q(Z) restricted to the active pairs)."""
+    parts_g = None
     if q.g is not None:
-        mean_g, var_g = marginals(q.g, kernel_parts(model.kernel_g, q.g.Z, X))
+        parts_g = kernel_parts(model.kernel_g, q.g.Z, X)
+        mean_g, var_g = marginals(q.g, parts_g)
         mean_g = mean_g + model.mu0
     else:
         mean_g = torch.log(model.noise).expand_as(Y)
         var_g = torch.zeros_like(Y)
     e_inv = torch.exp(-mean_g + 0.5 * var_g)
-    esr = (Y[None] - mean_f) ** 2 + var_f  # [M, B, D]
-    ell = (-0.5 * LOG_2PI - 0.5 * mean_g[None] - 0.5 * esr * e_inv[None]).sum(-1).T  # [B, M]
-    return BatchTerms(ell=ell, mean_f=mean_f, var_f=var_f, mean_g=mean_g, var_g=var_g, e_inv=e_inv, parts_f=parts_f)
+    B, D = X.shape[0], Y.shape[1]
+    parts_f, rows_f, mf, vf, ell = [], [], [], [], []
+    for m, (k, qf) in enumerate(zip(model.kernel_f, q.f, strict=True)):
+        rows = None if active is None or bool(active[:, m].all()) else torch.nonzero(active[:, m]).squeeze(-1)
+        sel = (lambda v: v) if rows is None else (lambda v, rows=rows: v[rows])  # noqa: E731
+        parts = kernel_parts(k, qf.Z, sel(X))
+        cov = torch.cholesky_inverse(qf.prec_tril.detach())  # the components' q(u) are constants here
+        mean, var = marginals(qf, parts, cov)  # [B_m, D]
+        esr = (sel(Y) - mean) ** 2 + var
+        e = (-0.5 * LOG_2PI - 0.5 * sel(mean_g) - 0.5 * esr * sel(e_inv)).sum(-1)  # [B_m]
+        if rows is not None:
+            e = X.new_full((B,), -torch.inf).index_put((rows,), e)
+            mean = X.new_zeros(B, D).index_put((rows,), mean)
+            var = X.new_zeros(B, D).index_put((rows,), var)
+        parts_f.append(parts)
+        rows_f.append(rows)
+        mf.append(mean)
+        vf.append(var)
+        ell.append(e)
+    return BatchTerms(ell=torch.stack(ell, 1), mean_f=torch.stack(mf), var_f=torch.stack(vf), mean_g=mean_g,
+                      var_g=var_g, e_inv=e_inv, parts_f=parts_f, rows_f=rows_f, parts_g=parts_g)
 
 
 def kl_terms(model, q: SparseState) -> torch.Tensor:
@@ -110,13 +132,21 @@ def unit_loglik(ell: torch.Tensor, pos: torch.Tensor | None, num_units: int) -> 
 
 
 def minibatch_bound(model, q: SparseState, S: torch.Tensor, A: torch.Tensor, groups: torch.Tensor | None,
-                    units: torch.Tensor, total_units: int) -> tuple[torch.Tensor, torch.Tensor, BatchTerms]:
+                    units: torch.Tensor, total_units: int,
+                    scale: float | None = None,
+                    active: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, BatchTerms]:
     """The unbiased estimate of :math:`\\mathcal L` from the batch ``units`` (of ``total_units``), the batch's
-    optimal responsibilities per unit ``[U_batch, M]`` and its terms."""
+    optimal responsibilities per unit ``[U_batch, M]`` and its terms. The batch's data term is weighted by
+    ``scale``: ``total_units / |units|`` by default (a batch drawn uniformly without replacement), or the number of
+    batches ``K`` for a batch drawn uniformly from a fixed partition of the units into ``K`` batches.
+    ``active [U_batch, M]`` (bool): each unit is evaluated only under its active components (:func:`batch_terms`)."""
     rows, pos = unit_rows(groups, units)
-    t = batch_terms(model, q, S[rows], A[rows])
+    if active is not None and pos is not None:
+        active = active[pos]
+    t = batch_terms(model, q, S[rows], A[rows], active)
     logits = expected_log_pi(q.beta_a, q.beta_b) + unit_loglik(t.ell, pos, units.numel())
-    data = torch.logsumexp(logits, dim=1).sum() * (total_units / units.numel())
+    scale = total_units / units.numel() if scale is None else scale
+    data = torch.logsumexp(logits, dim=1).sum() * scale
     resp = torch.softmax(logits, dim=1)
     return data - kl_terms(model, q), resp, t
 

@@ -3,35 +3,39 @@ whole demonstrations) against the bound of :mod:`~bdi_ppl.mhgp.svi.bound`, in th
 :mod:`~bdi_ppl.mhgp.svi.family`. Its cost per epoch is linear in ``N`` (``O(N M P²)`` for ``P`` inducing inputs
 per GP), so it fits data the collapsed engine cannot reach.
 
-Each step, on a batch of ``B`` of the ``U`` units (points, or demonstrations with ``groups``):
+The data are split once into a fixed, seeded partition of ``K`` batches of units (points, or whole demonstrations
+with ``groups``), visited in a new random order every epoch. Each step, on one batch:
 
 1. the batch's marginals of q(f) and q(g) and its expected log-likelihoods :math:`\ell_{nm}` (closed form);
 2. the batch's q(Z) in closed form, :math:`r_{um} = \mathrm{softmax}_m(\mathbb E\log\pi_m + \ell_{um})` (B.8)–(B.10);
 3. an Adam step on the hyperparameters Ω (kernels, :math:`\mu_0`, :math:`\beta`, the homoscedastic noise; MAP
-   values for ``PyroSample`` priors) and on q(u) of the noise GP, along the gradient of the unbiased minibatch
-   estimate of the bound (``U/B`` times the batch's log-sum-exp terms, minus the exact KL terms);
-4. natural-gradient steps of size :math:`\rho_t` on each component's q(u) and on q(v): the conjugate optimum for
-   the batch repeated ``U/B`` times (:func:`~bdi_ppl.mhgp.svi.family.conjugate_update`, and (B.12)–(B.14) on
-   the batch's counts), blended with the current natural parameters (Hoffman et al. 2013).
+   values for ``PyroSample`` priors) along the gradient of the unbiased estimate of the bound (``K`` times the
+   batch's log-sum-exp terms, minus the exact KL terms);
+4. memoized natural-gradient updates (Hughes & Sudderth 2013): the batch's conjugate statistics for each
+   component's q(u) (:func:`~bdi_ppl.mhgp.svi.family.conjugate_stats`), its noise sites for q(u) of g
+   (conjugate-computation VI, :func:`~bdi_ppl.mhgp.svi.family.noise_sites`) and its q(Z) counts replace the ones
+   it left at its last visit, and every q(u) and q(v) moves to the optimum for the sum over all batches
+   ((B.2)–(B.4) and (B.12)–(B.14) in this family). No step size: a q(u) reflects every batch at all times, so a
+   component whose demonstrations are not in the current batch keeps them.
 
 The bound's running average over each epoch decides when to stop (relative change below ``tol`` after
 ``min_epochs``). After the last epoch one pass over all the data sets q(Z) at every point (``state_.r``) and the
 exact bound. Inducing inputs are training inputs, ``num_inducing`` per GP, evenly spaced along the rows where the
-starting q(Z) puts each component (the subsample start's predictive q(Z), or C.2.1's k-means start), and along all
-rows for the noise GP; they stay fixed.
+starting q(Z) puts each component, and along all rows for the noise GP; they stay fixed. The memo holds
+``K · M · D · P²`` numbers (about 530 MB at N = 100,000, batches of 1,024, M = 5, D = 2, P = 256).
 """
 
 from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from bdi_ppl.checks import check_bool, check_int, check_number
+from bdi_ppl.checks import check_bool, check_choice, check_int, check_number
 from bdi_ppl.mhgp.collapsed.cavi import update_sticks
 from bdi_ppl.mhgp.collapsed.terms import expected_log_pi
 from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, threads, torch_threads
@@ -40,7 +44,7 @@ from bdi_ppl.mhgp.predict import predictive_loglik
 from bdi_ppl.mhgp.settings import evenly_spaced
 from bdi_ppl.mhgp.starts import prefix_mismatch
 from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, kl_terms, minibatch_bound, unit_loglik, unit_rows
-from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update, inducing_chol
+from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_stats, from_natural, inducing_chol, noise_sites, site_stats
 
 __all__ = ["SVIEngine"]
 
@@ -50,17 +54,102 @@ def _evenly(rows: torch.Tensor, k: int) -> torch.Tensor:
     return rows[torch.as_tensor(evenly_spaced(rows.numel(), k))]
 
 
+def _every_component(values: dict, M: int) -> dict:
+    """A uni-modal model's state ``values`` with its one component's entries (``kernel_f.0.…``) given to each of
+    ``M`` components."""
+    out = {}
+    for k, v in values.items():
+        if "kernel_f.0." in k:
+            out.update({k.replace("kernel_f.0.", f"kernel_f.{m}."): v.clone() for m in range(M)})
+        else:
+            out[k] = v
+    return out
+
+
 def _copy_hyperparameters(model, other) -> None:
     """Every parameter of ``other`` but Λ (whose rows are ``other``'s data), bit for bit (kernels, μ0, the noise,
-    β), and its hyper-guide's MAP values."""
+    β), and its hyper-guide's MAP values; a uni-modal ``other``'s kernel goes to every component."""
     values = {k: v.detach().clone() for k, v in other.state_dict().items() if not k.startswith("Lambda")}
+    unimodal = other.num_components == 1 < model.num_components
+    if unimodal:
+        values = _every_component(values, model.num_components)
     missing = [k for k in model.state_dict() if k not in values and not k.startswith("Lambda")]
     if missing:
         raise ValueError(f"the model to start from has other parameters than this one: {missing}")
     model.load_state_dict(values, strict=False)
     guide, other_guide = hyper_guide(model), hyper_guide(other)
     if guide is not None and other_guide is not None:
-        guide.load_state_dict(copy.deepcopy(other_guide.state_dict()))
+        state = copy.deepcopy(other_guide.state_dict())
+        guide.load_state_dict(_every_component(state, model.num_components) if unimodal else state, strict=False)
+
+
+@dataclass
+class _Memo:
+    """The memo of the conjugate updates: per batch of the fixed partition, each component's statistics
+    (:func:`~bdi_ppl.mhgp.svi.family.conjugate_stats`) and the batch's q(Z) counts ``[M]``, and their totals."""
+
+    batches: list
+    resp: torch.Tensor | None = None  # [U, M] each unit's q(Z) at its last visit
+    stats: list = field(default_factory=list)  # [K] of [M] of (prec [D, P, P], shift [D, P])
+    counts: list = field(default_factory=list)  # [K] of [M]
+    total: list | None = None
+    total_counts: torch.Tensor | None = None
+    g_stats: list = field(default_factory=list)  # [K] of (prec [D, P, P], shift [D, P]): the noise GP's sites
+    g_total: tuple | None = None
+    g_step: float = 1.0  # a revisited batch's noise sites move this far towards their new values
+
+    @staticmethod
+    def _g_batch(model, t, r_rows: torch.Tensor, Y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        rss = (r_rows.T[:, :, None] * ((Y[None] - t.mean_f.detach()) ** 2 + t.var_f.detach())).sum(0)  # [B, D]
+        prec, shift = noise_sites(t.mean_g.detach(), t.var_g.detach(), rss, model.mu0.detach())
+        return site_stats(t.parts_g.A.detach(), prec, shift)
+
+    def add_g(self, model, t, r_rows: torch.Tensor, Y: torch.Tensor) -> None:
+        new = self._g_batch(model, t, r_rows, Y)
+        self.g_stats.append(new)
+        self.g_total = new if self.g_total is None else (self.g_total[0] + new[0], self.g_total[1] + new[1])
+
+    def replace_g(self, model, k: int, t, r_rows: torch.Tensor, Y: torch.Tensor) -> None:
+        (P_old, h_old), (P, h) = self.g_stats[k], self._g_batch(model, t, r_rows, Y)
+        rho = self.g_step
+        P, h = P_old + rho * (P - P_old), h_old + rho * (h - h_old)
+        self.g_total = (self.g_total[0] - P_old + P, self.g_total[1] - h_old + h)
+        self.g_stats[k] = (P, h)
+
+    def apply_g(self, q: SparseState) -> None:
+        q.g = from_natural(q.g.Z, *self.g_total)
+
+    @staticmethod
+    def _batch(t, r_rows: torch.Tensor, Y: torch.Tensor) -> list:
+        out = []
+        for m, (p, rows) in enumerate(zip(t.parts_f, t.rows_f, strict=True)):
+            b = r_rows[:, m:m + 1] * t.e_inv.detach()
+            out.append(conjugate_stats(p.A.detach(), b if rows is None else b[rows], Y if rows is None else Y[rows]))
+        return out
+
+    def add(self, t, r_rows: torch.Tensor, Y: torch.Tensor, counts: torch.Tensor) -> None:
+        new = self._batch(t, r_rows, Y)
+        self.stats.append(new)
+        self.counts.append(counts)
+        if self.total is None:
+            self.total = [(P.clone(), h.clone()) for P, h in new]
+            self.total_counts = counts.clone()
+        else:
+            self.total = [(P0 + P, h0 + h) for (P0, h0), (P, h) in zip(self.total, new, strict=True)]
+            self.total_counts = self.total_counts + counts
+
+    def replace(self, k: int, t, r_rows: torch.Tensor, Y: torch.Tensor, counts: torch.Tensor) -> None:
+        new = self._batch(t, r_rows, Y)
+        self.total = [(T - P_old + P, h_tot - h_old + h) for (T, h_tot), (P_old, h_old), (P, h)
+                      in zip(self.total, self.stats[k], new, strict=True)]
+        self.total_counts = self.total_counts - self.counts[k] + counts
+        self.stats[k], self.counts[k] = new, counts
+
+    def apply(self, model, q: SparseState) -> None:
+        """Each component's q(u) at the optimum for the totals (B.2)–(B.4), q(v) at (B.12)–(B.14)."""
+        q.f = [from_natural(qf.Z, P, h) for qf, (P, h) in zip(q.f, self.total, strict=True)]
+        if model.num_components > 1:
+            q.beta_a, q.beta_b = update_sticks(self.total_counts.clamp_min(0.0)[None], model.beta.detach())
 
 
 @dataclass
@@ -69,20 +158,33 @@ class SVIEngine:
     ``MHGP(..., engine=SVIEngine(batch_size=1024))``.
 
     :param batch_size: points per minibatch (with ``groups``: whole demonstrations, as many as hold about this many
-        points, at least one).
+        points, at least one). The batches are a fixed, seeded partition of the data, visited in a new random order
+        every epoch.
     :param num_inducing: inducing inputs per GP (each component's f and the noise g).
     :param max_epochs: passes over the data at most.
     :param min_epochs: passes before the stopping rule may stop.
     :param tol: stop when the epoch's mean bound estimate changes by less than ``tol`` (relative).
-    :param lr: Adam's learning rate on the hyperparameters and the noise GP's q(u).
-    :param rho_min: the natural-gradient step is :math:`\\rho_t = \\max(\\rho_{min}, (1 + t)^{-\\kappa})` at step ``t``.
-    :param kappa: see ``rho_min``.
-    :param start_points: where the fit starts: the hyperparameters and q(Z) of the model's own collapsed
-        configuration fitted on this many evenly spaced rows (its warm start and selection settings; the predictive
-        q(Z) of every row, (4.31), (4.32)), then each component's q(u) at its closed-form optimum; ``None``: C.2.1's
-        initialisation and q(u) at the prior.
+    :param lr: Adam's learning rate on the hyperparameters (and on the noise GP's q(u) with
+        ``noise_update="adam"``).
+    :param start: where the fit starts, from a collapsed fit on a subsample of ``start_points`` rows (whole
+        demonstrations with ``groups``, as many evenly spaced ones as hold ``start_points`` rows; else evenly spaced
+        rows): ``"warm"`` (default): the model's warm start (its uni-modal model, the best of its
+        ``warm_lengthscales``) gives every component's kernel and the noise GP, and q(Z) starts from the model's
+        ``init`` rule (C.2.1) on all the data, as the collapsed engine's warm start does; ``"mixture"``: the model's
+        own collapsed configuration (all its components) gives the hyperparameters, and q(Z) of every row is its
+        predictive ((4.31), (4.32)). Then each component's q(u) is at its closed-form optimum for that q(Z).
+    :param start_points: the subsample's rows; ``None``: no subsample: C.2.1's initialisation.
+    :param noise_update: how q(u) of the noise GP moves: ``"cvi"`` (default): natural-gradient (conjugate-
+        computation) site updates, memoized per batch like the components' (:func:`~bdi_ppl.mhgp.svi.family.
+        noise_sites`); ``"adam"``: Adam on its mean and precision factor, with the hyperparameters.
+    :param noise_step: with ``"cvi"``, how far a revisited batch's noise sites move to their new values (1: all the
+        way; smaller damps).
+    :param prune_tol: ``None`` (default), or evaluate each unit only under the components that held more than this
+        share of it at its last visit (q(Z) held at zero elsewhere, so the bound stays a bound); every
+        ``prune_refresh``-th epoch evaluates all of them again.
+    :param prune_refresh: see ``prune_tol``.
     :param learn_hyperparameters: ``False`` holds Ω at its start (e.g. at a collapsed fit's values: the start with
-        ``start_points >= N`` is that fit) and optimises only the variational factors.
+        ``start="mixture"`` and ``start_points >= N`` is that fit) and optimises only the variational factors.
     :param progress: show a tqdm bar over epochs.
     """
 
@@ -90,11 +192,14 @@ class SVIEngine:
     num_inducing: int = 256
     max_epochs: int = 200
     min_epochs: int = 5
-    tol: float = 1e-4
-    lr: float = 0.02
-    rho_min: float = 0.05
-    kappa: float = 0.6
+    tol: float = 1e-3
+    lr: float = 0.1
+    start: str = "warm"
     start_points: int | None = 500
+    noise_update: str = "cvi"
+    noise_step: float = 1.0
+    prune_tol: float | None = None
+    prune_refresh: int = 5
     learn_hyperparameters: bool = True
     progress: bool = False
 
@@ -103,11 +208,17 @@ class SVIEngine:
         self.num_inducing = check_int("num_inducing", self.num_inducing, 1)
         self.max_epochs = check_int("max_epochs", self.max_epochs, 1)
         self.min_epochs = check_int("min_epochs", self.min_epochs, 1)
-        for name in ("tol", "lr", "kappa"):
+        for name in ("tol", "lr"):
             setattr(self, name, check_number(name, getattr(self, name), low=0.0, low_open=True))
-        self.rho_min = check_number("rho_min", self.rho_min, low=0.0, low_open=True, high=1.0)
+        self.start = check_choice("start", self.start, ("warm", "mixture"))
         if self.start_points is not None:
             self.start_points = check_int("start_points", self.start_points, 2)
+        self.noise_update = check_choice("noise_update", self.noise_update, ("cvi", "adam"))
+        self.noise_step = check_number("noise_step", self.noise_step, low=0.0, low_open=True, high=1.0)
+        if self.prune_tol is not None:
+            self.prune_tol = check_number("prune_tol", self.prune_tol, low=0.0, low_open=True, high=1.0,
+                                          high_open=True)
+        self.prune_refresh = check_int("prune_refresh", self.prune_refresh, 1)
         self.learn_hyperparameters = check_bool("learn_hyperparameters", self.learn_hyperparameters)
 
     # ------------------------------------------------------------------ the fit
@@ -122,11 +233,13 @@ class SVIEngine:
                              f"{self.num_inducing}")
         with torch_threads(threads(model)):
             t0 = time.perf_counter()
-            q = self._start(model, init_from)
+            q, r = self._start(model, init_from)
             params = self._adam_parameters(model, q)
             opt = torch.optim.Adam(params, lr=self.lr) if params else None
+            batches = self._partition(model)
+            memo = self._memo(model, q, batches, r)
             t1 = time.perf_counter()
-            history = self._epochs(model, q, opt)
+            history = self._epochs(model, q, opt, batches, memo)
             t2 = time.perf_counter()
             self._finish(model, q, history)
         #: seconds of the last fit's start, its epochs and the final pass over the data (benchmarks read them)
@@ -134,10 +247,12 @@ class SVIEngine:
                         "epochs": len(history)}
         return model
 
-    def _start(self, model, init_from) -> SparseState:
+    def _start(self, model, init_from) -> tuple[SparseState, torch.Tensor | None]:
+        """The starting factors and the starting q(Z) ``[N, M]`` (``None`` for a continued fit: its q(Z) follows
+        from the previous fit's factors, :meth:`_memo`)."""
         st = model.state_
         if init_from is not None:
-            return self._continue(model, init_from)
+            return self._continue(model, init_from), None
         r, mean_g = st.r, None
         if self.start_points is not None:
             r, mean_g = self._subsample_start(model)
@@ -162,45 +277,51 @@ class SVIEngine:
         if mean_g is not None and M > 1:
             with torch.no_grad(), hyper_values(model):
                 beta_a, beta_b = update_sticks(r, model.beta.detach(), st.z_weights)
-        q = SparseState(f=f, g=g, beta_a=beta_a, beta_b=beta_b)
-        if mean_g is not None:
-            self._conjugate_start(model, q, r)
-        return q
+        return SparseState(f=f, g=g, beta_a=beta_a, beta_b=beta_b), r
+
+    def _subsample(self, model) -> torch.Tensor:
+        """The start's rows: whole groups, as many evenly spaced ones as hold ``start_points`` rows (or all), or
+        ``start_points`` evenly spaced rows without groups (:func:`evenly_spaced`)."""
+        st = model.state_
+        if st.groups is None:
+            return torch.as_tensor(evenly_spaced(st.num_points, self.start_points))
+        G = st.num_groups
+        sizes = torch.bincount(st.groups, minlength=G)
+        k = 1
+        while k < G and int(sizes[torch.as_tensor(evenly_spaced(G, k))].sum()) < self.start_points:
+            k += 1
+        return torch.nonzero(torch.isin(st.groups, torch.as_tensor(evenly_spaced(G, k)))).squeeze(-1)
 
     def _subsample_start(self, model) -> tuple[torch.Tensor, torch.Tensor]:
-        """Fit the model's own collapsed configuration (its starts, selection settings) on ``start_points`` evenly
-        spaced rows, take its hyperparameters, and return q(Z) of every row under its predictive ((4.31), (4.32);
-        per group with groups) and its predicted log-noise ``μ_g*`` at every row ``[N, D]``."""
+        """Fit on the subsample (see ``start``), take its hyperparameters, and return the starting q(Z) ``[N, M]``
+        and the subsample fit's predicted log-noise ``μ_g*`` at every row ``[N, D]`` (4.28)."""
         st = model.state_
+        keep = self._subsample(model)
         sub = copy.deepcopy(model)
-        sub.engine, sub.max_points, sub.state_ = None, self.start_points, None
-        sub.fit(st.S.numpy(), st.A.numpy(), groups=None if st.groups is None else st.groups.numpy())
+        sub.engine, sub.state_, sub.max_points = None, None, None
+        if self.start == "warm":  # the warm start's uni-modal model (the best of its warm_lengthscales)
+            sub.num_components, sub.warm_start = 1, True
+            sub.kernel_f = torch.nn.ModuleList([copy.deepcopy(model.kernel_f[0])])
+        sub.fit(st.S[keep].numpy(), st.A[keep].numpy(),
+                groups=None if st.groups is None else st.groups[keep].numpy())
         _copy_hyperparameters(model, sub)
         pred = sub.predictor()
         X, Y = st.S.numpy(), st.A.numpy()
         ll, gm = [], []
         for i in range(0, X.shape[0], 4096):
-            mean, c2 = pred.components(X[i:i + 4096])
             g_mean, g_var = pred.disturbance(X[i:i + 4096])
-            ll.append(predictive_loglik(mean, c2 + np.exp(g_mean + 0.5 * g_var)[None], Y[i:i + 4096]).T)
             gm.append(g_mean)
+            if self.start == "mixture":
+                mean, c2 = pred.components(X[i:i + 4096])
+                ll.append(predictive_loglik(mean, c2 + np.exp(g_mean + 0.5 * g_var)[None], Y[i:i + 4096]).T)
+        mean_g = torch.as_tensor(np.concatenate(gm))
+        if self.start == "warm":  # q(Z) from the model's init rule, as setup left it
+            return st.r.clone(), mean_g
         ll = torch.as_tensor(np.concatenate(ll))
         if st.groups is not None:
             ll = unit_loglik(ll, st.groups, st.num_groups)
-        logits = expected_log_pi(sub.state_.beta_a, sub.state_.beta_b) + ll
-        r = torch.softmax(logits, dim=1)
-        return (r if st.groups is None else r[st.groups]), torch.as_tensor(np.concatenate(gm))
-
-    def _conjugate_start(self, model, q: SparseState, r: torch.Tensor, rows: int = 8192) -> None:
-        """Each component's q(u) at the closed-form optimum for ``r`` and the starting q(g) on (up to ``rows``
-        evenly spaced) rows, weighted to stand for all ``N``."""
-        st = model.state_
-        idx = _evenly(torch.arange(st.num_points), rows)
-        with torch.no_grad(), hyper_values(model):
-            t = batch_terms(model, q, st.S[idx], st.A[idx])
-            for m, parts in enumerate(t.parts_f):
-                q.f[m] = conjugate_update(q.f[m], parts.A, r[idx, m:m + 1] * t.e_inv, st.A[idx],
-                                          st.num_points / idx.numel(), 1.0)
+        r = torch.softmax(expected_log_pi(sub.state_.beta_a, sub.state_.beta_b) + ll, dim=1)
+        return (r if st.groups is None else r[st.groups]), mean_g
 
     def _continue(self, model, prev) -> SparseState:
         """Start from a fitted MHGP (``init_from``): its hyperparameters and its q(u), q(v)."""
@@ -227,7 +348,7 @@ class SVIEngine:
             guide = hyper_guide(model)
             if guide is not None:
                 params += list(guide.parameters())
-        if q.g is not None:
+        if q.g is not None and not self._cvi(model):
             # the noise GP's q(u) by gradient: its mean and its precision's Cholesky factor (log diagonal)
             R = q.g.prec_tril
             q.g_raw_offdiag = torch.tril(R, -1).clone().requires_grad_(True)
@@ -238,29 +359,66 @@ class SVIEngine:
 
     @staticmethod
     def _g_tril(q: SparseState) -> None:
-        if q.g is not None:
+        if q.g is not None and hasattr(q, "g_raw_offdiag"):
             q.g.prec_tril = torch.tril(q.g_raw_offdiag, -1) + torch.diag_embed(torch.exp(q.g_raw_logdiag))
 
-    def _units(self, model) -> tuple[int, int]:
+    def _partition(self, model) -> list[torch.Tensor]:
+        """A fixed, seeded partition of the units (points, or groups) into ``K = ⌈U / b⌉`` batches of ``b`` units
+        (``b`` units hold about ``batch_size`` points; sizes differ by at most one)."""
         st = model.state_
         U = st.num_points if st.groups is None else st.num_groups
         per_batch = max(1, min(U, round(self.batch_size * U / st.num_points)))
-        return U, per_batch
-
-    def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer | None) -> list[float]:
-        U, B = self._units(model)
         gen = torch.Generator().manual_seed(0 if model.seed is None else int(model.seed))
+        return list(torch.tensor_split(torch.randperm(U, generator=gen), -(-U // per_batch)))
+
+    def _memo(self, model, q: SparseState, batches: list[torch.Tensor], r: torch.Tensor | None) -> _Memo:
+        """Each batch's conjugate statistics at the start (``r``: the starting q(Z); ``None``: q(Z) from the
+        current factors), and q(u) of every component and q(v) at the optimum for all of them."""
+        st = model.state_
+        memo = _Memo(batches=batches)
+        with torch.no_grad(), hyper_values(model):
+            for units in batches:
+                rows, pos = unit_rows(st.groups, units)
+                active = None if r is None or self.prune_tol is None else r[rows] > self.prune_tol
+                t = batch_terms(model, q, st.S[rows], st.A[rows], active)
+                if r is None:
+                    logits = expected_log_pi(q.beta_a, q.beta_b) + unit_loglik(t.ell, pos, units.numel())
+                    resp = torch.softmax(logits, dim=1)
+                    r_rows = resp if pos is None else resp[pos]
+                else:
+                    r_rows = r[rows]
+                    resp = r_rows if pos is None else torch.zeros(units.numel(), r.shape[1], dtype=r.dtype
+                                                                  ).index_copy_(0, pos, r_rows)
+                memo.add(t, r_rows, st.A[rows], resp.sum(0))
+                if memo.resp is None:
+                    U = st.num_points if st.groups is None else st.num_groups
+                    memo.resp = torch.zeros(U, resp.shape[1], dtype=resp.dtype)
+                memo.resp[units] = resp
+            memo.apply(model, q)
+            if self._cvi(model):  # the noise sites at the components' new q(u)
+                memo.g_step = self.noise_step
+                for units in batches:
+                    rows, pos = unit_rows(st.groups, units)
+                    resp = memo.resp[units]
+                    active = None if self.prune_tol is None else resp > self.prune_tol
+                    t = batch_terms(model, q, st.S[rows], st.A[rows],
+                                    None if active is None or pos is None else active[pos])
+                    memo.add_g(model, t, resp if pos is None else resp[pos], st.A[rows])
+                memo.apply_g(q)
+        return memo
+
+    def _cvi(self, model) -> bool:
+        return model.heteroscedastic and self.noise_update == "cvi"
+
+    def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer | None, batches: list[torch.Tensor],
+                memo: _Memo) -> list[float]:
+        gen = torch.Generator().manual_seed(1 if model.seed is None else int(model.seed) + 1)
         history: list[float] = []
-        step = 0
         bar = tqdm(range(self.max_epochs), disable=not self.progress, desc="MHGP SVI", leave=False)
         for epoch in bar:
-            order = torch.randperm(U, generator=gen)
-            values = []
-            for start in range(0, U, B):
-                units = order[start:start + B]
-                rho = max(self.rho_min, (1.0 + step) ** -self.kappa)
-                values.append(self._step(model, q, opt, units, U, rho))
-                step += 1
+            prune = self.prune_tol is not None and epoch % self.prune_refresh != 0
+            values = [self._step(model, q, opt, memo, int(k), prune)
+                      for k in torch.randperm(len(batches), generator=gen)]
             history.append(float(np.mean(values)))
             bar.set_postfix(elbo=f"{history[-1]:.5g}")
             if epoch + 1 >= self.min_epochs and len(history) > 1 \
@@ -269,29 +427,37 @@ class SVIEngine:
         bar.close()
         return history
 
-    def _step(self, model, q: SparseState, opt, units: torch.Tensor, U: int, rho: float) -> float:
+    def _step(self, model, q: SparseState, opt, memo: _Memo, k: int, prune: bool = False) -> float:
+        """One batch: the unbiased bound estimate (its weight: the number of batches) and an Adam step on its
+        gradient; then the batch's conjugate statistics replace its last ones and each component's q(u) and q(v)
+        move to the optimum for all batches' statistics (memoized, Hughes & Sudderth 2013)."""
         st = model.state_
-        scale = U / units.numel()
+        units = memo.batches[k]
         if opt is not None:
             opt.zero_grad()
         with hyper_values(model), torch.set_grad_enabled(opt is not None):
             self._g_tril(q)
-            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U)
-            beta = model.beta.detach()  # the prior's β this step (its MAP value under a prior)
+            U = st.num_points if st.groups is None else st.num_groups
+            active = None
+            if prune:  # the components that held more than prune_tol of each unit at its last visit
+                last = memo.resp[units]
+                active = (last > self.prune_tol) | (last == last.max(1, keepdim=True).values)
+            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U, scale=len(memo.batches),
+                                             active=active)
             if opt is not None:
                 (-value).backward()
         if opt is not None:
             opt.step()
-        with torch.no_grad():
+        with torch.no_grad(), hyper_values(model):
             rows, pos = unit_rows(st.groups, units)
             r_rows = (resp if pos is None else resp[pos]).detach()
-            e_inv, Y = t.e_inv.detach(), st.A[rows]
-            for m, parts in enumerate(t.parts_f):
-                q.f[m] = conjugate_update(q.f[m], parts.A.detach(), r_rows[:, m:m + 1] * e_inv, Y, scale, rho)
-            if model.num_components > 1:  # (B.12)-(B.14) on the batch's counts, weighted to stand for all units
-                a_hat, b_hat = update_sticks(resp.detach() * scale, beta)
-                q.beta_a = (1 - rho) * q.beta_a + rho * a_hat
-                q.beta_b = (1 - rho) * q.beta_b + rho * b_hat
+            memo.replace(k, t, r_rows, st.A[rows], resp.detach().sum(0))
+            memo.resp[units] = resp.detach()
+            if self._cvi(model):
+                memo.replace_g(model, k, t, r_rows, st.A[rows])
+            memo.apply(model, q)
+            if self._cvi(model):
+                memo.apply_g(q)
         return float(value.detach())
 
     # ------------------------------------------------------------------ after the last epoch

@@ -32,8 +32,8 @@ import torch
 
 from bdi_ppl.mhgp.collapsed.terms import JITTER
 
-__all__ = ["SparseGP", "KernelParts", "inducing_chol", "kernel_parts", "marginals", "kl_whitened", "conjugate_update",
-           "predictive_parts"]
+__all__ = ["SparseGP", "KernelParts", "inducing_chol", "kernel_parts", "marginals", "kl_whitened", "site_stats",
+           "conjugate_stats", "noise_sites", "from_natural", "predictive_parts"]
 
 
 @dataclass
@@ -108,30 +108,42 @@ def kl_whitened(q: SparseGP) -> torch.Tensor:
     return 0.5 * (tr + (q.mean * q.mean).sum(-1) - P + logdet_prec).sum()
 
 
-def conjugate_update(q: SparseGP, A: torch.Tensor, b: torch.Tensor, y: torch.Tensor, scale: float,
-                     rho: float) -> SparseGP:
-    r"""A natural-gradient step of size ``rho`` on q(w) for the Gaussian terms of a batch: with precisions
-    ``b [B, D]`` (``r_nm E[e^{-g_nd}]``), targets ``y [B, D]`` and the batch's weight ``scale`` (``N/B``), the
-    optimum of the bound in q(w) for these data repeated ``scale`` times is
+def site_stats(A: torch.Tensor, prec: torch.Tensor, shift: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""Gaussian sites :math:`\exp(-\tfrac12 p_{nd} f_{nd}^2 + h_{nd} f_{nd})` of a batch in q(w)'s natural
+    parameters: ``(A diag(p_d) Aᵀ [D, P, P], A h_d [D, P])`` for ``A [P, B]``, site precisions ``prec [B, D]`` and
+    shifts ``shift [B, D]``; see :func:`from_natural`."""
+    return (A[None] * prec.T[:, None, :]) @ A.T, shift.T @ A.T
 
-    .. math::
 
-        \hat{\mathbf P}_d = \mathbf I + s\,\mathbf A\,\mathrm{diag}(\mathbf b_d)\mathbf A^\top,\qquad
-        \hat{\mathbf P}_d\hat{\mathbf m}_d = s\,\mathbf A(\mathbf b_d\circ\mathbf y_d),
+def conjugate_stats(A: torch.Tensor, b: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""A batch's conjugate statistics for q(w): ``(A diag(b_d) Aᵀ [D, P, P], A (b_d ∘ y_d) [D, P])`` for
+    ``A [P, B]``, precisions ``b [B, D]`` (``r_nm E[e^{-g_nd}]``) and targets ``y [B, D]``: the data's part of the
+    natural parameters of the optimal q(w) (B.2)–(B.4) in this family; see :func:`from_natural`."""
+    return site_stats(A, b, b * y)
 
-    and the step moves the natural parameters ``(P, P m)`` by ``rho`` towards it (``rho = 1`` with the full
-    batch is the closed-form update (B.2)–(B.4) in this family)."""
-    Aw = A[None] * (b.T * scale)[:, None, :]  # [D, P, B]
-    P_hat = torch.eye(A.shape[0], dtype=A.dtype) + Aw @ A.T  # [D, P, P]
-    h_hat = (Aw * y.T[:, None, :]).sum(-1)  # [D, P]
-    R = q.prec_tril
-    P_cur = R @ R.transpose(-1, -2)
-    h_cur = (P_cur @ q.mean[..., None])[..., 0]
-    P_new = (1.0 - rho) * P_cur + rho * P_hat
-    h_new = (1.0 - rho) * h_cur + rho * h_hat
-    R_new = torch.linalg.cholesky(0.5 * (P_new + P_new.transpose(-1, -2)))
-    mean = torch.cholesky_solve(h_new[..., None], R_new)[..., 0]
-    return SparseGP(Z=q.Z, mean=mean, prec_tril=R_new)
+
+def noise_sites(mean_g: torch.Tensor, var_g: torch.Tensor, rss: torch.Tensor,
+                mu0: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""The noise GP's Gaussian sites at a batch (conjugate-computation VI, Khan & Lin 2017): with
+    :math:`R_{nd} = \sum_m r_{nm}\big((a_{nd}-\mu^{(m)}_{f,nd})^2 + \sigma^{2(m)}_{f,nd}\big)` (``rss [B, D]``),
+    the expected log-likelihood in :math:`g_{nd}` is
+    :math:`E = -\tfrac12\mu_{g} - \tfrac12 R\,e^{-\mu_g + \sigma^2_g/2}`, and the site matching its gradients
+    in the marginal's mean and variance has precision :math:`p = -2\,\partial E/\partial\sigma^2_g =
+    \tfrac12 R\,e^{-\mu_g+\sigma^2_g/2} \ge 0` and shift :math:`p\,(\mu_g - \mu_0) + \partial E/\partial\mu_g`
+    (in the whitened coordinates of g − μ0; the same fixed point as the collapsed engine's λ update (B.5)–(B.7)).
+    ``mean_g`` includes μ0. Returns ``(prec, shift)`` ``[B, D]``."""
+    p = 0.5 * rss * torch.exp(-mean_g + 0.5 * var_g)
+    return p, p * (mean_g - mu0) + (p - 0.5)
+
+
+def from_natural(Z: torch.Tensor, prec_data: torch.Tensor, shift: torch.Tensor) -> SparseGP:
+    r"""q(w) with precision :math:`\mathbf I + ` ``prec_data`` ``[D, P, P]`` and precision-times-mean ``shift``
+    ``[D, P]`` (the prior's natural parameters plus the data's, e.g. the sum of :func:`conjugate_stats` over all
+    batches)."""
+    P = prec_data.shape[-1]
+    prec = torch.eye(P, dtype=prec_data.dtype) + 0.5 * (prec_data + prec_data.transpose(-1, -2))
+    R = torch.linalg.cholesky(prec)
+    return SparseGP(Z=Z, mean=torch.cholesky_solve(shift[..., None], R)[..., 0], prec_tril=R)
 
 
 def predictive_parts(q: SparseGP, L: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -8,12 +8,13 @@ import pytest
 import torch
 
 from bdi_ppl.mhgp import MHGP
+from bdi_ppl.mhgp.collapsed.em import run_em
 from bdi_ppl.mhgp.collapsed.grams import gram_g, qg
 from bdi_ppl.mhgp.hyper import hyper_values
 from bdi_ppl.mhgp.svi import SVIEngine
 from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, minibatch_bound, r_bound
 from bdi_ppl.mhgp.svi.engine import full_bound
-from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_update, kernel_parts
+from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_stats, from_natural, kernel_parts, noise_sites
 
 
 def two_branches(n: int = 40, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -24,16 +25,16 @@ def two_branches(n: int = 40, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sparse_at_the_collapsed_optimum(m: MHGP) -> SparseState:
-    """Inducing inputs at every training input; q(u_f) the closed-form optimum for the fit's q(Z) and q(g) (one
-    conjugate step of size 1 on the full batch); q(u_g) the collapsed q(g) in whitened coordinates."""
+    """Inducing inputs at every training input; q(u_f) the closed-form optimum for the fit's q(Z) and q(g) (the
+    prior's natural parameters plus the full batch's conjugate statistics); q(u_g) the collapsed q(g) in whitened
+    coordinates."""
     st = m.state_
     with torch.no_grad(), hyper_values(m):
         q_g = qg(m, fast=False)
         f = []
         for k_m, r_m in zip(m.kernel_f, st.r.T, strict=True):
             parts = kernel_parts(k_m, st.S, st.S)
-            f.append(conjugate_update(SparseGP.prior(st.S, st.A.shape[1]), parts.A, r_m[:, None] * q_g.e_inv,
-                                      st.A, 1.0, 1.0))
+            f.append(from_natural(st.S, *conjugate_stats(parts.A, r_m[:, None] * q_g.e_inv, st.A)))
         g = None
         if m.heteroscedastic:
             Kg = gram_g(m)
@@ -126,7 +127,11 @@ def test_the_same_seed_reproduces_an_svi_fit():
     (dict(num_inducing=0), "num_inducing must be an integer ≥ 1"),
     (dict(lr=float("nan")), "lr must be a finite number > 0"),
     (dict(max_epochs=1.5), "max_epochs must be an integer"),
-    (dict(rho_min=2.0), "rho_min must be a finite number > 0 and ≤ 1"),
+    (dict(tol=0.0), "tol must be a finite number > 0"),
+    (dict(start="cold"), "start must be one of"),
+    (dict(noise_update="sgd"), "noise_update must be one of"),
+    (dict(noise_step=0.0), "noise_step must be a finite number > 0 and ≤ 1"),
+    (dict(prune_tol=1.0), "prune_tol must be a finite number > 0 and < 1"),
 ])
 def test_bad_engine_settings_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -150,9 +155,16 @@ def test_at_the_collapsed_hyperparameters_the_svi_bound_is_not_above_the_collaps
     input at every point, the optimised sparse bound stays at or below the collapsed bound: the collapsed q(f) is
     the optimum of a family that contains the sparse one. The gap per point is small."""
     S, A = two_branches(60, seed=1)
-    collapsed = MHGP(num_components=2, seed=0, rank_tol=0).fit(S, A)
-    engine = SVIEngine(batch_size=20, num_inducing=60, max_epochs=30, start_points=60, learn_hyperparameters=False)
-    svi = MHGP(num_components=2, seed=0, rank_tol=0, engine=engine).fit(S, A)
+    kw = dict(num_components=2, seed=0, rank_tol=0)
+    collapsed = MHGP(**kw).fit(S, A)
+    # then its variational factors to their optimum at these Ω: EM on Λ (the noise GP's factor) and q(Z), q(f), q(v)
+    for name, p in collapsed.named_parameters():
+        p.requires_grad_(name.startswith("Lambda"))
+    collapsed.max_iter, collapsed.tol, collapsed.e_tol, collapsed.max_e_sweeps = 200, 1e-12, 1e-13, 1000
+    run_em(collapsed, [("optimum", None)])
+    engine = SVIEngine(batch_size=20, num_inducing=60, max_epochs=30, start="mixture", start_points=60,
+                       learn_hyperparameters=False)
+    svi = MHGP(engine=engine, **kw).fit(S, A)
     for name, value in collapsed.state_dict().items():
         if not name.startswith("Lambda"):
             assert torch.equal(value, svi.state_dict()[name]), name
@@ -173,3 +185,75 @@ def test_an_svi_fit_goes_round_the_wall_on_the_two_route_check():
     assert [two_routes_outcome(m.as_policy().act, s) for s in [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]] == ["goal"] * 3
     mass = np.sort(m.posterior().resp.sum(0))
     assert mass[-1] == pytest.approx(144, abs=1) and mass[-2] == pytest.approx(144, abs=1)
+
+
+def test_the_memo_holds_the_closed_form_optimum_of_every_component():
+    """After the memo's first pass, each component's q(u) is the closed-form optimum (B.2)-(B.4) for the starting
+    q(Z) and q(g) on all the data at once: the batches' statistics sum to the full batch's."""
+    S, A = two_branches(60, seed=1)
+    engine = SVIEngine(batch_size=16, num_inducing=12, max_epochs=1, min_epochs=1, start_points=None)
+    m = MHGP(num_components=2, seed=0, engine=engine)
+    m.setup(S, A, None)
+    q, r = engine._start(m, None)
+    batches = engine._partition(m)
+    assert len(batches) == 4 and sorted(torch.cat(batches).tolist()) == list(range(60))
+    st = m.state_
+    with torch.no_grad(), hyper_values(m):
+        t = batch_terms(m, q, st.S, st.A)  # the starting q(g) (the memo's noise pass comes after the components')
+    engine._memo(m, q, batches, r)
+    with torch.no_grad(), hyper_values(m):
+        for k, qf in enumerate(q.f):
+            want = from_natural(qf.Z, *conjugate_stats(t.parts_f[k].A, r[:, k:k + 1] * t.e_inv, st.A))
+            assert torch.allclose(qf.mean, want.mean, atol=1e-8) and torch.allclose(qf.prec_tril, want.prec_tril)
+
+
+def test_a_fixed_partition_weighted_by_its_size_is_unbiased():
+    """Each batch of a fixed partition into K batches, weighted by K: the mean over the K batches is the bound."""
+    m = _fitted()
+    st, q = m.state_, m.state_.sparse
+    batches = list(torch.tensor_split(torch.randperm(60, generator=torch.Generator().manual_seed(1)), 7))
+    with torch.no_grad(), hyper_values(m):
+        est = [float(minibatch_bound(m, q, st.S, st.A, None, b, 60, scale=len(batches))[0]) for b in batches]
+    assert np.mean(est) == pytest.approx(full_bound(m), rel=1e-10)
+
+
+def test_the_noise_sites_match_the_expected_log_likelihood_gradients():
+    """(CVI) A site's precision is -2 dE/dvar and its shift p (mean - mu0) + dE/dmean, for
+    E = -mean/2 - R exp(-mean + var/2) / 2, the expected log-likelihood of N(a | f, e^g) in g."""
+    mean = torch.tensor([[0.3, -1.0]], dtype=torch.float64, requires_grad=True)
+    var = torch.tensor([[0.2, 0.05]], dtype=torch.float64, requires_grad=True)
+    rss, mu0 = torch.tensor([[0.7, 0.01]], dtype=torch.float64), torch.tensor([-0.5, 0.2], dtype=torch.float64)
+    E = (-0.5 * mean - 0.5 * rss * torch.exp(-mean + 0.5 * var)).sum()
+    d_mean, d_var = torch.autograd.grad(E, (mean, var))
+    prec, shift = noise_sites(mean.detach(), var.detach(), rss, mu0)
+    assert torch.allclose(prec, -2 * d_var) and torch.allclose(shift, prec * (mean.detach() - mu0) + d_mean)
+    assert torch.all(prec >= 0)
+
+
+def test_pruned_components_keep_the_estimate_a_lower_bound():
+    """Evaluating a unit under only some components holds its q(Z) at zero for the others: the estimate can only
+    go down, and it is unchanged when the pruned components held (almost) nothing."""
+    m = _fitted()
+    st, q = m.state_, m.state_.sparse
+    units = torch.arange(60)
+    with torch.no_grad(), hyper_values(m):
+        full, resp, _ = minibatch_bound(m, q, st.S, st.A, None, units, 60)
+        keep = (resp > 1e-12) | (resp == resp.max(1, keepdim=True).values)
+        same, _, _ = minibatch_bound(m, q, st.S, st.A, None, units, 60, active=keep)
+        worst = torch.zeros_like(keep)
+        worst[torch.arange(60), resp.argmin(1)] = True  # each point under its least likely component only
+        low, r_low, _ = minibatch_bound(m, q, st.S, st.A, None, units, 60, active=worst)
+    assert float(same) == pytest.approx(float(full), abs=1e-6)
+    assert float(low) < float(full) and torch.equal(r_low > 0.5, worst)
+
+
+def test_the_start_fits_on_whole_demonstrations():
+    S, A = two_branches(60, seed=1)
+    groups = np.arange(60) // 6
+    engine = SVIEngine(batch_size=16, num_inducing=12, start_points=15)
+    m = MHGP(num_components=2, seed=0, engine=engine)
+    m.setup(S, A, groups)
+    rows = engine._subsample(m)
+    chosen = torch.unique(m.state_.groups[rows])
+    assert rows.numel() == 18 and chosen.numel() == 3  # three whole demonstrations of six points hold >= 15 rows
+    assert torch.equal(rows, torch.nonzero(torch.isin(m.state_.groups, chosen)).squeeze(-1))
