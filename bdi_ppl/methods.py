@@ -64,6 +64,7 @@ def _nn(p: dict[str, Any], seed: int | np.random.Generator) -> dict[str, Any]:
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], patience=p["patience"],
                 constant_actions=p["constant_actions"],
                 binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"],
+                **({"validation": p["validation"]} if "validation" in p else {}),  # the chapter-3 rows'
                 seed=_seed_of(seed) if isinstance(seed, np.random.Generator) else seed)
 
 
@@ -240,7 +241,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
-               "patience": 30}
+               "patience": 30, "validation": 0.0}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -287,7 +288,7 @@ class OnPolicyRecipe:
     def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None,
             rng: np.random.Generator) -> Policy:
         policy = self._policy(_seed_of(rng))
-        policy.fit(demos.states, demos.actions)
+        policy.fit(demos.states, demos.actions, groups=demos.episode)  # validation holds out whole episodes
         if self.precision_kind is not None:
             self.precision = self._precision(_seed_of(rng))
             self.precision.fit(demos.states, demos.speeds)
@@ -363,9 +364,12 @@ class OnPolicyRecipe:
 # and 100 / 97 / 97 / 97 / 100 / 100 %; on aperture_v1 it removes DP-OnIL_UCB's coin flip on three seeds but makes one
 # of EnsembleDAgger's, and BC stays one (docs/changelog.md, 2026-12-24). The longer budget runs 7-10x the epochs
 # and is not the default: it changes which fits fail more than whether some do.
+# validation: the fraction of the rows each policy head holds out as whole demonstrations (episodes) to stop its fit
+# on the held-out loss, with each head's best held-out weights restored (BatchedPolicy docstring); 0.0: no held-out
+# data, the training loss's plateau rule (as before; docs/changelog.md, 2026-12-25, measures it on the refits).
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
-              input_std_floor=0.01, gate_hold=0)
+              input_std_floor=0.01, gate_hold=0, validation=0.0)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

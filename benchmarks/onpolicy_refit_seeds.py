@@ -86,6 +86,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     help="override the registry's binary_actions (BatchedPolicy)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one of the method's hyperparameters (a TOML literal), e.g. lr=1e-2; repeatable")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH",
+                    help="also write the run (its arguments and every finished fit's row) to PATH, after each fit")
     args = ap.parse_args(argv)
     run = args.pair.parents[2]
     cfg = json.loads((run / "config.json").read_text())
@@ -106,14 +108,23 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()
-        pi = EnsemblePolicy(**{**kw, "seed": s}).fit(data.states, data.actions)
+        pi = EnsemblePolicy(**{**kw, "seed": s}).fit(data.states, data.actions, groups=data.episode)
+        fit_cpu = time.process_time() - t0
         ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed), keep_trajectories=args.test)
+        rep = pi.fit_report
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
-                     **extrapolation(pi, ev, data.actions), "fit_cpu_s": time.process_time() - t0})
+                     **extrapolation(pi, ev, data.actions), "epochs": rep.epochs, "best_epochs": rep.best_epochs,
+                     "fit_cpu_s": fit_cpu, "cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
+        if args.json is not None:  # rewritten after every fit: a stopped run keeps its finished fits
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"pair": str(args.pair), "method": method, "iter": args.iter,
+                                             "test": args.test, "test_seed": args.test_seed, "set": args.set,
+                                             "hyperparameters": {k: v for k, v in kw.items() if k != "seed"},
+                                             "transitions": data.num_transitions, "rows": rows}, indent=1) + "\n")
     print(f"{method} iteration {args.iter} ({data.num_transitions} transitions, constant_actions="
           f"{kw['constant_actions']}, binary_actions={kw['binary_actions']}, lr={kw['lr']}, "
-          f"weight_decay={kw['weight_decay']}): success per fit seed "
+          f"weight_decay={kw['weight_decay']}, validation={kw.get('validation', 0.0)}): success per fit seed "
           f"{[r['success'] for r in rows]}")
     return rows
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bdi_ppl.data import Demonstrations
 from bdi_ppl.loops.gates import HoldGate
-from bdi_ppl.methods import get_method, list_methods
+from bdi_ppl.methods import build_method, get_method, list_methods
 
 
 def test_names_are_the_thesis_names():
@@ -261,3 +262,33 @@ def test_every_chapter3_method_fits_and_gates(name):
         chi = gate.chi
         risk = gate.risk_model.risk(demos.states)
         assert np.mean(risk > chi) == pytest.approx(0.2, abs=0.02)  # χ = 80th percentile over training states
+
+
+@pytest.mark.parametrize("name", list_methods("onpolicy"))
+def test_validation_reaches_the_chapter_3_policy_and_the_recipe_holds_out_whole_episodes(name):
+    """Every chapter-3 row has ``validation`` (0.0: no held-out data, the registry's behaviour before it was added,
+    ``ADDED_LATER``); a bad value is rejected when the method is built, naming it; the recipe fits its policy with the
+    demonstrations' episode ids, so a held-out fraction holds out whole episodes."""
+    from bdi_ppl.methods import ADDED_LATER, _ensemble, _mlp
+
+    p = get_method("onpolicy", name).defaults
+    assert p["validation"] == 0.0 and ADDED_LATER["validation"] == 0.0
+    make = _ensemble if "num_heads" in p else _mlp
+    assert make({**p, "validation": 0.2}, 0).validation == 0.2
+    with pytest.raises(ValueError, match="validation"):
+        build_method("onpolicy", name, {"validation": 1.0})
+    if name not in ("BC", "EnsembleDAgger"):
+        return
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (120, 2))
+    demos = Demonstrations.from_arrays(s, np.sin(3 * s), next_states=s + 0.01, episode=np.repeat(np.arange(4), 30),
+                                       success=[True] * 4)
+    recipe = build_method("onpolicy", name, {"validation": 0.25, "max_epochs": 40, "patience": 5})
+    policy = recipe.fit(demos, None, np.random.default_rng(1))
+    assert policy.validation == 0.25 and len(policy.fit_report.best_epochs) == (p.get("num_heads", 1))
+
+
+def test_the_chapter_4_rows_have_no_validation():
+    assert "validation" not in get_method("disturbance", "BC").defaults
+    with pytest.raises(ValueError, match="validation"):
+        build_method("disturbance", "BC", {"validation": 0.2})

@@ -42,6 +42,14 @@ control, with a spread of ≈ 10⁻⁴ rad over the demonstrations; standardised
 a learned policy drove the arm (shaft reach v1) were inputs 15–34 spreads out, where the heads extrapolate (README,
 "Chapter 3 on the simulated robot tasks", "With an input-scale floor").
 
+**Early stopping on held-out demonstrations** (``validation``, a fraction; 0 by default: the training loss's
+plateau rule of :func:`~bdi_ppl.models.nets.train_elbo`): each head holds out its own random whole demonstrations
+(``fit(..., groups=demos.episode)``; the rows of one demonstration are correlated, so random rows would hold out
+near-copies of training rows), drawn in a seeded random order until they hold at least that fraction of the rows, and
+never all of them; it trains (bootstrap or not) on the rest. A fit stops when no head's squared error on its
+held-out rows has improved for ``patience`` epochs, and each head keeps the weights of its own best held-out epoch.
+Across the ensemble every demonstration is trained on by most heads; a single network (BC) trains on the rest only.
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -127,6 +135,9 @@ class BatchedPolicy(NeuralModel):
         (module docstring); ``"fit"``: acts as its regressed value.
     :param input_std_floor: a floor (state units) on the standardisation scale of each varying state column
         (:class:`~bdi_ppl.models.scaling.Scaler`; module docstring); 0: plain standardisation.
+    :param validation: the fraction of the rows each head holds out as whole demonstrations (``fit``'s
+        ``groups``) for early stopping with its best held-out weights restored (module docstring); 0: no held-out
+        data, the training loss's plateau rule.
     """
 
     def __init__(
@@ -145,8 +156,10 @@ class BatchedPolicy(NeuralModel):
         constant_actions: str = "exact",
         binary_actions: str = "threshold",
         input_std_floor: float = 0.0,
+        validation: float = 0.0,
     ):
         super().__init__(seed)
+        self.validation = check_number("validation", validation, low=0.0, high=1.0, high_open=True)
         self.input_std_floor = std_floor(input_std_floor)
         self.constant_actions = check_choice("constant_actions", constant_actions, CONSTANT_ACTIONS)
         self.binary_actions = check_choice("binary_actions", binary_actions, BINARY_ACTIONS)
@@ -194,12 +207,70 @@ class BatchedPolicy(NeuralModel):
             i = idx[:, k : k + self.batch_size]
             yield x[i], a[i], n
 
-    def fit(self, states: np.ndarray, actions: np.ndarray) -> BatchedPolicy:
-        """BC (2.3) of every head on ``states [N, Q]`` → ``actions [N, D]``; returns ``self``."""
+    def _held_out(self, groups: np.ndarray, g: torch.Generator) -> torch.Tensor:
+        """``[H, N]`` bool: the rows each head holds out, whole groups drawn in a random order until they hold at
+        least ``validation`` of the rows, never every group (module docstring)."""
+        ids, inverse = np.unique(groups, return_inverse=True)
+        if ids.size < 2:
+            raise ValueError(f"validation={self.validation} holds out whole demonstrations, but groups holds "
+                             f"{ids.size} demonstration; at least 2 are needed (or validation=0)")
+        inverse = torch.as_tensor(inverse)
+        sizes = torch.bincount(inverse, minlength=ids.size)
+        want = self.validation * groups.shape[0]
+        masks = []
+        for _ in range(self.heads):
+            order = torch.randperm(ids.size, generator=g)
+            held = torch.cumsum(sizes[order], 0) - sizes[order] < want  # groups drawn until the fraction is met
+            held[-1] = False if held.all() else held[-1]
+            chosen = torch.zeros(ids.size, dtype=torch.bool)
+            chosen[order[held]] = True
+            masks.append(chosen[inverse])
+        return torch.stack(masks)
+
+    def _train_indices(self, held: torch.Tensor, g: torch.Generator) -> torch.Tensor:
+        """``[H, M]`` row indices each head trains on with held-out rows ``held [H, N]``: a bootstrap resample of
+        its own rows (``bootstrap``, more than one head), else its own rows topped up by random repeats of them,
+        ``M`` the largest number of rows a head keeps."""
+        rows = [torch.nonzero(~h).squeeze(1) for h in held]
+        m = max(r.numel() for r in rows)
+        out = []
+        for r in rows:
+            if self.bootstrap and self.heads > 1:
+                out.append(r[torch.randint(0, r.numel(), (m,), generator=g)])
+            else:
+                out.append(torch.cat([r, r[torch.randint(0, r.numel(), (m - r.numel(),), generator=g)]]))
+        return torch.stack(out)
+
+    def _validation_loss(self, x: torch.Tensor, a: torch.Tensor, held: torch.Tensor):
+        """``() -> [H]``: each head's mean squared error (standardised units, summed over action dimensions) on its
+        held-out rows."""
+        w = held.to(x.dtype)
+        count = w.sum(1)
+
+        def loss() -> torch.Tensor:
+            sq = ((a - self.net.raw_forward(x)) ** 2).sum(-1)  # [H, N]
+            return (sq * w).sum(1) / count
+
+        return loss
+
+    def fit(self, states: np.ndarray, actions: np.ndarray, groups: np.ndarray | None = None) -> BatchedPolicy:
+        """BC (2.3) of every head on ``states [N, Q]`` → ``actions [N, D]``; returns ``self``.
+
+        :param groups: ``[N]`` demonstration id of each row (``Demonstrations.episode``); needed with
+            ``validation`` > 0, which holds out whole demonstrations, and unused otherwise.
+        """
         s = as_float_array("states", states, 2, self.state_dim)
         a = as_float_array("actions", actions, 2, self.action_dim)
         if a.shape[0] != s.shape[0]:
             raise ValueError(f"actions has {a.shape[0]} rows but states has {s.shape[0]}")
+        if groups is not None:
+            groups = np.asarray(groups)
+            if groups.shape != (s.shape[0],):
+                raise ValueError(f"groups must have shape ({s.shape[0]},) (one demonstration id per row); got "
+                                 f"{groups.shape}")
+        if self.validation > 0 and groups is None:
+            raise ValueError(f"validation={self.validation} holds out whole demonstrations: pass groups (one "
+                             f"demonstration id per row, e.g. demos.episode) to fit")
         with local_params():
             if not hasattr(self, "net"):
                 self.state_dim, self.action_dim = s.shape[1], a.shape[1]
@@ -212,13 +283,19 @@ class BatchedPolicy(NeuralModel):
             x = torch.as_tensor(self.x_scaler.transform(s), dtype=torch.float32)
             y = torch.as_tensor(self.y_scaler.transform(a), dtype=torch.float32)
             n = x.shape[0]
-            base = self._head_indices(n, g)
+            held = self._held_out(groups, g) if self.validation > 0 else None
+            base = self._head_indices(n, g) if held is None else self._train_indices(held, g)
             first = next(self._epoch(x, y, base[:, :2], g))
             self._set_guide(make_guide(self, *first, generator=g))
-            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=n,
+            if held is not None and self._guide is not empty_guide:
+                raise ValueError(f"validation={self.validation} restores the heads' weights, which needs weights "
+                                 f"without priors (validation=0 with a prior on a weight)")
+            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=base.shape[1],
                                          lr=self.lr, weight_decay=self.weight_decay,
                                          max_epochs=self.max_epochs, patience=self.patience,
-                                         fast_loss=self._nll if self._guide is empty_guide else None)
+                                         fast_loss=self._nll if self._guide is empty_guide else None,
+                                         validation=None if held is None else self._validation_loss(x, y, held),
+                                         keep=None if held is None else list(self.net.parameters()))
             self._weights = snapshot(self.net, self._guide)
         pinned = (a.std(axis=0) < CONSTANT_STD) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
         self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
@@ -328,6 +405,7 @@ class EnsemblePolicy(BatchedPolicy):
         constant_actions: str = "exact",
         binary_actions: str = "threshold",
         input_std_floor: float = 0.0,
+        validation: float = 0.0,
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor)
+                         bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor, validation)

@@ -303,12 +303,16 @@ empty_guide = _empty_guide
 
 @dataclass
 class FitReport:
-    """What a fit did: epochs run, final epoch loss (per datum), wall time in seconds."""
+    """What a fit did: epochs run, final epoch loss (per datum), wall time in seconds; with held-out validation
+    (:func:`train_elbo`'s ``validation``) also each group's held-out loss per epoch and the epoch whose weights
+    it kept (0-based)."""
 
     epochs: int
     loss: float
     seconds: float
     losses: list[float]
+    validation_losses: list[list[float]] | None = None
+    best_epochs: list[int] | None = None
 
 
 def train_elbo(
@@ -327,6 +331,8 @@ def train_elbo(
     elbo: pyro.infer.ELBO | None = None,
     on_epoch: Callable[[int], None] | None = None,
     min_epochs: int = 0,
+    validation: Callable[[], torch.Tensor] | None = None,
+    keep: Sequence[torch.Tensor] | None = None,
 ) -> FitReport:
     """Minimise ``−ELBO · batch_scale / n_total`` by ``torch.optim.Adam(lr, weight_decay)`` over
     minibatches. ``batch_scale = 1`` gives the per-datum mean loss (the usual BC convention);
@@ -344,6 +350,14 @@ def train_elbo(
     :param on_epoch: optional ``epoch -> None`` hook called before each epoch (e.g. KL annealing).
     :param min_epochs: epochs before early stopping may trigger.
     :param elbo: the Pyro ELBO (default ``Trace_ELBO()``).
+    :param validation: optional ``() -> losses [G]``: the held-out loss of each of ``G`` independently trained
+        groups of weights (an ensemble's heads), evaluated after every epoch. With it, the stopping rule reads the
+        held-out losses instead of the training loss: a group has improved when its held-out loss fell by
+        ``rel_tol`` (as above) below its best, and the fit stops when no group has improved for ``patience``
+        epochs; at the end every group's weights are those of its own best held-out epoch (early stopping with the
+        best weights restored).
+    :param keep: with ``validation``, the tensors to restore (default: the model's and the guide's parameters),
+        each with the groups on its leading dimension (``[G, ...]``, as :class:`BatchedLinear`'s weights).
     """
     elbo = Trace_ELBO() if elbo is None else elbo
     params = list(model.parameters())
@@ -352,6 +366,7 @@ def train_elbo(
     use_fast = fast_loss is not None
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
     best, since, losses = math.inf, 0, []
+    held = _HeldOut(validation, params if keep is None else list(keep)) if validation is not None else None
     t0 = time.perf_counter()
     with single_thread():
         for epoch in range(max_epochs):
@@ -370,13 +385,69 @@ def train_elbo(
                 cnt += batch_scale
             ep = tot / max(cnt, 1)
             losses.append(ep)
-            if epoch < min_epochs or not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0):
-                best, since = ep, 0
+            if held is not None:
+                improved = held.step(epoch, rel_tol)
+            else:  # the training loss's rule (unchanged: within min_epochs the reference follows the loss)
+                improved = epoch < min_epochs or not math.isfinite(best) or ep < best - rel_tol * max(abs(best), 1.0)
+                if improved:
+                    best = ep
+            if epoch < min_epochs or improved:
+                since = 0
             else:
                 since += 1
                 if since >= patience:
                     break
-    return FitReport(epochs=len(losses), loss=losses[-1], seconds=time.perf_counter() - t0, losses=losses)
+        if held is not None:
+            held.restore()
+    report = FitReport(epochs=len(losses), loss=losses[-1], seconds=time.perf_counter() - t0, losses=losses)
+    if held is not None:
+        report.validation_losses, report.best_epochs = held.history, held.best_epoch.tolist()
+    return report
+
+
+class _HeldOut:
+    """:func:`train_elbo`'s held-out bookkeeping: per group (an ensemble's head) the best held-out loss, its epoch
+    and a copy of the group's slice of every kept tensor at that epoch."""
+
+    def __init__(self, validation: Callable[[], torch.Tensor], keep: Sequence[torch.Tensor]):
+        self.validation, self.keep = validation, list(keep)
+        with torch.no_grad():
+            first = validation()
+        g = first.shape[0] if first.dim() == 1 else 0
+        if g == 0 or any(p.dim() == 0 or p.shape[0] != g for p in self.keep):
+            raise ValueError(f"validation must return one loss per group [G] and every kept tensor must have the G "
+                             f"groups on its leading dimension; got losses of shape {tuple(first.shape)} and tensors "
+                             f"of shapes {[tuple(p.shape) for p in self.keep]}")
+        self.best = torch.full((g,), math.inf, dtype=torch.float64)  # the tolerance's reference (improvements)
+        self.lowest = torch.full((g,), math.inf, dtype=torch.float64)  # the lowest held-out loss seen
+        self.best_epoch = torch.full((g,), -1, dtype=torch.long)
+        self.saved = [p.detach().clone() for p in self.keep]
+        self.history: list[list[float]] = []
+
+    def step(self, epoch: int, rel_tol: float) -> bool:
+        """Evaluate after ``epoch``; keep each group's weights where its loss is the lowest so far; True if some
+        group improved by the tolerance."""
+        with torch.no_grad():
+            v = self.validation().detach().double()
+            self.history.append(v.tolist())
+            lower = torch.isfinite(v) & (v < self.lowest)
+            if bool(lower.any()):
+                self.lowest = torch.where(lower, v, self.lowest)
+                self.best_epoch[lower] = epoch
+                for s, p in zip(self.saved, self.keep, strict=True):
+                    s[lower] = p.detach()[lower]
+            improved = torch.isfinite(v) & (~torch.isfinite(self.best) | (v < self.best - rel_tol * self.best.abs()
+                                                                               .clamp(min=1.0)))
+            self.best = torch.where(improved, v, self.best)
+        return bool(improved.any())
+
+    def restore(self) -> None:
+        """Every group's weights back to those of its lowest held-out epoch (a group that never had a finite held-out
+        loss keeps its last)."""
+        with torch.no_grad():
+            seen = self.best_epoch >= 0
+            for s, p in zip(self.saved, self.keep, strict=True):
+                p[seen] = s[seen]
 
 
 def snapshot(net: BatchedMLP, guide: Callable) -> list[tuple[np.ndarray, np.ndarray]]:

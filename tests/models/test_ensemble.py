@@ -133,3 +133,63 @@ def test_two_valued_finds_exactly_the_two_valued_dimensions():
     a = np.array([[0.0, 2.0, 5.0, 1.0], [1.0, 2.0, -5.0, 2.0], [0.5, 2.0, 5.0, 1.0]])
     dims, lo, hi = two_valued(a)
     assert dims.tolist() == [2, 3] and lo.tolist() == [-5.0, 1.0] and hi.tolist() == [5.0, 2.0]
+
+
+def _grouped_data(n_groups: int = 10, rows: int = 30):
+    rng = np.random.default_rng(0)
+    s = rng.normal(size=(n_groups * rows, 3))
+    a = np.sin(s[:, :2]) + 0.1 * rng.normal(size=(n_groups * rows, 2))
+    return s, a, np.repeat(np.arange(n_groups), rows)
+
+
+def test_held_out_rows_are_whole_demonstrations_per_head_and_never_all():
+    s, a, groups = _grouped_data()
+    pi = EnsemblePolicy(heads=4, validation=0.25, max_epochs=3, seed=1)
+    held = pi._held_out(groups, torch.Generator().manual_seed(0)).numpy()  # [H, N]
+    assert held.shape == (4, s.shape[0])
+    for h in held:
+        for e in np.unique(groups):  # a demonstration is held out whole or not at all
+            assert h[groups == e].all() or not h[groups == e].any()
+        assert 0.25 <= h.mean() < 0.25 + 30 / 300 + 1e-9  # drawn until the fraction is met, one demo past at most
+    assert len({h.tobytes() for h in held}) > 1  # each head holds out its own demonstrations
+    two = np.repeat([0, 1], 5)
+    held = EnsemblePolicy(validation=0.9, seed=0)._held_out(two, torch.Generator().manual_seed(0)).numpy()
+    assert (held.sum(axis=1) == 5).all()  # 0.9 of two demos: one held out, never both
+
+
+def test_held_out_stopping_keeps_each_heads_best_epoch_and_is_seeded():
+    """The fitted heads are the weights of their lowest held-out epoch: recomputed on the held-out rows, each head's
+    squared error is the minimum of its held-out curve (it is not where its fit stopped)."""
+    s, a, groups = _grouped_data()
+    pi = EnsemblePolicy(heads=3, validation=0.2, max_epochs=150, patience=15, seed=2).fit(s, a, groups=groups)
+    rep = pi.fit_report
+    hist = np.array(rep.validation_losses)
+    assert rep.best_epochs == hist.argmin(axis=0).tolist()
+    assert any(b < rep.epochs - 1 for b in rep.best_epochs)  # some head's best is not its last epoch
+    g = pi._generator(1)
+    pi._reinit(pi.net, g)  # the fit's own draws, replayed: its held-out rows
+    held = pi._held_out(groups, g).numpy()
+    x, y = pi.x_scaler.transform(s), pi.y_scaler.transform(a)
+    out = (pi.heads_predict(s) - pi.y_scaler.mean) / pi.y_scaler.std
+    sq = ((out - y) ** 2).sum(-1)  # [H, N]
+    err = np.array([sq[h][held[h]].mean() for h in range(3)])
+    assert np.allclose(err, hist.min(axis=0), rtol=1e-4)
+    again = EnsemblePolicy(heads=3, validation=0.2, max_epochs=150, patience=15, seed=2).fit(s, a, groups=groups)
+    assert np.array_equal(again.heads_predict(s), pi.heads_predict(s))
+    assert x.shape == s.shape
+
+
+def test_validation_zero_ignores_groups_and_bad_values_name_the_argument():
+    s, a, groups = _grouped_data(4, 10)
+    plain = EnsemblePolicy(max_epochs=5, seed=0).fit(s, a)
+    with_groups = EnsemblePolicy(max_epochs=5, seed=0).fit(s, a, groups=groups)
+    assert np.array_equal(plain.heads_predict(s), with_groups.heads_predict(s))
+    for bad in (-0.1, 1.0, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match="validation"):
+            EnsemblePolicy(validation=bad)
+    with pytest.raises(ValueError, match="groups"):
+        EnsemblePolicy(validation=0.2, max_epochs=5).fit(s, a)  # whole demonstrations need their ids
+    with pytest.raises(ValueError, match="groups"):
+        EnsemblePolicy(validation=0.2, max_epochs=5).fit(s, a, groups=groups[:-1])
+    with pytest.raises(ValueError, match="validation=0.2 .* 1 demonstration"):
+        EnsemblePolicy(validation=0.2, max_epochs=5).fit(s, a, groups=np.zeros(len(s), int))

@@ -43,3 +43,14 @@ def test_mlp_pins_constant_and_thresholds_two_valued_action_dimensions():
     np.testing.assert_allclose(pi.act(s[0]), mean[0])
     old = MLPPolicy(max_epochs=20, seed=0, constant_actions="fit", binary_actions="fit").fit(s, a)
     assert not np.all(np.isin(old.predict(s)[0][:, 3], (-1.0, 1.0)))
+
+
+def test_held_out_stopping_trains_one_network_on_the_other_demonstrations():
+    from bdi_ppl.models.mlp import MLPPolicy
+
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (200, 2))
+    groups = np.repeat(np.arange(5), 40)
+    pi = MLPPolicy(validation=0.2, max_epochs=200, patience=10, seed=0).fit(s, np.sin(3 * s), groups=groups)
+    assert pi.validation == 0.2 and len(pi.fit_report.best_epochs) == 1
+    assert pi.fit_report.best_epochs[0] < pi.fit_report.epochs <= pi.fit_report.best_epochs[0] + 1 + 10

@@ -87,3 +87,45 @@ def test_train_elbo_early_stopping_respects_patience():
     rep = train_elbo(net, lambda *a: None, lambda: iter([()]), n_total=1, lr=1e-3, weight_decay=0.0,
                      max_epochs=100, patience=3, fast_loss=lambda: (net.raw_forward(x) * 0).sum())
     assert rep.epochs == 4  # first epoch sets the best; three non-improving epochs stop it
+
+
+class _Pull(torch.nn.Module):
+    """Two groups of one weight each, trained towards 1 from 0; held out, group g is best at ``target[g]``."""
+
+    def __init__(self):
+        super().__init__()
+        self.w = torch.nn.Parameter(torch.zeros(2, 1))
+
+
+def test_train_elbo_held_out_stopping_restores_each_groups_best_weights():
+    """With ``validation`` the fit stops ``patience`` epochs after the last epoch at which some group's held-out loss
+    improved, and each group ends with the weights of its own lowest held-out epoch, not its last ones (the training
+    loss pulls both weights on towards 1, past their held-out optima 0.3 and 0.6)."""
+    m = _Pull()
+    target = torch.tensor([[0.3], [0.6]])
+    rep = train_elbo(m, lambda *a: None, lambda: iter([()]), n_total=1, lr=0.02, weight_decay=0.0, max_epochs=500,
+                     patience=10, fast_loss=lambda: ((m.w - 1.0) ** 2).sum(),
+                     validation=lambda: ((m.w - target) ** 2).sum(1))
+    assert rep.epochs < 500
+    hist = np.array(rep.validation_losses)  # [epochs, 2]
+    assert hist.shape == (rep.epochs, 2)
+    best = hist.argmin(axis=0)
+    assert rep.best_epochs == best.tolist() and best[0] < best[1]  # the nearer optimum is reached first
+    # stopped once neither group had improved by rel_tol (1e-3 absolute here) for 10 epochs: at most 10 past the best
+    assert best[1] < rep.epochs <= best[1] + 1 + 10
+    tail = hist[-10:].min(axis=0)
+    assert (tail > hist[:-10].min(axis=0) - 1e-3).all()
+    w = m.w.detach().numpy()[:, 0]
+    assert np.allclose(w, [0.3, 0.6], atol=0.03)  # each group at its own held-out optimum ...
+    assert np.allclose(((w - [0.3, 0.6]) ** 2), hist.min(axis=0), rtol=1e-4, atol=1e-9)  # ... the best epoch's weights
+    assert rep.losses[-1] < ((w - 1.0) ** 2).sum()  # the last epoch's weights were further on, and were replaced
+
+
+def test_train_elbo_validation_must_be_one_loss_per_leading_group():
+    m = _Pull()
+    with pytest.raises(ValueError, match="validation"):
+        train_elbo(m, lambda *a: None, lambda: iter([()]), n_total=1, lr=0.01, weight_decay=0.0, max_epochs=5,
+                   fast_loss=lambda: (m.w ** 2).sum(), validation=lambda: (m.w ** 2).sum())  # a scalar, not [2]
+    with pytest.raises(ValueError, match="validation"):
+        train_elbo(m, lambda *a: None, lambda: iter([()]), n_total=1, lr=0.01, weight_decay=0.0, max_epochs=5,
+                   fast_loss=lambda: (m.w ** 2).sum(), validation=lambda: torch.zeros(3))  # 3 losses, 2 groups
