@@ -11,7 +11,10 @@ them, so re-run the pair first, e.g. ``bdi-ppl run experiments/ur5e_ring_threadi
         --fit-seeds 0 1 2 --test 30
 
 Each fit's row also says how far its test actions leave the training actions (:func:`extrapolation`), in its failed
-and its successful episodes.
+and its successful episodes, how many epochs it ran and, with held-out stopping (``--set validation=0.2``: each head
+holds out whole episodes of the data), each head's best epoch and its held-out squared error there. ``--json PATH``
+writes the run's arguments and rows to ``PATH`` after every fit (``benchmarks/results/refit_heldout/`` holds the
+2026-12-25 runs).
 
 A swept run's pair (its folder is the run's label, e.g. ``results/BC_subject=subject_b/seed0``) is refit with that
 run's method and hyperparameters; a single-network method (BC, DAgger, HG-DAgger) is refit as one network.
@@ -114,6 +117,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rep = pi.fit_report
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations,
                      **extrapolation(pi, ev, data.actions), "epochs": rep.epochs, "best_epochs": rep.best_epochs,
+                     "held_out_mse": None if rep.validation_losses is None  # each head's best (standardised units)
+                     else np.min(rep.validation_losses, axis=0).tolist(),
                      "fit_cpu_s": fit_cpu, "cpu_s": time.process_time() - t0})
         print(json.dumps(rows[-1]), flush=True)
         if args.json is not None:  # rewritten after every fit: a stopped run keeps its finished fits
