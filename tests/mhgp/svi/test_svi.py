@@ -132,6 +132,7 @@ def test_the_same_seed_reproduces_an_svi_fit():
     (dict(noise_update="sgd"), "noise_update must be one of"),
     (dict(noise_step=0.0), "noise_step must be a finite number > 0 and ≤ 1"),
     (dict(prune_tol=1.0), "prune_tol must be a finite number > 0 and < 1"),
+    (dict(fixed_epochs=-1), "fixed_epochs must be an integer ≥ 0"),
 ])
 def test_bad_engine_settings_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -257,3 +258,15 @@ def test_the_start_fits_on_whole_demonstrations():
     chosen = torch.unique(m.state_.groups[rows])
     assert rows.numel() == 18 and chosen.numel() == 3  # three whole demonstrations of six points hold >= 15 rows
     assert torch.equal(rows, torch.nonzero(torch.isin(m.state_.groups, chosen)).squeeze(-1))
+
+
+def test_the_fixed_epochs_hold_the_hyperparameters_at_their_start():
+    S, A = two_branches(60, seed=1)
+    kw = dict(batch_size=16, num_inducing=12, start_points=None, max_epochs=3, min_epochs=1)
+    held = MHGP(num_components=2, seed=0, engine=SVIEngine(fixed_epochs=3, **kw)).fit(S, A)
+    moved = MHGP(num_components=2, seed=0, engine=SVIEngine(fixed_epochs=1, **kw)).fit(S, A)
+    start = MHGP(num_components=2, seed=0).setup(S, A)
+    names = [k for k in start.state_dict() if not k.startswith("Lambda")]
+    assert all(torch.equal(held.state_dict()[k], start.state_dict()[k]) for k in names)
+    assert not all(torch.equal(moved.state_dict()[k], start.state_dict()[k]) for k in names)
+    assert held.n_iter == moved.n_iter == 3  # the stopping rule waits for min_epochs after the fixed ones
