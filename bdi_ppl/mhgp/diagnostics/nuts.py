@@ -67,7 +67,7 @@ Size: NUTS is refused (``ValueError``) above :data:`MAX_LATENT_DIM` unconstraine
 >>> S = np.linspace(0, 3, 10)[:, None]
 >>> m = MHGP(num_components=2, max_iter=3).fit(S, np.sin(S))
 >>> idata = nuts_inference_data(m, num_samples=10, warmup_steps=10, num_chains=2, points=[[1.0]],
-...                             disable_progbar=True)
+...                             max_tree_depth=4, disable_progbar=True)  # short trajectories: a quick look
 >>> idata.posterior["f_new"].dims
 ('chain', 'draw', 'component', 'point', 'action_dim')
 """
