@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-from paper_figures._common import RunFolder, draw_layout, legend, npz_list, parser, plt, save
+from paper_figures._common import RunFolder, draw_layout, legend, npz_list, panel_letters, parser, plt, save
 
 
 def mixture_density(x: np.ndarray, mean: np.ndarray, var: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -67,6 +67,7 @@ def main(args) -> dict:
     draw_layout(b, run.cfg["task"])
     legend(b, fontsize=7)
     b.set_title("test trajectories")
+    panel_letters([a, b], start="b")  # the thesis's (b), (c); its (a) is the task's picture
     fig.suptitle("Figure 4.5 (b), (c)")
     data["path"] = save(fig, run, "fig4_5", args.out)
     return data
