@@ -28,13 +28,13 @@ seeds = [0, 1, 2]
 methods = ["DAgger", "HG-DAgger"]
 [loop_config]
 num_initial_demos = 1
-pairs_per_iteration = 10
+pairs_per_iteration = 20
 num_iterations = 2
 test_episodes = 3
 [hyperparameters.DAgger]
-max_epochs = 10
+max_epochs = 20
 [hyperparameters.HG-DAgger]
-max_epochs = 10
+max_epochs = 20
 """
 PAIRS = [(label, seed) for label in ("DAgger", "HG-DAgger") for seed in (0, 1, 2)]
 TIMING = {"wall_seconds", "cpu_seconds", "worker", "fit_seconds"}
