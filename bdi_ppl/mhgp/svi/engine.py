@@ -27,129 +27,22 @@ starting q(Z) puts each component, and along all rows for the noise GP; they sta
 
 from __future__ import annotations
 
-import copy
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
 from bdi_ppl.checks import check_bool, check_choice, check_int, check_number
-from bdi_ppl.mhgp.collapsed.cavi import update_sticks
 from bdi_ppl.mhgp.collapsed.terms import expected_log_pi
 from bdi_ppl.mhgp.hyper import hyper_guide, hyper_values, threads, torch_threads
 from bdi_ppl.mhgp.initialise import setup
-from bdi_ppl.mhgp.predict import predictive_loglik
-from bdi_ppl.mhgp.settings import evenly_spaced
-from bdi_ppl.mhgp.starts import prefix_mismatch
 from bdi_ppl.mhgp.svi.bound import SparseState, batch_terms, kl_terms, minibatch_bound, unit_loglik, unit_rows
-from bdi_ppl.mhgp.svi.family import SparseGP, conjugate_stats, from_natural, inducing_chol, noise_sites, site_stats
+from bdi_ppl.mhgp.svi.memo import Memo
+from bdi_ppl.mhgp.svi.start import start_factors, subsample
 
 __all__ = ["SVIEngine"]
-
-
-def _evenly(rows: torch.Tensor, k: int) -> torch.Tensor:
-    """``k`` evenly spaced entries of ``rows`` (all of them when there are fewer; :func:`evenly_spaced`)."""
-    return rows[torch.as_tensor(evenly_spaced(rows.numel(), k))]
-
-
-def _every_component(values: dict, M: int) -> dict:
-    """A uni-modal model's state ``values`` with its one component's entries (``kernel_f.0.…``) given to each of
-    ``M`` components."""
-    out = {}
-    for k, v in values.items():
-        if "kernel_f.0." in k:
-            out.update({k.replace("kernel_f.0.", f"kernel_f.{m}."): v.clone() for m in range(M)})
-        else:
-            out[k] = v
-    return out
-
-
-def _copy_hyperparameters(model, other) -> None:
-    """Every parameter of ``other`` but Λ (whose rows are ``other``'s data), bit for bit (kernels, μ0, the noise,
-    β), and its hyper-guide's MAP values; a uni-modal ``other``'s kernel goes to every component."""
-    values = {k: v.detach().clone() for k, v in other.state_dict().items() if not k.startswith("Lambda")}
-    unimodal = other.num_components == 1 < model.num_components
-    if unimodal:
-        values = _every_component(values, model.num_components)
-    missing = [k for k in model.state_dict() if k not in values and not k.startswith("Lambda")]
-    if missing:
-        raise ValueError(f"the model to start from has other parameters than this one: {missing}")
-    model.load_state_dict(values, strict=False)
-    guide, other_guide = hyper_guide(model), hyper_guide(other)
-    if guide is not None and other_guide is not None:
-        state = copy.deepcopy(other_guide.state_dict())
-        guide.load_state_dict(_every_component(state, model.num_components) if unimodal else state, strict=False)
-
-
-@dataclass
-class _Memo:
-    """The memo of the conjugate updates: per batch of the fixed partition, each component's statistics
-    (:func:`~bdi_ppl.mhgp.svi.family.conjugate_stats`) and the batch's q(Z) counts ``[M]``, and their totals."""
-
-    batches: list
-    resp: torch.Tensor | None = None  # [U, M] each unit's q(Z) at its last visit
-    stats: list = field(default_factory=list)  # [K] of [M] of (prec [D, P, P], shift [D, P])
-    counts: list = field(default_factory=list)  # [K] of [M]
-    total: list | None = None
-    total_counts: torch.Tensor | None = None
-    g_stats: list = field(default_factory=list)  # [K] of (prec [D, P, P], shift [D, P]): the noise GP's sites
-    g_total: tuple | None = None
-    g_step: float = 1.0  # a revisited batch's noise sites move this far towards their new values
-
-    @staticmethod
-    def _g_batch(model, t, r_rows: torch.Tensor, Y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        rss = (r_rows.T[:, :, None] * ((Y[None] - t.mean_f.detach()) ** 2 + t.var_f.detach())).sum(0)  # [B, D]
-        prec, shift = noise_sites(t.mean_g.detach(), t.var_g.detach(), rss, model.mu0.detach())
-        return site_stats(t.parts_g.A.detach(), prec, shift)
-
-    def add_g(self, model, t, r_rows: torch.Tensor, Y: torch.Tensor) -> None:
-        new = self._g_batch(model, t, r_rows, Y)
-        self.g_stats.append(new)
-        self.g_total = new if self.g_total is None else (self.g_total[0] + new[0], self.g_total[1] + new[1])
-
-    def replace_g(self, model, k: int, t, r_rows: torch.Tensor, Y: torch.Tensor) -> None:
-        (P_old, h_old), (P, h) = self.g_stats[k], self._g_batch(model, t, r_rows, Y)
-        rho = self.g_step
-        P, h = P_old + rho * (P - P_old), h_old + rho * (h - h_old)
-        self.g_total = (self.g_total[0] - P_old + P, self.g_total[1] - h_old + h)
-        self.g_stats[k] = (P, h)
-
-    def apply_g(self, q: SparseState) -> None:
-        q.g = from_natural(q.g.Z, *self.g_total)
-
-    @staticmethod
-    def _batch(t, r_rows: torch.Tensor, Y: torch.Tensor) -> list:
-        out = []
-        for m, (p, rows) in enumerate(zip(t.parts_f, t.rows_f, strict=True)):
-            b = r_rows[:, m:m + 1] * t.e_inv.detach()
-            out.append(conjugate_stats(p.A.detach(), b if rows is None else b[rows], Y if rows is None else Y[rows]))
-        return out
-
-    def add(self, t, r_rows: torch.Tensor, Y: torch.Tensor, counts: torch.Tensor) -> None:
-        new = self._batch(t, r_rows, Y)
-        self.stats.append(new)
-        self.counts.append(counts)
-        if self.total is None:
-            self.total = [(P.clone(), h.clone()) for P, h in new]
-            self.total_counts = counts.clone()
-        else:
-            self.total = [(P0 + P, h0 + h) for (P0, h0), (P, h) in zip(self.total, new, strict=True)]
-            self.total_counts = self.total_counts + counts
-
-    def replace(self, k: int, t, r_rows: torch.Tensor, Y: torch.Tensor, counts: torch.Tensor) -> None:
-        new = self._batch(t, r_rows, Y)
-        self.total = [(T - P_old + P, h_tot - h_old + h) for (T, h_tot), (P_old, h_old), (P, h)
-                      in zip(self.total, self.stats[k], new, strict=True)]
-        self.total_counts = self.total_counts - self.counts[k] + counts
-        self.stats[k], self.counts[k] = new, counts
-
-    def apply(self, model, q: SparseState) -> None:
-        """Each component's q(u) at the optimum for the totals (B.2)–(B.4), q(v) at (B.12)–(B.14)."""
-        q.f = [from_natural(qf.Z, P, h) for qf, (P, h) in zip(q.f, self.total, strict=True)]
-        if model.num_components > 1:
-            q.beta_a, q.beta_b = update_sticks(self.total_counts.clamp_min(0.0)[None], model.beta.detach())
 
 
 @dataclass
@@ -255,96 +148,10 @@ class SVIEngine:
         return model
 
     def _start(self, model, init_from) -> tuple[SparseState, torch.Tensor | None]:
-        """The starting factors and the starting q(Z) ``[N, M]`` (``None`` for a continued fit: its q(Z) follows
-        from the previous fit's factors, :meth:`_memo`)."""
-        st = model.state_
-        if init_from is not None:
-            return self._continue(model, init_from), None
-        r, mean_g = st.r, None
-        if self.start_points is not None:
-            r, mean_g = self._subsample_start(model)
-        D, M, P = st.A.shape[1], model.num_components, self.num_inducing
-        label = r.argmax(1)
-        everyone = torch.arange(st.num_points)
-        f = []
-        for m in range(M):
-            rows = torch.nonzero(label == m).squeeze(-1)
-            rows = rows if rows.numel() >= min(P, 8) else everyone
-            f.append(SparseGP.prior(st.S[_evenly(rows, P)], D))
-        g = None
-        if model.heteroscedastic:
-            g = SparseGP.prior(st.S[_evenly(everyone, P)], D)
-            g.prec_tril = g.prec_tril * 10.0  # q(g) near its mean at the start, not the prior's spread
-            if mean_g is not None:
-                with torch.no_grad(), hyper_values(model):
-                    L = inducing_chol(model.kernel_g, g.Z)
-                    target = (mean_g[_evenly(everyone, P)] - model.mu0).T  # [D, P]
-                    g.mean = torch.linalg.solve_triangular(L, target[..., None], upper=False)[..., 0]
-        beta_a, beta_b = st.beta_a.clone(), st.beta_b.clone()
-        if mean_g is not None and M > 1:
-            with torch.no_grad(), hyper_values(model):
-                beta_a, beta_b = update_sticks(r, model.beta.detach(), st.z_weights)
-        return SparseState(f=f, g=g, beta_a=beta_a, beta_b=beta_b), r
+        return start_factors(self, model, init_from)
 
     def _subsample(self, model) -> torch.Tensor:
-        """The start's rows: whole groups, as many evenly spaced ones as hold ``start_points`` rows (or all), or
-        ``start_points`` evenly spaced rows without groups (:func:`evenly_spaced`)."""
-        st = model.state_
-        if st.groups is None:
-            return torch.as_tensor(evenly_spaced(st.num_points, self.start_points))
-        G = st.num_groups
-        sizes = torch.bincount(st.groups, minlength=G)
-        k = 1
-        while k < G and int(sizes[torch.as_tensor(evenly_spaced(G, k))].sum()) < self.start_points:
-            k += 1
-        return torch.nonzero(torch.isin(st.groups, torch.as_tensor(evenly_spaced(G, k)))).squeeze(-1)
-
-    def _subsample_start(self, model) -> tuple[torch.Tensor, torch.Tensor]:
-        """Fit on the subsample (see ``start``), take its hyperparameters, and return the starting q(Z) ``[N, M]``
-        and the subsample fit's predicted log-noise ``μ_g*`` at every row ``[N, D]`` (4.28)."""
-        st = model.state_
-        keep = self._subsample(model)
-        sub = copy.deepcopy(model)
-        sub.engine, sub.state_, sub.max_points = None, None, None
-        if self.start == "warm":  # the warm start's uni-modal model (the best of its warm_lengthscales)
-            sub.num_components, sub.warm_start = 1, True
-            sub.kernel_f = torch.nn.ModuleList([copy.deepcopy(model.kernel_f[0])])
-        sub.fit(st.S[keep].numpy(), st.A[keep].numpy(),
-                groups=None if st.groups is None else st.groups[keep].numpy())
-        _copy_hyperparameters(model, sub)
-        pred = sub.predictor()
-        X, Y = st.S.numpy(), st.A.numpy()
-        ll, gm = [], []
-        for i in range(0, X.shape[0], 4096):
-            g_mean, g_var = pred.disturbance(X[i:i + 4096])
-            gm.append(g_mean)
-            if self.start == "mixture":
-                mean, c2 = pred.components(X[i:i + 4096])
-                ll.append(predictive_loglik(mean, c2 + np.exp(g_mean + 0.5 * g_var)[None], Y[i:i + 4096]).T)
-        mean_g = torch.as_tensor(np.concatenate(gm))
-        if self.start == "warm":  # q(Z) from the model's init rule, as setup left it
-            return st.r.clone(), mean_g
-        ll = torch.as_tensor(np.concatenate(ll))
-        if st.groups is not None:
-            ll = unit_loglik(ll, st.groups, st.num_groups)
-        r = torch.softmax(expected_log_pi(sub.state_.beta_a, sub.state_.beta_b) + ll, dim=1)
-        return (r if st.groups is None else r[st.groups]), mean_g
-
-    def _continue(self, model, prev) -> SparseState:
-        """Start from a fitted MHGP (``init_from``): its hyperparameters and its q(u), q(v)."""
-        if not isinstance(prev, type(model)) or prev.state_ is None or prev.state_.sparse is None:
-            raise ValueError("init_from must be an MHGP fitted by the SVI engine")
-        if (prev.num_components, prev.heteroscedastic) != (model.num_components, model.heteroscedastic):
-            raise ValueError("init_from must have the same num_components and heteroscedastic as this model")
-        st = model.state_
-        reason = prefix_mismatch(prev, st.S.numpy(), st.A.numpy(), None if st.groups is None else st.groups.numpy())
-        if reason is not None:
-            raise ValueError(reason)
-        _copy_hyperparameters(model, prev)
-        old = prev.state_.sparse
-        return SparseState(f=[copy.deepcopy(qf.detach()) for qf in old.f],
-                           g=None if old.g is None else copy.deepcopy(old.g.detach()),
-                           beta_a=old.beta_a.clone(), beta_b=old.beta_b.clone())
+        return subsample(self, model)
 
     def _adam_parameters(self, model, q: SparseState) -> list[torch.Tensor]:
         """Ω (every module parameter but the collapsed engine's Λ, plus the hyper-guide's; unless
@@ -378,11 +185,11 @@ class SVIEngine:
         gen = torch.Generator().manual_seed(0 if model.seed is None else int(model.seed))
         return list(torch.tensor_split(torch.randperm(U, generator=gen), -(-U // per_batch)))
 
-    def _memo(self, model, q: SparseState, batches: list[torch.Tensor], r: torch.Tensor | None) -> _Memo:
+    def _memo(self, model, q: SparseState, batches: list[torch.Tensor], r: torch.Tensor | None) -> Memo:
         """Each batch's conjugate statistics at the start (``r``: the starting q(Z); ``None``: q(Z) from the
         current factors), and q(u) of every component and q(v) at the optimum for all of them."""
         st = model.state_
-        memo = _Memo(batches=batches)
+        memo = Memo(batches=batches)
         with torch.no_grad(), hyper_values(model):
             for units in batches:
                 rows, pos = unit_rows(st.groups, units)
@@ -418,7 +225,7 @@ class SVIEngine:
         return model.heteroscedastic and self.noise_update == "cvi"
 
     def _epochs(self, model, q: SparseState, opt: torch.optim.Optimizer | None, batches: list[torch.Tensor],
-                memo: _Memo) -> list[float]:
+                memo: Memo) -> list[float]:
         gen = torch.Generator().manual_seed(1 if model.seed is None else int(model.seed) + 1)
         history: list[float] = []
         bar = tqdm(range(self.max_epochs), disable=not self.progress, desc="MHGP SVI", leave=False)
@@ -435,7 +242,7 @@ class SVIEngine:
         bar.close()
         return history
 
-    def _step(self, model, q: SparseState, opt, memo: _Memo, k: int, prune: bool = False) -> float:
+    def _step(self, model, q: SparseState, opt, memo: Memo, k: int, prune: bool = False) -> float:
         """One batch: the unbiased bound estimate (its weight: the number of batches) and an Adam step on its
         gradient; then the batch's conjugate statistics replace its last ones and each component's q(u) and q(v)
         move to the optimum for all batches' statistics (memoized, Hughes & Sudderth 2013)."""
