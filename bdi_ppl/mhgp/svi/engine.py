@@ -72,15 +72,16 @@ class SVIEngine:
         noise_sites`); ``"adam"``: Adam on its mean and precision factor, with the hyperparameters.
     :param noise_step: with ``"cvi"``, how far a revisited batch's noise sites move to their new values (1: all the
         way; smaller damps).
-    :param prune_tol: ``None`` (default), or evaluate each unit only under the components that held more than this
-        share of it at its last visit (q(Z) held at zero elsewhere, so the bound stays a bound); every
-        ``prune_refresh``-th epoch evaluates all of them again.
+    :param prune_tol: evaluate each unit only under the components that held more than this share of it at its
+        last visit (q(Z) held at zero elsewhere, so the bound stays a bound); every ``prune_refresh``-th epoch
+        evaluates all of them again; ``None``: every component always. On the κ* demonstrations (10,863 points) it
+        took a fit from 63 s to 46 s on an idle machine (bound 40,761 and 40,687).
     :param prune_refresh: see ``prune_tol``.
     :param fixed_epochs: the first epochs hold Ω at the start and update only the variational factors (as the
         collapsed engine's first E-step does before its first M-step); the stopping rule waits ``min_epochs`` after
         them. Measured (``benchmarks/mhgp_heldout.py``, ``wall_complex`` κ* demonstrations, N = 2,681): with 0 the
         fit merges the demonstrations into fewer components and its held-out density is 0.13 nats per point below
-        the collapsed fit's; with 2, 0.022; with 5, 0.005.
+        the collapsed fit's; with 2, 0.022; with 5, 0.005. At N = 10,863 the bound reaches its plateau in three.
     :param learn_hyperparameters: ``False`` holds Ω at its start (e.g. at a collapsed fit's values: the start with
         ``start="mixture"`` and ``start_points >= N`` is that fit) and optimises only the variational factors.
     :param progress: show a tqdm bar over epochs.
@@ -91,14 +92,14 @@ class SVIEngine:
     max_epochs: int = 200
     min_epochs: int = 5
     tol: float = 1e-3
-    lr: float = 0.1
+    lr: float = 0.05
     start: str = "warm"
     start_points: int | None = 500
     noise_update: str = "cvi"
     noise_step: float = 1.0
-    prune_tol: float | None = None
+    prune_tol: float | None = 1e-6
     prune_refresh: int = 5
-    fixed_epochs: int = 5
+    fixed_epochs: int = 3
     learn_hyperparameters: bool = True
     progress: bool = False
 
