@@ -38,7 +38,7 @@ FORMAT_VERSION = 1
 #: dataclasses that may appear in a payload, by tag -> "module:qualname" (nothing else is rebuilt from a file)
 RECORDS = {
     "Scaler": "bdi_ppl.models.scaling:Scaler",
-    "FitReport": "bdi_ppl.models.nets:FitReport",
+    "FitReport": "bdi_ppl.models.training:FitReport",
     "SparseState": "bdi_ppl.mhgp.svi.bound:SparseState",
     "SparseGP": "bdi_ppl.mhgp.svi.family:SparseGP",
 }
