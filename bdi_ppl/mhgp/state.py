@@ -60,6 +60,11 @@ class MHGPState:
         """The number of assignment groups (``None``: one assignment per point, (4.16)); labelled ``0 … G − 1``."""
         return None if self.groups is None else int(self.groups.max()) + 1
 
+    @property
+    def num_units(self) -> int:
+        """The number of assignments: groups with ``groups``, else points."""
+        return self.num_points if self.groups is None else self.num_groups
+
     def snapshot(self) -> tuple:
         """What a restart must restore: the factors, the pivots and the fit record (tensors are replaced, never
         changed in place, by the E-step, so references suffice)."""

@@ -181,7 +181,7 @@ class SVIEngine:
         """A fixed, seeded partition of the units (points, or groups) into ``K = ⌈U / b⌉`` batches of ``b`` units
         (``b`` units hold about ``batch_size`` points; sizes differ by at most one)."""
         st = model.state_
-        U = st.num_points if st.groups is None else st.num_groups
+        U = st.num_units
         per_batch = max(1, min(U, round(self.batch_size * U / st.num_points)))
         gen = torch.Generator().manual_seed(0 if model.seed is None else int(model.seed))
         return list(torch.tensor_split(torch.randperm(U, generator=gen), -(-U // per_batch)))
@@ -190,7 +190,8 @@ class SVIEngine:
         """Each batch's conjugate statistics at the start (``r``: the starting q(Z); ``None``: q(Z) from the
         current factors), and q(u) of every component and q(v) at the optimum for all of them."""
         st = model.state_
-        memo = Memo(batches=batches)
+        memo = Memo(batches=batches, resp=torch.zeros(st.num_units, model.num_components, dtype=st.S.dtype),
+                    g_step=self.noise_step)
         with torch.no_grad(), hyper_values(model):
             for units in batches:
                 rows, pos = unit_rows(st.groups, units)
@@ -205,13 +206,9 @@ class SVIEngine:
                     resp = r_rows if pos is None else torch.zeros(units.numel(), r.shape[1], dtype=r.dtype
                                                                   ).index_copy_(0, pos, r_rows)
                 memo.add(t, r_rows, st.A[rows], resp.sum(0))
-                if memo.resp is None:
-                    U = st.num_points if st.groups is None else st.num_groups
-                    memo.resp = torch.zeros(U, resp.shape[1], dtype=resp.dtype)
                 memo.resp[units] = resp
             memo.apply(model, q)
             if self._cvi(model):  # the noise sites at the components' new q(u)
-                memo.g_step = self.noise_step
                 for units in batches:
                     rows, pos = unit_rows(st.groups, units)
                     resp = memo.resp[units]
@@ -253,12 +250,11 @@ class SVIEngine:
             opt.zero_grad()
         with hyper_values(model), torch.set_grad_enabled(opt is not None):
             self._g_tril(q)
-            U = st.num_points if st.groups is None else st.num_groups
             active = None
             if prune:  # the components that held more than prune_tol of each unit at its last visit
                 last = memo.resp[units]
                 active = (last > self.prune_tol) | (last == last.max(1, keepdim=True).values)
-            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, U, scale=len(memo.batches),
+            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, st.num_units, scale=len(memo.batches),
                                              active=active)
             if opt is not None:
                 (-value).backward()
