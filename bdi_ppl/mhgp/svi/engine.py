@@ -254,8 +254,8 @@ class SVIEngine:
             if prune:  # the components that held more than prune_tol of each unit at its last visit
                 last = memo.resp[units]
                 active = (last > self.prune_tol) | (last == last.max(1, keepdim=True).values)
-            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, st.num_units, scale=len(memo.batches),
-                                             active=active)
+            value, resp, t = minibatch_bound(model, q, st.S, st.A, st.groups, units, st.num_units,
+                                             scale=len(memo.batches), active=active)
             if opt is not None:
                 (-value).backward()
         if opt is not None:
