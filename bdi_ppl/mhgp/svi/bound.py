@@ -83,12 +83,12 @@ def batch_terms(model, q: SparseState, X: torch.Tensor, Y: torch.Tensor,
     parts_f, rows_f, mf, vf, ell = [], [], [], [], []
     for m, (k, qf) in enumerate(zip(model.kernel_f, q.f, strict=True)):
         rows = None if active is None or bool(active[:, m].all()) else torch.nonzero(active[:, m]).squeeze(-1)
-        sel = (lambda v: v) if rows is None else (lambda v, rows=rows: v[rows])  # noqa: E731
-        parts = kernel_parts(k, qf.Z, sel(X))
+        Xm, Ym, gm, em = (X, Y, mean_g, e_inv) if rows is None else (X[rows], Y[rows], mean_g[rows], e_inv[rows])
+        parts = kernel_parts(k, qf.Z, Xm)
         cov = torch.cholesky_inverse(qf.prec_tril.detach())  # the components' q(u) are constants here
         mean, var = marginals(qf, parts, cov)  # [B_m, D]
-        esr = (sel(Y) - mean) ** 2 + var
-        e = (-0.5 * LOG_2PI - 0.5 * sel(mean_g) - 0.5 * esr * sel(e_inv)).sum(-1)  # [B_m]
+        esr = (Ym - mean) ** 2 + var
+        e = (-0.5 * LOG_2PI - 0.5 * gm - 0.5 * esr * em).sum(-1)  # [B_m]
         if rows is not None:
             e = X.new_full((B,), -torch.inf).index_put((rows,), e)
             mean = X.new_zeros(B, D).index_put((rows,), mean)

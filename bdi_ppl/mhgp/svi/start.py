@@ -88,6 +88,7 @@ def start_factors(engine, model, init_from) -> tuple[SparseState, torch.Tensor |
             beta_a, beta_b = update_sticks(r, model.beta.detach(), st.z_weights)
     return SparseState(f=f, g=g, beta_a=beta_a, beta_b=beta_b), r
 
+
 def subsample(engine, model) -> torch.Tensor:
     """The start's rows: whole groups, as many evenly spaced ones as hold ``start_points`` rows (or all), or
     ``start_points`` evenly spaced rows without groups (:func:`evenly_spaced`)."""
@@ -100,6 +101,7 @@ def subsample(engine, model) -> torch.Tensor:
     while k < G and int(sizes[torch.as_tensor(evenly_spaced(G, k))].sum()) < engine.start_points:
         k += 1
     return torch.nonzero(torch.isin(st.groups, torch.as_tensor(evenly_spaced(G, k)))).squeeze(-1)
+
 
 def subsample_start(engine, model) -> tuple[torch.Tensor, torch.Tensor]:
     """Fit on the subsample (see ``start``), take its hyperparameters, and return the starting q(Z) ``[N, M]``
@@ -131,6 +133,7 @@ def subsample_start(engine, model) -> tuple[torch.Tensor, torch.Tensor]:
         ll = unit_loglik(ll, st.groups, st.num_groups)
     r = torch.softmax(expected_log_pi(sub.state_.beta_a, sub.state_.beta_b) + ll, dim=1)
     return (r if st.groups is None else r[st.groups]), mean_g
+
 
 def continue_factors(model, prev) -> SparseState:
     """Start from a fitted MHGP (``init_from``): its hyperparameters and its q(u), q(v)."""
