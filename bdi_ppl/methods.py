@@ -25,11 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from bdi_ppl.checks import check_bool, check_int, check_number
+from bdi_ppl.checks import check_bool, check_choice, check_int, check_number
 from bdi_ppl.data import Demonstrations
 from bdi_ppl.protocols import Expert, Gate, Policy
 
-__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "split_gp_params", "fit_groups", "LOOPS"]
+__all__ = ["MethodSpec", "get_method", "list_methods", "build_method", "split_gp_params", "gp_engine", "fit_groups",
+           "LOOPS"]
 
 LOOPS = ("disturbance", "onpolicy")
 
@@ -136,6 +137,7 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     (False, 'demonstration', False)
     """
     p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
+    p["engine"] = gp_engine(p.pop("engine", "collapsed"), p.pop("num_inducing", None))
     single_warm = check_bool("warm_unimodal", p.pop("warm_unimodal", False))
     if p.get("num_components") == 1 and not single_warm:
         p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
@@ -150,6 +152,19 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     if assignments == "transition":  # one z per point: a test episode has no z* of its own to keep to
         p.pop("episode_gate", None)
     return p, thesis, assignments
+
+
+def gp_engine(name: str, num_inducing: int | None = None, num_points: int | None = None) -> Any:
+    """``MHGP``'s ``engine`` for a GP row's ``engine``: ``None`` (``"collapsed"``: variational EM, q(f) at its
+    optimum) or an :class:`~bdi_ppl.mhgp.svi.SVIEngine` (``"svi"``) with ``num_inducing`` inducing inputs per GP,
+    at most ``num_points`` (a fit on fewer points than the row's budget uses them all)."""
+    name = check_choice("engine", name, ("collapsed", "svi"))
+    if name == "collapsed":
+        return None
+    from bdi_ppl.mhgp.svi import SVIEngine
+
+    budget = check_int("num_inducing", 256 if num_inducing is None else num_inducing, 1)
+    return SVIEngine(num_inducing=budget if num_points is None else min(budget, num_points))
 
 
 def fit_groups(assignments: str, demos: Demonstrations) -> np.ndarray | None:
@@ -176,6 +191,8 @@ class GPMethod:
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         model, assignments = self._model(_seed_of(rng))
+        if model.engine is not None:  # the inducing budget, at most the points fitted
+            model.engine = gp_engine(self.params["engine"], self.params["num_inducing"], len(demos.states))
         groups = fit_groups(assignments, demos)
         previous = self.model if self._continues(demos, groups) else None
         model.fit(demos.states, demos.actions, groups=groups, init_from=previous)
@@ -231,17 +248,23 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # assignment per demonstration: an episode is a new demonstration, one z* throughout; MHGP docstring); per state
 # the table sweep's two orders alias after the first gear falls, and MHGP-BDI swept both gears in 2.2 % of its tests
 # (README, "Table 4.4, table sweep"); False: every action chosen per state (before 2026-12-22).
+# engine="svi": the GP rows are fit by stochastic variational inference on minibatches of whole demonstrations
+# (bdi_ppl.mhgp.svi.SVIEngine, its defaults; num_inducing inducing inputs per GP, at most the points fitted), whose cost
+# per epoch is linear in N: on one kappa* seed's final demonstrations (10,863 points, M = 5) a fresh fit takes 44-57 s
+# against the collapsed engine's 786-2,311 s, with the same policy success on six fit seeds (docs/guide/svi.md);
+# "collapsed" (before 2026-12-25): variational EM with q(f) at its optimum (the max_iter, tol, max_rank settings are
+# its own; the SVI engine uses them only for its collapsed start on a subsample).
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
            lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration",
-           continue_fits=True)
+           continue_fits=True, engine="svi", num_inducing=256)
 
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
-               "patience": 30, "validation": 0.0}
+               "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

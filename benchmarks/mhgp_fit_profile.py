@@ -33,7 +33,8 @@ def main(argv: list[str] | None = None) -> dict:
     add_run_folder_arguments(ap)
     args = ap.parse_args(argv)
     demos, _ = run_demonstrations(args.run, args.method, args.seed)
-    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
+    kw, _, assignments = split_gp_params(
+        get_method("disturbance", method_name(args.method)).resolve({"engine": "collapsed"}))
     groups = fit_groups(assignments, demos)
     kw.update(parse_overrides(args.set))
 

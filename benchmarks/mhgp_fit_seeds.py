@@ -105,6 +105,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         from bdi_ppl.mhgp.svi import SVIEngine
 
         kw["engine"] = SVIEngine(**parse_overrides([item for item in args.svi if item]))
+    else:  # the collapsed engine (the registry's own, SVI, only with --svi)
+        kw["engine"] = None
     groups = fit_groups(kw.pop("assignments", "transition"), demos)
     rows = _resumed_rows(args.json, argv)
     for s in range(args.fit_seeds):
@@ -229,6 +231,7 @@ def replay_model(run: Path, label: str, seed: int, lengthscale: float, **overrid
     demos, _ = run_demonstrations(run, label, seed)
     kw, _, assignments = split_gp_params(get_method("disturbance", method_name(label)).resolve())
     kw.update(overrides)
+    kw["engine"] = None  # the collapsed engine's E-step below
     kw.setdefault("num_threads", 1)
     m = MHGP(seed=0, **kw).setup(demos.states, demos.actions, groups=fit_groups(assignments, demos))
     with torch.no_grad():

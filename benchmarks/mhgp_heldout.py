@@ -80,8 +80,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for engine in args.engines:
         kw = dict(spec, seed=args.fit_seed)
         kw.pop("assignments", None)
-        if engine == "svi":
-            kw["engine"] = SVIEngine(**parse_overrides(args.svi))
+        kw["engine"] = SVIEngine(**parse_overrides(args.svi)) if engine == "svi" else None
         t0 = time.perf_counter()
         m = MHGP(**kw).fit(S, A, groups=groups)
         fit_s = time.perf_counter() - t0

@@ -47,7 +47,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     iterations = sorted(int(p.name[4:].split("_")[0]) for p in folder.glob("iter*_demos.npz"))
     if not iterations:
         raise SystemExit(f"no iter*_demos.npz in {folder}")
-    kw, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
+    kw, _, assignments = split_gp_params(
+        get_method("disturbance", method_name(args.method)).resolve({"engine": "collapsed"}))
     kw.update(parse_overrides(args.set))
     task = json.loads((args.run / "config.json").read_text())["task"]
     env = make_task(task)

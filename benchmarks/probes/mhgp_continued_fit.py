@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict:
     if not files:
         raise SystemExit(f"no iter*_demos.npz in {folder}")
     task = json.loads((args.run / "config.json").read_text())["task"]
-    params = get_method("disturbance", method_name(args.method)).resolve()
+    params = get_method("disturbance", method_name(args.method)).resolve({"engine": "collapsed"})
     unknown = set(parse_overrides(args.set)) - set(params)
     if unknown:
         raise SystemExit(f"--set names no hyperparameter of {args.method}: {sorted(unknown)}")

@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         raise SystemExit(f"--factor must be > 0; got {args.factor}")
     demos, task = run_demonstrations(args.run, args.label, args.seed, args.iterations)
     env, near = make_task(task), np.asarray(near_clearance(task, demos.states), bool)
-    kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve())
+    kw, _, assignments = split_gp_params(get_method("disturbance", args.method).resolve({"engine": "collapsed"}))
     groups = fit_groups(assignments, demos)
     m = MHGP(seed=0, **kw).fit(demos.states, demos.actions, groups=groups)
     rows = []

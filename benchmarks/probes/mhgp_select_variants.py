@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     demos, task = run_demonstrations(args.run, args.method, args.seed)
     env = make_task(task)
-    spec, _, assignments = split_gp_params(get_method("disturbance", method_name(args.method)).resolve())
+    spec, _, assignments = split_gp_params(
+        get_method("disturbance", method_name(args.method)).resolve({"engine": "collapsed"}))
     groups = fit_groups(assignments, demos)
     res: dict[str, list[float]] = {f"{s}/{k}/{r}": [] for s, k, r in VARIANTS}
     for fs in range(args.fit_seeds):
