@@ -191,8 +191,9 @@ class GPMethod:
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
         model, assignments = self._model(_seed_of(rng))
-        if model.engine is not None:  # the inducing budget, at most the points fitted
-            model.engine = gp_engine(self.params["engine"], self.params["num_inducing"], len(demos.states))
+        if model.engine is not None:  # the inducing budget, at most the points fitted (max_points thins to it)
+            n = len(demos.states) if model.max_points is None else min(len(demos.states), model.max_points)
+            model.engine = gp_engine(self.params["engine"], self.params["num_inducing"], n)
         groups = fit_groups(assignments, demos)
         previous = self.model if self._continues(demos, groups) else None
         model.fit(demos.states, demos.actions, groups=groups, init_from=previous)

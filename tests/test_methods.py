@@ -208,26 +208,32 @@ def test_gp_methods_assign_whole_demonstrations_by_default(assignments, wide_dem
 
 
 def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeypatch):
-    """``continue_fits`` (the default): the second iteration's fit is ``MHGP.fit(init_from=<first fit>)``; a fit on
-    data that do not extend the last fit's starts afresh."""
+    """``continue_fits`` (the default), with either engine: the second iteration's fit is
+    ``MHGP.fit(init_from=<first fit>)``; a fit on data that do not extend the last fit's starts afresh."""
 
     from bdi_ppl.methods import build_method
     from bdi_ppl.mhgp.model import MHGP
 
     assert get_method("disturbance", "MHGP-BDI").defaults["continue_fits"] is True
-    seen, fit = [], MHGP.fit
-    monkeypatch.setattr(MHGP, "fit", lambda self, *a, **k: (seen.append(k.get("init_from")), fit(self, *a, **k))[1])
+    calls, fit = [], MHGP.fit  # (model, init_from) of every fit, the SVI engine's fits of its start among them
+    monkeypatch.setattr(MHGP, "fit", lambda self, *a, **k: (calls.append((self, k.get("init_from"))),
+                                                            fit(self, *a, **k))[1])
+
+    def init_of(model):
+        return next(init for m, init in calls if m is model)
+
     first = wide_demos.select(wide_demos.episode == wide_demos.episode[0])
-    for cont in (False, True):
-        seen.clear()
-        method = build_method("disturbance", "MHGP-BDI", {"max_iter": 2, "max_points": None, "continue_fits": cont})
-        method.fit(first, np.random.default_rng(0))
-        earlier = method.model
-        method.fit(wide_demos, np.random.default_rng(1))
-        assert seen[0] is None and (seen[1] is earlier if cont else seen[1] is None)
-        assert method.model.start_names == (["continued"] if cont else ["warm0"])
-    method.fit(first, np.random.default_rng(2))  # not an extension of the last fit's data: a fresh fit
-    assert seen[2] is None and method.model.start_names == ["warm0"]
+    for engine, fresh in (("collapsed", "warm0"), ("svi", "warm")):
+        for cont in (False, True):
+            method = build_method("disturbance", "MHGP-BDI", {"max_iter": 2, "max_points": None, "engine": engine,
+                                                              "continue_fits": cont})
+            method.fit(first, np.random.default_rng(0))
+            earlier = method.model
+            method.fit(wide_demos, np.random.default_rng(1))
+            assert init_of(earlier) is None and init_of(method.model) is (earlier if cont else None)
+            assert method.model.start_names == (["continued"] if cont else [fresh])
+        method.fit(first, np.random.default_rng(2))  # not an extension of the last fit's data: a fresh fit
+        assert init_of(method.model) is None and method.model.start_names == [fresh]
 
 
 @pytest.mark.parametrize("name", list_methods("onpolicy"))

@@ -470,3 +470,33 @@ def test_continued_fit_refuses_a_model_that_is_not_its_prefix():
     shifted = E.copy()
     shifted[0] = E.max() + 1  # the first row in a group of its own
     assert "groups" in prev.prefix_mismatch(S, A, shifted)
+
+
+def test_the_registry_fits_its_gp_rows_by_svi_and_keeps_the_collapsed_engine_one_switch_away():
+    """Every chapter-4 GP row records ``engine="svi"``: its model gets an SVI engine with the row's inducing budget,
+    capped at the points a fit sees; ``engine="collapsed"`` gives no engine object (variational EM), which is what a
+    pair recorded before the key existed ran (``ADDED_LATER``); an unknown engine is refused by name."""
+    from bdi_ppl.data import Demonstrations
+    from bdi_ppl.envs.two_routes import two_routes_demos
+    from bdi_ppl.methods import ADDED_LATER, GPMethod, get_method, gp_engine, split_gp_params
+    from bdi_ppl.mhgp.svi import SVIEngine
+
+    for name in ("UGP-BC", "UGP-BDI", "UHGP-BDI", "MGP-BC", "MGP-BDI", "MHGP-BDI"):
+        params = get_method("disturbance", name).resolve()
+        assert params["engine"] == "svi" and params["num_inducing"] == 256
+        engine = split_gp_params(params)[0]["engine"]
+        assert isinstance(engine, SVIEngine) and engine.num_inducing == 256
+        assert split_gp_params({**params, "engine": "collapsed"})[0]["engine"] is None
+        assert split_gp_params({k: v for k, v in params.items() if k != "engine"})[0]["engine"] is None
+    assert ADDED_LATER["engine"] == "collapsed"
+    assert gp_engine("svi", 256, num_points=40).num_inducing == 40
+    with pytest.raises(ValueError, match="engine"):
+        get_method("disturbance", "MHGP-BDI").build({"engine": "exact"})
+    with pytest.raises(ValueError, match="num_inducing"):
+        get_method("disturbance", "MHGP-BDI").build({"num_inducing": 0})
+    S, A, E = two_routes_demos(2, seed=0, episodes=True)
+    demos = Demonstrations.from_arrays(S, A, next_states=S + A, episode=E, success=[True] * (int(E.max()) + 1))
+    method = GPMethod(get_method("disturbance", "MGP-BC").resolve({"num_components": 2}))
+    method.fit(demos, np.random.default_rng(0))  # fewer points than the budget: they are all inducing inputs
+    assert method.model.engine.num_inducing == len(S) < 256
+    assert method.model.state_.sparse is not None

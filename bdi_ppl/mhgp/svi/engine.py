@@ -142,7 +142,7 @@ class SVIEngine:
             t1 = time.perf_counter()
             history = self._epochs(model, q, opt, batches, memo)
             t2 = time.perf_counter()
-            self._finish(model, q, history)
+            self._finish(model, q, history, "continued" if init_from is not None else self.start)
         #: seconds of the last fit's start, its epochs and the final pass over the data (benchmarks read them)
         self.timings = {"start_s": t1 - t0, "epochs_s": t2 - t1, "finish_s": time.perf_counter() - t2,
                         "epochs": len(history)}
@@ -274,8 +274,9 @@ class SVIEngine:
 
     # ------------------------------------------------------------------ after the last epoch
     @staticmethod
-    def _finish(model, q: SparseState, history: list[float]) -> None:
-        """Detach the factors, set q(Z) at every point and the sticks, record the fit."""
+    def _finish(model, q: SparseState, history: list[float], start: str) -> None:
+        """Detach the factors, set q(Z) at every point and the sticks, record the fit (``start``: where it started,
+        ``model.start_names``: ``"warm"``, ``"mixture"`` or ``"continued"``)."""
         st = model.state_
         with torch.no_grad():
             SVIEngine._g_tril(q)
@@ -288,7 +289,7 @@ class SVIEngine:
         st.beta_a, st.beta_b = q.beta_a.clone(), q.beta_b.clone()
         st.history = history
         st.n_iter = len(history)
-        st.start_names, st.restart_bounds = ["svi"], []
+        st.start_names, st.restart_bounds = [start], []
         model._predictor = None
 
 

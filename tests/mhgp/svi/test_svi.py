@@ -94,7 +94,7 @@ def test_an_svi_fit_predicts_through_the_same_api():
     assert pol.act(np.array([1.0])).shape == (1,) and pol.variance(np.zeros((3, 1))).shape == (3, 1)
     post = m.posterior()
     assert post.resp.shape == (60, 2) and np.allclose(post.resp.sum(1), 1) and post.f_mean.shape == (2, 60, 1)
-    assert np.isfinite(m.elbo()) and m.n_iter == 8 and len(m.history) == 8 and m.start_names == ["svi"]
+    assert np.isfinite(m.elbo()) and m.n_iter == 8 and len(m.history) == 8 and m.start_names == ["warm"]
     # the predictor is the family's marginals at new states (4.31)-(4.33): mean, and latent variance plus noise (4.32)
     X = 0.5 * (m.state_.S[1:] + m.state_.S[:-1])
     with torch.no_grad(), hyper_values(m):
