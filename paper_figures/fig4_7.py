@@ -33,8 +33,8 @@ def main(args) -> dict:
             data["p_values"][label] = welch_p(data["demo_success"][label], data["demo_success"][ref])
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
     labels = list(data["demo_success"])
-    vals = [np.nanmean(np.asarray(data["demo_success"][lab], float)) * 100 if data["demo_success"][lab] else 0
-            for lab in labels]
+    finals = [np.asarray(data["demo_success"][lab], float) for lab in labels]  # nan: a seed that never learned
+    vals = [float(np.nanmean(v)) * 100 if np.isfinite(v).any() else 0.0 for v in finals]
     a.bar(range(len(labels)), np.nan_to_num(vals), color="tab:blue", alpha=0.8)
     for i, lab in enumerate(labels):  # each seed as a dot, the bootstrap interval of the mean as a bar
         v = np.asarray(data["demo_success"][lab], float) * 100

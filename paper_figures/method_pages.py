@@ -74,8 +74,10 @@ actions as the on-policy methods.
 #: thesis section, table, the thesis's values (registry key -> value; None: the thesis has no such parameter), the
 #: reasons for the registry's deviations, and the method's equations
 _NN3 = {"hidden": (64, 64), "activation": "hardswish", "lr": 1e-3, "weight_decay": 1e-5, "batch_size": 100}
-#: what (4.34), (4.16) and C.2.1 fix for the GP rows (one cold start, selection (4.34), one assignment per transition)
-_GP_THESIS = {"warm_start": False, "select": "variance", "assignments": "transition", "restarts": 1}
+#: what (4.34), (4.16), C.2.1 and Appendix B fix for the GP rows (one cold start, selection (4.34), one assignment per
+#: transition, q(f) in closed form)
+_GP_THESIS = {"warm_start": False, "select": "variance", "assignments": "transition", "restarts": 1,
+              "engine": "collapsed"}
 _GP3 = {"beta": 100.0, "lengthscale_init": 1.0, "mu0_init": 0.01, **_GP_THESIS}
 _WHY_GP = {
     "select": "(4.34) among the components holding ≥ 10 % of the local responsibility: (4.34) alone follows a flat "
@@ -86,6 +88,10 @@ _WHY_GP = {
                    "absorb motor noise and leaves the noise GP flat.",
     "continue_fits": "each iteration's fit continues from the previous one: the same bound, a quarter of the fit time.",
     "max_rank": "a rank budget of 256 inducing inputs per factor (Titsias bound, a valid lower bound of the thesis's).",
+    "engine": "the bound (B.15)-(B.17) in a sparse family, fitted by stochastic variational inference on minibatches "
+              "of whole demonstrations (memoized natural-gradient updates); the thesis's inference, q(f) in closed "
+              "form, is `engine=\"collapsed\"`, 15-40 times slower at 10,000 points for the same policies (SVI guide).",
+    "num_inducing": "inducing inputs per GP of the SVI engine (at most the points fitted).",
     "episode_gate": "a test episode keeps to the components its own steps support (one assignment per "
                     "demonstration).",
 }
