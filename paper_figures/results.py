@@ -65,7 +65,14 @@ _CH3_NOTE = ("The thesis draws this figure on the 2-D aperture task; the committ
              "experiments/ch3_aperture_v1.toml --out studies/ch3_aperture_v1` makes the aperture folder (about 20 min "
              "on two cores) and `bdi-ppl figures studies/ch3_aperture_v1` draws it there.")
 _WALL = (("studies/ch4_wall_wide", "experiments/ch4_wall_wide.toml"),
-         ("studies/ch4_wall_complex_kappa", "experiments/ch4_wall_complex_kappa.toml"))
+         ("studies/ch4_wall_wide_kappa", "experiments/ch4_wall_wide_kappa.toml"),
+         ("studies/ch4_wall_wide_kappa_svi", "experiments/ch4_wall_wide_kappa.toml"),
+         ("studies/ch4_wall_complex_kappa", "experiments/ch4_wall_complex_kappa.toml"),
+         ("studies/ch4_wall_complex_kappa_svi", "experiments/ch4_wall_complex_kappa.toml"))
+_WALL_NOTE = ("`ch4_wall_wide` has the precise demonstrator (motor noise κ = 0.1); the `_kappa` folders the human-like "
+              "one (κ* = 0.4, calibrated on the baselines). The `_svi` folders are the same studies with the GP rows "
+              "fitted by the SVI engine, the registry's default; the others by the collapsed engine (each folder's "
+              "\"GP rows fitted by\" line).")
 
 ITEMS: tuple[Item, ...] = (
     Item("figure_3_3", "Figure 3.3", "the learned precision Pre(s) over the demonstrated states", _FIG37, "fig3_3.png",
@@ -83,13 +90,15 @@ ITEMS: tuple[Item, ...] = (
          thesis="DP-OnIL_UCB 93.3 % robot-autonomous success, the only method above 90 %",
          note="Ours on the simulated UR5e ring threading and on metaworld's assembly with a 4 mm clearance."),
     Item("figure_4_5", "Figure 4.5", "the learned policy and the injected disturbance on the wall-avoidance tasks",
-         _WALL, "fig4_5.png", thesis="qualitative: the disturbance is small near the apertures, large in open space"),
+         _WALL, "fig4_5.png", thesis="qualitative: the disturbance is small near the apertures, large in open space",
+         note=_WALL_NOTE),
     Item("figure_4_6", "Figure 4.6", "the injected disturbance level near and away from the apertures",
-         _WALL, "fig4_6.png", thesis="qualitative: MHGP-BDI injects less near the apertures than away from them"),
+         _WALL, "fig4_6.png", thesis="qualitative: MHGP-BDI injects less near the apertures than away from them",
+         note=_WALL_NOTE),
     Item("figure_4_7", "Figure 4.7", "demonstration success and task performance per method, wall avoidance",
          _WALL, "fig4_7.png",
          thesis="every method demonstrates reliably; uni-modal methods below 50 % task performance, the "
-                "multi-modal ones near 100 %"),
+                "multi-modal ones near 100 %", note=_WALL_NOTE),
     Item("table_3_1", "Table 3.1", "on-policy demonstration and robot-autonomous success over four subjects",
          ((f"{_RS}/ur5e_shaft_reach_ch3_v2", "experiments/ur5e_shaft_reach_ch3_v2.toml"),
           (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml")), "subjects.png",
@@ -147,6 +156,22 @@ def _commits(folder: Path) -> str:
     return f"started {meta.get('started', '?')[:10]}; pairs ran at {runs}"
 
 
+_ENGINES = {"svi": "the SVI engine", "collapsed": "the collapsed engine"}
+
+
+def _engines(folder: Path) -> str | None:
+    """Which engine fitted the folder's chapter-4 GP rows, as their pairs recorded it (a pair recorded before the
+    registry had ``engine`` ran the collapsed one), or None for a folder without GP rows."""
+    from bdi_ppl.methods import ADDED_LATER
+
+    counts = Counter(r["hyperparameters"].get("engine", ADDED_LATER["engine"]) for r in load_results(folder)[1]
+                     if "num_components" in (r.get("hyperparameters") or {}))
+    if not counts:
+        return None
+    return ", ".join(f"{_ENGINES.get(e, e)} (`engine=\"{e}\"`, {n} pair{'s' * (n != 1)})"
+                     for e, n in counts.most_common())
+
+
 def _rel(path: Path, start: Path) -> str:
     return os.path.relpath(path, start).replace(os.sep, "/")
 
@@ -177,6 +202,7 @@ def render_item(item: Item, out_dir: str | Path, root: str | Path = ROOT) -> str
                   f"`python -m paper_figures.{'subjects' if item.table == 'subjects' else 'compare'} {rel}` "
                   f"and `bdi-ppl figures {rel}`.", "",
                   f"**Run folder:** `{rel}` ({_commits(folder)}).", "",
+                  *([f"**GP rows fitted by:** {engines}.", ""] if (engines := _engines(folder)) else []),
                   "Mean ± std over seeds (subjects: over the four subjects); p: two-sided Welch t-test against the "
                   "proposed method.", "",
                   _table(item.table, folder).strip().replace("\n## ", "\n### "), ""]
