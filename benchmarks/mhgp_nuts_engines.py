@@ -7,6 +7,8 @@ agreement rule gives each row's verdict: a mean within ``0.5·sd + 3·MCSE`` of 
 
     .venv/bin/python benchmarks/mhgp_nuts_engines.py --n 60 --chains 2 --samples 400 \\
         --json benchmarks/results/nuts_engines_n60.json
+    .venv/bin/python benchmarks/mhgp_nuts_engines.py --n 60 --chains 2 --samples 400 --svi "start='mixture'" \\
+        --engines svi --json benchmarks/results/nuts_engines_n60_mixture.json
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
+    from mhgp_fit import parse_overrides
+
     from bdi_ppl.mhgp.diagnostics.compare import compare_vi_nuts, two_branch_data, write_report
     from bdi_ppl.mhgp.model import MHGP
     from bdi_ppl.mhgp.svi import SVIEngine
@@ -32,15 +36,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--chains", type=int, default=2)
     ap.add_argument("--samples", type=int, default=400, help="NUTS draws (and as many warm-up steps) a chain")
     ap.add_argument("--num-inducing", type=int, default=None, help="the SVI engine's (default: every point)")
+    ap.add_argument("--svi", action="append", default=[], metavar="KEY=VALUE", help="an SVIEngine setting")
+    ap.add_argument("--engines", nargs="+", default=["collapsed", "svi"], choices=["collapsed", "svi"])
     ap.add_argument("--out", type=Path, help="write each engine's report into OUT/<engine>")
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)
 
     S, A = two_branch_data(args.n, seed=0)
     points = np.array([[0.5], [1.5], [2.5]])
-    engines = {"collapsed": None, "svi": SVIEngine(num_inducing=args.num_inducing or args.n)}
+    svi = {"num_inducing": args.num_inducing or args.n, **parse_overrides(args.svi)}
+    engines = {"collapsed": None, "svi": SVIEngine(**svi)}
     rows = []
-    for name, engine in engines.items():
+    for name, engine in ((k, v) for k, v in engines.items() if k in args.engines):
         t0 = time.perf_counter()
         m = MHGP(args.components, seed=0, engine=engine).fit(S, A)
         fit_s = time.perf_counter() - t0
@@ -53,7 +60,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         verdicts: dict[str, Counter] = {}
         for r in cmp.rows:
             verdicts.setdefault(r["quantity"], Counter())[r["verdict"]] += 1
-        rows.append({"engine": name, "n": args.n, "bound": m.elbo(), "fit_s": fit_s, "nuts_s": cmp.nuts_seconds,
+        rows.append({"engine": name, "n": args.n, "svi": svi if engine is not None else None, "bound": m.elbo(),
+                     "fit_s": fit_s, "nuts_s": cmp.nuts_seconds,
                      "verdicts": {q: dict(c) for q, c in verdicts.items()},
                      "agree": sum(c["agree"] for c in verdicts.values()),
                      "rows": len(cmp.rows), "table": cmp.rows})
