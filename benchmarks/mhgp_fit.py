@@ -108,11 +108,12 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
-def latencies(model, s0: np.ndarray) -> tuple[float, float]:
-    """Mean ``predict`` time of one state (all components) over a 10-step rollout from ``s0``, and the median
-    ``as_policy().act`` time over a 200-step one, both in ms."""
+def latencies(model, s0: np.ndarray, steps: int = 10) -> tuple[float, float]:
+    """Mean ``predict`` time of one state (all components) over a ``steps``-step rollout from ``s0`` (the first call
+    builds the predictor's caches; the thesis's Table C.1 measure), and the median ``as_policy().act`` time over a
+    200-step one, both in ms."""
     x, ts = s0.copy(), []
-    for _ in range(10):
+    for _ in range(steps):
         t = time.perf_counter()
         p = model.predict(x[None])
         ts.append(time.perf_counter() - t)
@@ -139,7 +140,9 @@ def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dic
     fit_time = time.perf_counter() - t0
     t = engine.timings
     predict_ms, act_ms = latencies(model, S[0])
-    return {"N": int(S.shape[0]), "M": M, "engine": "svi", "fit_s": fit_time, "start_s": t["start_s"],
+    warm_ms, _ = latencies(model, S[0], steps=200)  # the predictor built: the time of a later call
+    return {"N": int(S.shape[0]), "M": M, "engine": "svi", "predict_built_ms": warm_ms, "fit_s": fit_time,
+            "start_s": t["start_s"],
             "epochs": t["epochs"], "epoch_s": t["epochs_s"] / max(t["epochs"], 1), "finish_s": t["finish_s"],
             "predict_ms": predict_ms, "act_ms": act_ms,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "elbo": model.elbo(),
@@ -257,12 +260,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"done N={N} M={M}", file=sys.stderr)
     if args.engine == "svi":
         print("| N | M | fit [s] | start [s] | epochs | s / epoch | final pass [s] | peak RSS [MB] "
-              "| predict 1 state [ms] | act [ms] | comps used | bound |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+              "| predict 1 state [ms] | predict, built [ms] | act [ms] | comps used | bound |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             print(f"| {r['N']} | {r['M']} | {r['fit_s']:.1f} | {r['start_s']:.1f} | {r['epochs']} | "
                   f"{r['epoch_s']:.2f} | "
-                  f"{r['finish_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | {r['act_ms']:.3f} | "
+                  f"{r['finish_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['predict_ms']:.2f} | "
+                  f"{r.get('predict_built_ms', float('nan')):.2f} | {r['act_ms']:.3f} | "
                   f"{r['used_components']} | {r['elbo']:.0f} |")
     else:
         print(collapsed_table(rows), end="")
