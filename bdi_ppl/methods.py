@@ -126,18 +126,23 @@ class NeuralBC:
         return lambda s, _v=var: _v
 
 
-def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
+def split_gp_params(params: dict[str, Any], num_points: int | None = None) -> tuple[dict[str, Any], bool, str]:
     """A chapter-4 GP row's hyperparameters as ``(MHGP keywords, thesis_config, assignments)``: without the
     loop's ``inject``; with ``thesis_config`` the keywords :meth:`MHGP.thesis_defaults` sets itself are dropped
     and the assignments are the thesis's, one per transition (4.16); with one assignment per transition the row's
-    ``episode_gate`` is dropped (it needs one per demonstration). Benchmarks fit the registry's model with it.
+    ``episode_gate`` is dropped (it needs one per demonstration); ``engine`` becomes MHGP's engine object
+    (:func:`gp_engine`; ``num_points``: the points the fit will see, which cap the inducing budget). Benchmarks fit
+    the registry's model with it.
 
     >>> kw, thesis, assignments = split_gp_params(get_method("disturbance", "MHGP-BDI").resolve())
     >>> thesis, assignments, "inject" in kw
     (False, 'demonstration', False)
     """
     p = {k: v for k, v in params.items() if k not in ("inject", "continue_fits")}  # the loop's, not the model's
-    p["engine"] = gp_engine(p.pop("engine", "collapsed"), p.pop("num_inducing", None))
+    budget = p.pop("num_inducing", ADDED_LATER["num_inducing"])
+    if num_points is not None and p.get("max_points") is not None:
+        num_points = min(num_points, p["max_points"])  # max_points thins the data first
+    p["engine"] = gp_engine(p.pop("engine", ADDED_LATER["engine"]), budget, num_points)
     single_warm = check_bool("warm_unimodal", p.pop("warm_unimodal", False))
     if p.get("num_components") == 1 and not single_warm:
         p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
@@ -154,7 +159,7 @@ def split_gp_params(params: dict[str, Any]) -> tuple[dict[str, Any], bool, str]:
     return p, thesis, assignments
 
 
-def gp_engine(name: str, num_inducing: int | None = None, num_points: int | None = None) -> Any:
+def gp_engine(name: str, num_inducing: int, num_points: int | None = None) -> Any:
     """``MHGP``'s ``engine`` for a GP row's ``engine``: ``None`` (``"collapsed"``: variational EM, q(f) at its
     optimum) or an :class:`~bdi_ppl.mhgp.svi.SVIEngine` (``"svi"``) with ``num_inducing`` inducing inputs per GP,
     at most ``num_points`` (a fit on fewer points than the row's budget uses them all)."""
@@ -163,7 +168,7 @@ def gp_engine(name: str, num_inducing: int | None = None, num_points: int | None
         return None
     from bdi_ppl.mhgp.svi import SVIEngine
 
-    budget = check_int("num_inducing", 256 if num_inducing is None else num_inducing, 1)
+    budget = check_int("num_inducing", num_inducing, 1)
     return SVIEngine(num_inducing=budget if num_points is None else min(budget, num_points))
 
 
@@ -183,17 +188,14 @@ class GPMethod:
                 check_bool(key, params[key])
         self._model(_CHECK_SEED)  # MHGP's own checks of its keywords (an unfitted model: a few kernels)
 
-    def _model(self, seed: int) -> Any:
+    def _model(self, seed: int, num_points: int | None = None) -> Any:
         from bdi_ppl.mhgp.model import MHGP
 
-        p, thesis, assignments = split_gp_params(self.params)
+        p, thesis, assignments = split_gp_params(self.params, num_points)
         return (MHGP.thesis_defaults if thesis else MHGP)(seed=seed, **p), assignments
 
     def fit(self, demos: Demonstrations, rng: np.random.Generator) -> Policy:
-        model, assignments = self._model(_seed_of(rng))
-        if model.engine is not None:  # the inducing budget, at most the points fitted (max_points thins to it)
-            n = len(demos.states) if model.max_points is None else min(len(demos.states), model.max_points)
-            model.engine = gp_engine(self.params["engine"], self.params["num_inducing"], n)
+        model, assignments = self._model(_seed_of(rng), len(demos.states))  # the inducing budget: at most N
         groups = fit_groups(assignments, demos)
         previous = self.model if self._continues(demos, groups) else None
         model.fit(demos.states, demos.actions, groups=groups, init_from=previous)

@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from mhgp_fit_seeds import method_name, run_demonstrations
 
     from bdi_ppl.data import Demonstrations
-    from bdi_ppl.methods import get_method, split_gp_params
+    from bdi_ppl.methods import fit_groups, get_method, split_gp_params
     from bdi_ppl.mhgp.model import MHGP
     from bdi_ppl.run_folder import result_path
     from paper_figures._common import near_fn
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         for k, path in injected[-1:] if args.last else injected:
             train, _ = run_demonstrations(args.run, args.method, seed, list(range(1, k)))
             states = Demonstrations.load(folder / f"iter{k}_demos.npz").states
-            groups = train.episode if assignments == "demonstration" else None
+            groups = fit_groups(assignments, train)
             t0 = time.perf_counter()
             model = (MHGP.thesis_defaults if thesis else MHGP)(seed=args.fit_seed, **kw)
             model.fit(train.states, train.actions, groups=groups)

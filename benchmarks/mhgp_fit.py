@@ -108,23 +108,29 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
-def latencies(model, s0: np.ndarray, steps: int = 10) -> tuple[float, float]:
-    """Mean ``predict`` time of one state (all components) over a ``steps``-step rollout from ``s0`` (the first call
-    builds the predictor's caches; the thesis's Table C.1 measure), and the median ``as_policy().act`` time over a
-    200-step one, both in ms."""
+def predict_latency(model, s0: np.ndarray, steps: int = 10) -> float:
+    """Mean ``predict`` time of one state (all components) over a ``steps``-step rollout from ``s0``, in ms (on a
+    fresh fit the first call builds the predictor's caches)."""
     x, ts = s0.copy(), []
     for _ in range(steps):
         t = time.perf_counter()
         p = model.predict(x[None])
         ts.append(time.perf_counter() - t)
         x = x + p.action[0]
+    return 1e3 * float(np.mean(ts))
+
+
+def latencies(model, s0: np.ndarray) -> tuple[float, float]:
+    """:func:`predict_latency` over a 10-step rollout (the thesis's Table C.1 measure, the first call included), and
+    the median ``as_policy().act`` time over a 200-step one, both in ms."""
+    predict_ms = predict_latency(model, s0)
     pol, x, acts = model.as_policy(), s0.copy(), []
     for _ in range(200):
         t = time.perf_counter()
         a = pol.act(x)
         acts.append(time.perf_counter() - t)
         x = x + a
-    return 1e3 * float(np.mean(ts)), 1e3 * float(np.median(acts))
+    return predict_ms, 1e3 * float(np.median(acts))
 
 
 def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dict, svi: dict) -> dict:
@@ -140,7 +146,7 @@ def run_svi_cell(S: np.ndarray, A: np.ndarray, M: int, seed: int, overrides: dic
     fit_time = time.perf_counter() - t0
     t = engine.timings
     predict_ms, act_ms = latencies(model, S[0])
-    warm_ms, _ = latencies(model, S[0], steps=200)  # the predictor built: the time of a later call
+    warm_ms = predict_latency(model, S[0], steps=200)  # the predictor built: the time of a later call
     return {"N": int(S.shape[0]), "M": M, "engine": "svi", "predict_built_ms": warm_ms, "fit_s": fit_time,
             "start_s": t["start_s"],
             "epochs": t["epochs"], "epoch_s": t["epochs_s"] / max(t["epochs"], 1), "finish_s": t["finish_s"],

@@ -36,8 +36,8 @@ def main(args) -> dict:
     finals = [np.asarray(data["demo_success"][lab], float) for lab in labels]  # nan: a seed that never learned
     vals = [float(np.nanmean(v)) * 100 if np.isfinite(v).any() else 0.0 for v in finals]
     a.bar(range(len(labels)), np.nan_to_num(vals), color="tab:blue", alpha=0.8)
-    for i, lab in enumerate(labels):  # each seed as a dot, the bootstrap interval of the mean as a bar
-        v = np.asarray(data["demo_success"][lab], float) * 100
+    for i, final in enumerate(finals):  # each seed as a dot, the bootstrap interval of the mean as a bar
+        v = final * 100
         if v.size:
             lo, hi = bootstrap_interval(v)
             a.plot([i, i], [lo[0], hi[0]], color="k", lw=1.5)
