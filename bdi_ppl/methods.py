@@ -65,7 +65,7 @@ def _nn(p: dict[str, Any], seed: int | np.random.Generator) -> dict[str, Any]:
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], patience=p["patience"],
                 constant_actions=p["constant_actions"],
                 binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"],
-                **({"validation": p["validation"]} if "validation" in p else {}),  # the chapter-3 rows'
+                **{k: p[k] for k in ("validation", "action_noise", "noise_floor") if k in p},  # the chapter-3 rows'
                 seed=_seed_of(seed) if isinstance(seed, np.random.Generator) else seed)
 
 
@@ -267,7 +267,8 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 #: that a folder's methods still resolve to what its pairs recorded).
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
-               "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256}
+               "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256,
+               "action_noise": "constant", "noise_floor": 0.25}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -393,9 +394,13 @@ class OnPolicyRecipe:
 # validation: the fraction of the rows each policy head holds out as whole demonstrations (episodes) to stop its fit
 # on the held-out loss, with each head's best held-out weights restored (BatchedPolicy docstring); 0.0: no held-out
 # data, the training loss's plateau rule (as before; docs/changelog.md, 2026-12-25, measures it on the refits).
+# action_noise: "constant" is BC's N(f(s), ½ I) (2.2)-(2.3); "speed" gives each demonstrated action a noise that grows
+# with its speed (noise_floor: the floor, a fraction of the median speed; BatchedPolicy docstring). On the refits of
+# aperture_v1 and shaft reach v2 it lowers most pairs' success and leaves the stalls (timeouts) that end most failing
+# fits (docs/changelog.md, 2026-12-25, "signal-dependent action noise"): not the default.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
-              input_std_floor=0.01, gate_hold=0, validation=0.0)
+              input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25)
 _ENS_C3 = {**_NN_C3, "num_heads": 5}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose

@@ -3,7 +3,9 @@ figure tests."""
 
 from __future__ import annotations
 
+import inspect
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -50,3 +52,38 @@ def quick_study(tmp_path_factory):
         return done[name]
 
     return run
+
+
+_STUDY_CALL = re.compile(r"""quick_study\(\s*["']([A-Za-z0-9_]+)["']""")
+
+
+def _quick_study_of(item: pytest.Item) -> str | None:
+    """The quick study a test reads first (``quick_study(name)``): its ``name`` or ``study`` parameter, else the
+    first literal name its source passes to ``quick_study``; ``None`` for a test without the fixture."""
+    if "quick_study" not in getattr(item, "fixturenames", ()):
+        return None
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    for key in ("name", "study"):
+        if isinstance(params.get(key), str):
+            return params[key]
+    try:
+        found = _STUDY_CALL.search(inspect.getsource(item.function))
+    except (OSError, TypeError):
+        return None
+    return found.group(1) if found else None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``) every test of one quick study runs on the worker that runs the study,
+    instead of another worker blocking on its lock; those tests are collected first (grouped by study, in order of
+    their first test), so the studies start early and the short tests fill in behind them."""
+    groups: dict[str, list[pytest.Item]] = {}
+    rest = []
+    for item in items:
+        name = _quick_study_of(item)
+        if name is None:
+            rest.append(item)
+        else:
+            item.add_marker(pytest.mark.xdist_group(f"quick_study:{name}"))
+            groups.setdefault(name, []).append(item)
+    items[:] = [item for group in groups.values() for item in group] + rest

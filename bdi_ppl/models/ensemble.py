@@ -50,6 +50,15 @@ never all of them; it trains (bootstrap or not) on the rest. A fit stops when no
 held-out rows has improved for ``patience`` epochs, and each head keeps the weights of its own best held-out epoch.
 Across the ensemble every demonstration is trained on by most heads; a single network (BC) trains on the rest only.
 
+**Signal-dependent action noise** (``action_noise="speed"``; ``"constant"``, the model above, by default): the
+demonstrator's speed mean and variance fall together where the task is narrow (section 3.4.1), so each action's
+noise can be modelled as growing with its speed, ``a_n ~ N(f(s_n), ½ I / w_n)`` with the relative precision
+``w_n ∝ 1 / (‖ã_n‖² + c²)`` (``ã_n``: the action divided by each varying, non-two-valued dimension's spread;
+``c = noise_floor ×`` the median ``‖ã‖``; ``w`` scaled to mean 1), which weights the slow, careful actions more. The
+likelihood's ``θ``-free normaliser is taken back out, so the loss keeps the constant model's scale. Measured on the
+refits of the chapter-3 studies' final data it does not make a fit a function of its data and lowers most pairs'
+success (docs/changelog.md, 2026-12-25, "signal-dependent action noise"), so it is not the registry's default.
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -89,7 +98,7 @@ from bdi_ppl.models.nets import (
 )
 from bdi_ppl.models.saving import load_as, register, save_model
 
-__all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
+__all__ = ["ACTION_NOISE", "BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
 
 #: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
 #: :data:`~bdi_ppl.models.scaling.CONSTANT_STD` (below which :class:`~bdi_ppl.models.scaling.Scaler` does not scale) is
@@ -97,6 +106,8 @@ __all__ = ["BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolic
 CONSTANT_ACTIONS = ("exact", "fit")
 #: ``binary_actions`` values (:class:`BatchedPolicy`)
 BINARY_ACTIONS = ("threshold", "fit")
+#: ``action_noise`` values (:class:`BatchedPolicy`)
+ACTION_NOISE = ("constant", "speed")
 
 
 def two_valued(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -138,6 +149,11 @@ class BatchedPolicy(NeuralModel):
     :param validation: the fraction of the rows each head holds out as whole demonstrations (``fit``'s
         ``groups``) for early stopping with its best held-out weights restored (module docstring); 0: no held-out
         data, the training loss's plateau rule.
+    :param action_noise: ``"constant"``: ``a ~ N(f(s), ½ I)``, the squared-error BC objective (2.2)–(2.3);
+        ``"speed"``: signal-dependent noise, each demonstrated action's variance growing with its speed (module
+        docstring).
+    :param noise_floor: with ``action_noise="speed"``, the speed (a fraction of the median demonstrated speed) below
+        which an action's noise stops shrinking.
     """
 
     def __init__(
@@ -157,8 +173,12 @@ class BatchedPolicy(NeuralModel):
         binary_actions: str = "threshold",
         input_std_floor: float = 0.0,
         validation: float = 0.0,
+        action_noise: str = "constant",
+        noise_floor: float = 0.25,
     ):
         super().__init__(seed)
+        self.action_noise = check_choice("action_noise", action_noise, ACTION_NOISE)
+        self.noise_floor = check_number("noise_floor", noise_floor, low=0.0, low_open=True)
         self.validation = check_number("validation", validation, low=0.0, high=1.0, high_open=True)
         self.input_std_floor = std_floor(input_std_floor)
         self.constant_actions = check_choice("constant_actions", constant_actions, CONSTANT_ACTIONS)
@@ -178,19 +198,43 @@ class BatchedPolicy(NeuralModel):
         self.y_scaler: Scaler | None = None
 
     # ------------------------------------------------------------------ the Pyro model
-    def forward(self, x: torch.Tensor, a: torch.Tensor | None = None, n_total: int | None = None):
-        """``a[h, b] ~ N(f_h(x[h, b]), ½ I)`` for standardised ``x [H, B, Q]``, ``a [H, B, D]``."""
+    def forward(self, x: torch.Tensor, a: torch.Tensor | None = None, n_total: int | None = None,
+                precision: torch.Tensor | None = None):
+        """``a[h, b] ~ N(f_h(x[h, b]), ½ I / w[h, b])`` for standardised ``x [H, B, Q]``, ``a [H, B, D]`` and each
+        action's relative precision ``w = precision [H, B]`` (module docstring; 1 without it:
+        ``action_noise="constant"``). The likelihood's ``θ``-free normaliser ``−½ D log w`` is taken back out
+        (a factor site), so that the loss keeps the constant model's scale and its epoch means do not vary with
+        which actions a minibatch holds."""
         out = self.net(x)
         h, b = out.shape[0], out.shape[1]
         with pyro.plate("heads", h, dim=-2), pyro.plate("data", b, dim=-1), \
                 poutine.scale(scale=(n_total or b) / b):
-            return pyro.sample("a", dist.Normal(out, _OBS_SCALE).to_event(1), obs=a)
+            if precision is None:
+                return pyro.sample("a", dist.Normal(out, _OBS_SCALE).to_event(1), obs=a)
+            pyro.factor("normaliser", -0.5 * out.shape[-1] * precision.log())
+            return pyro.sample("a", dist.Normal(out, _OBS_SCALE * precision.rsqrt().unsqueeze(-1)).to_event(1),
+                               obs=a)
 
-    def _nll(self, x: torch.Tensor, a: torch.Tensor, n_total: int) -> torch.Tensor:
+    def _nll(self, x: torch.Tensor, a: torch.Tensor, n_total: int,
+             precision: torch.Tensor | None = None) -> torch.Tensor:
         """Plain-torch ``−log p(a | x) / n_total`` of :meth:`forward` (equals ``Trace_ELBO`` / n)."""
         out = self.net.raw_forward(x)
-        sq = ((a - out) ** 2).sum(-1) + out.shape[-1] * _LOG_NORM  # [H, B]
-        return sq.sum() / x.shape[1]
+        sq = ((a - out) ** 2).sum(-1)  # [H, B]
+        return ((sq if precision is None else sq * precision) + out.shape[-1] * _LOG_NORM).sum() / x.shape[1]
+
+    def _precision(self, a: np.ndarray) -> torch.Tensor | None:
+        """``[N]`` relative precision ``w_n`` of each demonstrated action (``action_noise="speed"``, module
+        docstring), mean 1; ``None`` for ``"constant"``."""
+        if self.action_noise == "constant":
+            return None
+        binary = two_valued(a)[0]
+        moving = (a.std(axis=0) >= CONSTANT_STD) & ~np.isin(np.arange(a.shape[1]), binary)
+        if not moving.any():
+            return None
+        speed = np.linalg.norm(a[:, moving] / a[:, moving].std(axis=0), axis=1)
+        floor = self.noise_floor * max(float(np.median(speed)), 1e-12)
+        w = 1.0 / (speed**2 + floor**2)
+        return torch.as_tensor(w / w.mean(), dtype=torch.float32)
 
     # ------------------------------------------------------------------ fitting
     def _head_indices(self, n: int, g: torch.Generator) -> torch.Tensor:
@@ -199,13 +243,13 @@ class BatchedPolicy(NeuralModel):
         return torch.arange(n).expand(self.heads, n)
 
     def _epoch(self, x: torch.Tensor, a: torch.Tensor, base: torch.Tensor,
-               g: torch.Generator) -> Iterator[tuple]:
+               g: torch.Generator, precision: torch.Tensor | None = None) -> Iterator[tuple]:
         n = base.shape[1]
         order = torch.argsort(torch.rand(base.shape, generator=g), dim=1)
         idx = torch.gather(base, 1, order)
         for k in range(0, n, self.batch_size):
             i = idx[:, k : k + self.batch_size]
-            yield x[i], a[i], n
+            yield (x[i], a[i], n) if precision is None else (x[i], a[i], n, precision[i])
 
     def _held_out(self, groups: np.ndarray, g: torch.Generator) -> torch.Tensor:
         """``[H, N]`` bool: the rows each head holds out, whole groups drawn in a random order until they hold at
@@ -241,11 +285,12 @@ class BatchedPolicy(NeuralModel):
                 out.append(torch.cat([r, r[torch.randint(0, r.numel(), (m - r.numel(),), generator=g)]]))
         return torch.stack(out)
 
-    def _validation_loss(self, x: torch.Tensor, a: torch.Tensor, held: torch.Tensor):
-        """``() -> [H]``: each head's mean squared error (standardised units, summed over action dimensions) on its
-        held-out rows."""
-        w = held.to(x.dtype)
-        count = w.sum(1)
+    def _validation_loss(self, x: torch.Tensor, a: torch.Tensor, held: torch.Tensor,
+                         precision: torch.Tensor | None = None):
+        """``() -> [H]``: each head's mean squared error (standardised units, summed over action dimensions, each
+        row weighted by its ``precision`` if given) on its held-out rows."""
+        count = held.to(x.dtype).sum(1)
+        w = held.to(x.dtype) if precision is None else held.to(x.dtype) * precision
 
         def loss() -> torch.Tensor:
             sq = ((a - self.net.raw_forward(x)) ** 2).sum(-1)  # [H, N]
@@ -285,16 +330,17 @@ class BatchedPolicy(NeuralModel):
             n = x.shape[0]
             held = self._held_out(groups, g) if self.validation > 0 else None
             base = self._head_indices(n, g) if held is None else self._train_indices(held, g)
-            first = next(self._epoch(x, y, base[:, :2], g))
+            w = self._precision(a)
+            first = next(self._epoch(x, y, base[:, :2], g, w))
             self._set_guide(make_guide(self, *first, generator=g))
             if held is not None and self._guide is not empty_guide:
                 raise ValueError(f"validation={self.validation} restores the heads' weights, which needs weights "
                                  f"without priors (validation=0 with a prior on a weight)")
-            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g), n_total=base.shape[1],
-                                         lr=self.lr, weight_decay=self.weight_decay,
+            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g, w),
+                                         n_total=base.shape[1], lr=self.lr, weight_decay=self.weight_decay,
                                          max_epochs=self.max_epochs, patience=self.patience,
                                          fast_loss=self._nll if self._guide is empty_guide else None,
-                                         validation=None if held is None else self._validation_loss(x, y, held),
+                                         validation=None if held is None else self._validation_loss(x, y, held, w),
                                          keep=None if held is None else list(self.net.parameters()))
             self._weights = snapshot(self.net, self._guide)
         pinned = (a.std(axis=0) < CONSTANT_STD) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
@@ -406,6 +452,9 @@ class EnsemblePolicy(BatchedPolicy):
         binary_actions: str = "threshold",
         input_std_floor: float = 0.0,
         validation: float = 0.0,
+        action_noise: str = "constant",
+        noise_floor: float = 0.25,
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
-                         bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor, validation)
+                         bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor, validation,
+                         action_noise, noise_floor)

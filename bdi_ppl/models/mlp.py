@@ -49,10 +49,13 @@ class MLPPolicy(BatchedPolicy):
         binary_actions: str = "threshold",
         input_std_floor: float = 0.0,
         validation: float = 0.0,
+        action_noise: str = "constant",
+        noise_floor: float = 0.25,
     ):
         super().__init__(1, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
                          bootstrap=False, warm_start=warm_start, seed=seed, constant_actions=constant_actions,
-                         binary_actions=binary_actions, input_std_floor=input_std_floor, validation=validation)
+                         binary_actions=binary_actions, input_std_floor=input_std_floor, validation=validation,
+                         action_noise=action_noise, noise_floor=noise_floor)
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Action ``[N, D]`` (as :meth:`act`) and a zero variance ``[N, D]`` (a deterministic point-estimate

@@ -39,14 +39,16 @@ def test_predict_is_head_mean_and_variance_and_uncertainty_averages_dims():
     assert np.all(var > 0)  # bootstrap + separate inits ⇒ heads disagree
 
 
-def test_fast_loss_equals_pyro_elbo():
+@pytest.mark.parametrize("weighted", [False, True])
+def test_fast_loss_equals_pyro_elbo(weighted):
     s, a = toy_data(30)
     pi = EnsemblePolicy(max_epochs=2, seed=0).fit(s, a)
     x = torch.randn(5, 8, 2)
     y = torch.randn(5, 8, 2)
+    w = (torch.rand(5, 8) + 0.5,) if weighted else ()  # each action's relative precision (action_noise="speed")
     with local_params():
-        pyro_loss = Trace_ELBO().differentiable_loss(pi, empty_guide, x, y, 30) / 30
-        fast = pi._nll(x, y, 30)
+        pyro_loss = Trace_ELBO().differentiable_loss(pi, empty_guide, x, y, 30, *w) / 30
+        fast = pi._nll(x, y, 30, *w)
     torch.testing.assert_close(fast, pyro_loss, rtol=1e-5, atol=1e-5)
 
 
@@ -193,3 +195,31 @@ def test_validation_zero_ignores_groups_and_bad_values_name_the_argument():
         EnsemblePolicy(validation=0.2, max_epochs=5).fit(s, a, groups=groups[:-1])
     with pytest.raises(ValueError, match="validation=0.2 .* 1 demonstration"):
         EnsemblePolicy(validation=0.2, max_epochs=5).fit(s, a, groups=np.zeros(len(s), int))
+
+
+def test_speed_noise_weights_the_slow_actions_and_ignores_constant_and_two_valued_dimensions():
+    """``action_noise="speed"``: each action's relative precision falls with its speed (mean 1), floored at
+    ``noise_floor`` × the median speed; a constant or a two-valued (gripper) dimension is not a speed."""
+    rng = np.random.default_rng(0)
+    speed = rng.uniform(0.05, 1.0, 200)
+    a = np.c_[speed, np.full(200, 0.3), rng.choice([-1.0, 1.0], 200)]  # moving, constant, two-valued
+    pi = EnsemblePolicy(action_noise="speed", noise_floor=0.25)
+    w = pi._precision(a).numpy()
+    assert w.shape == (200,) and abs(w.mean() - 1.0) < 1e-5
+    assert np.all(np.diff(w[np.argsort(speed)]) <= 1e-6)  # slower, more precise
+    s = speed / speed.std()
+    want = 1.0 / (s**2 + (0.25 * np.median(s)) ** 2)
+    np.testing.assert_allclose(w, want / want.mean(), rtol=1e-5)
+    assert EnsemblePolicy()._precision(a) is None  # the constant model weights nothing
+    with pytest.raises(ValueError, match="action_noise"):
+        EnsemblePolicy(action_noise="fast")
+    with pytest.raises(ValueError, match="noise_floor"):
+        EnsemblePolicy(action_noise="speed", noise_floor=0.0)
+
+
+def test_speed_noise_fits_and_keeps_its_setting_through_save(tmp_path):
+    s, a = toy_data(60)
+    pi = EnsemblePolicy(max_epochs=5, seed=0, action_noise="speed").fit(s, a)
+    back = EnsemblePolicy.load(pi.save(tmp_path / "pi.pt"))
+    assert back.action_noise == "speed" and back.noise_floor == 0.25
+    np.testing.assert_allclose(back.predict(s)[0], pi.predict(s)[0])
