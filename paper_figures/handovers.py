@@ -10,7 +10,11 @@ all seeds and iterations (``iter{k}_episodes.npz``):
   robot drive into without data;
 * the hand-overs (auto → expert switches, 3.2's "human stress"; an episode that starts in expert mode counts one)
   per episode, and the share of expert-mode stretches that last at most ``SHORT`` = 2 steps: a per-state gate
-  (3.4.3's g(s_t; χ)) that chatters hands over often and briefly.
+  (3.4.3's g(s_t; χ)) that chatters hands over often and briefly;
+* the timing of the failures (3.5's "cede control where the risk is high" is in time only if the expert gets the
+  clearance): of a failure in auto mode, the steps the robot drove near a clearance without handing over before it
+  (a gate that missed the clearance has a long run); of a failure in expert mode, the steps the expert had had control
+  (a hand-over too late to recover has a short one). Medians over the failures (:func:`failure_timing`).
 
 "Near a clearance" is, on a 2-D task, within ``--margin`` cm of an aperture; on any other task (UR5e, metaworld)
 the registry's ``near`` hook (the task's own margin; ``--margin`` does not apply). Positions are the registry
@@ -62,6 +66,21 @@ def expert_stretches(mode: np.ndarray) -> np.ndarray:
     return edges[1::2] - edges[::2]
 
 
+def failure_timing(mode: np.ndarray, near: np.ndarray) -> tuple[bool, int]:
+    """Of a failed episode's expert-mode flags ``mode [T]`` and near-a-clearance flags ``near [T]`` of its states:
+    ``(in_auto, steps)``. In auto mode at its last step, ``steps`` counts the consecutive auto-mode states near a
+    clearance that end it (the gate judged none of them risky enough to hand over; 0: it failed away from any
+    clearance); in expert mode, the consecutive expert-mode steps that end it (how long the expert had)."""
+    mode, near = np.asarray(mode, bool), np.asarray(near, bool)
+    if mode.ndim != 1 or mode.size == 0 or near.shape != mode.shape:
+        raise ValueError(f"mode and near must be one flag per state of one episode, of one shape; got "
+                         f"{mode.shape} and {near.shape}")
+    in_auto = not mode[-1]
+    run = (~mode & near) if in_auto else mode
+    breaks = np.flatnonzero(~run[::-1])
+    return in_auto, int(breaks[0]) if breaks.size else int(run.size)
+
+
 def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[str, Any] | None:
     from bdi_ppl.envs.registry import get_task
 
@@ -73,6 +92,8 @@ def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[st
     near_exp = near_all = far_exp = far_all = 0
     failed = failed_auto = failed_near = episodes = auto = auto_far = 0
     stretches: list[np.ndarray] = []
+    auto_near_runs: list[int] = []
+    expert_runs: list[int] = []
     for r in run.by_label[label]:
         init = run.artifact(label, r["seed"], "iter0_demos.npz")
         seen = [Demonstrations.load(init).states[:, dims]] if init.exists() else []
@@ -94,8 +115,11 @@ def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[st
                 if d.success[e]:
                     continue
                 failed += 1
-                failed_auto += int(not d.expert_mode[sel[-1]])
-                failed_near += int(near_of(d.next_states[sel[-1]][None])[0])
+                end_near = near_of(d.next_states[sel[-1]][None])[0]
+                in_auto, steps = failure_timing(d.expert_mode[sel], near[sel])
+                (auto_near_runs if in_auto else expert_runs).append(steps)
+                failed_auto += int(in_auto)
+                failed_near += int(end_near)
             seen.append(pos[d.expert_mode])
     if episodes == 0:
         return None
@@ -103,9 +127,15 @@ def method_row(run: RunFolder, label: str, margin: float, far: float) -> dict[st
             "expert_share_near": near_exp / max(near_all, 1), "expert_share_elsewhere": far_exp / max(far_all, 1),
             "failed": failed, "failed_in_auto": failed_auto, "failed_near_aperture": failed_near,
             "auto_steps": auto, "auto_far_share": auto_far / auto if auto else float("nan"),
+            "auto_near_steps_before_failure": float(np.median(auto_near_runs)) if auto_near_runs else float("nan"),
+            "expert_steps_before_failure": float(np.median(expert_runs)) if expert_runs else float("nan"),
             "handovers_per_episode": sum(len(x) for x in stretches) / episodes,
             "short_stretch_share": float(np.mean(np.concatenate(stretches) <= SHORT))
             if any(len(x) for x in stretches) else float("nan")}
+
+
+def _median(x: float) -> str:
+    return "–" if np.isnan(x) else f"{x:g}"
 
 
 def main(args) -> list[dict[str, Any]]:
@@ -120,13 +150,15 @@ def main(args) -> list[dict[str, Any]]:
     rows = [row for label in run.labels if (row := method_row(run, label, args.margin, far)) is not None]
     near = near_label(run.cfg["task"], args.margin)
     lines = [f"| method | episodes | expert share {near} | elsewhere | failed episodes | "
-             f"… last step in auto mode | … ended {near} | auto steps > {far:g} {unit} from the data | "
+             f"… last step in auto mode | … ended {near} | … in auto: auto steps {near} before it | "
+             f"… in expert mode: expert steps before it | auto steps > {far:g} {unit} from the data | "
              f"hand-overs per episode | expert stretches ≤ {SHORT} steps |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['label']} | {r['episodes']} | {100 * r['expert_share_near']:.1f} % | "
                      f"{100 * r['expert_share_elsewhere']:.1f} % | {r['failed']} | {r['failed_in_auto']} | "
-                     f"{r['failed_near_aperture']} | {100 * r['auto_far_share']:.1f} % | "
+                     f"{r['failed_near_aperture']} | {_median(r['auto_near_steps_before_failure'])} | "
+                     f"{_median(r['expert_steps_before_failure'])} | {100 * r['auto_far_share']:.1f} % | "
                      f"{r['handovers_per_episode']:.1f} | {100 * r['short_stretch_share']:.0f} % |")
     write_table(run, "handovers", lines, args.out)
     return rows

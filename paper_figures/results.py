@@ -60,10 +60,10 @@ class Item:
 _RS = "studies/robot_suite"
 _FIG37 = ((f"{_RS}/ur5e_ring_threading_sim", "experiments/ur5e_ring_threading_sim.toml"),
           (f"{_RS}/metaworld_assembly_v2_fig3_7", "experiments/metaworld_assembly_v2_fig3_7.toml"))
-_CH3_NOTE = ("The thesis draws this figure on the 2-D aperture task; the committed chapter-3 folders are the "
-             "Figure 3.7 studies, so the page shows the same drawing on them. `bdi-ppl run "
-             "experiments/ch3_aperture_v1.toml --out studies/ch3_aperture_v1` makes the aperture folder (about 20 min "
-             "on two cores) and `bdi-ppl figures studies/ch3_aperture_v1` draws it there.")
+_AP = (("studies/ch3_aperture_v1", "experiments/ch3_aperture_v1.toml"),)
+_CH3_NOTE = ("Drawn on `aperture_v1`, the thesis's aperture geometry with inertia and the velocity observed, "
+             "calibrated on BC alone ([the 2-D tasks](../tasks/2d.md)); on the thesis's own `aperture` BC already "
+             "succeeds, so no gate can be seen to help.")
 _WALL = (("studies/ch4_wall_wide", "experiments/ch4_wall_wide.toml"),
          ("studies/ch4_wall_wide_kappa", "experiments/ch4_wall_wide_kappa.toml"),
          ("studies/ch4_wall_wide_kappa_svi", "experiments/ch4_wall_wide_kappa.toml"),
@@ -75,14 +75,14 @@ _WALL_NOTE = ("`ch4_wall_wide` has the precise demonstrator (motor noise κ = 0.
               "\"GP rows fitted by\" line).")
 
 ITEMS: tuple[Item, ...] = (
-    Item("figure_3_3", "Figure 3.3", "the learned precision Pre(s) over the demonstrated states", _FIG37, "fig3_3.png",
+    Item("figure_3_3", "Figure 3.3", "the learned precision Pre(s) over the demonstrated states", _AP, "fig3_3.png",
          thesis="qualitative: the precision is high where the demonstrator slowed down (the apertures)",
          note=_CH3_NOTE),
     Item("figure_3_4", "Figure 3.4", "the risk Risk(s) = Pre(s) · σ²(s) and the states handed to the expert",
-         _FIG37, "fig3_4.png", thesis="qualitative: hand-overs concentrate where the clearance is small",
+         _AP, "fig3_4.png", thesis="qualitative: hand-overs concentrate where the clearance is small",
          note=_CH3_NOTE),
     Item("figure_3_5", "Figure 3.5", "on-policy demonstration success and robot-autonomous success per iteration",
-         _FIG37, "fig3_5.png",
+         _AP, "fig3_5.png",
          thesis="aperture task: DP-OnIL_UCB 96 % on-policy demonstration success and 100 % robot-autonomous",
          note=_CH3_NOTE),
     Item("figure_3_7", "Figure 3.7", "ring threading in simulation: success per method over the iterations",
@@ -221,14 +221,22 @@ def _headline(folder: Path, metric: str | None = None, versus: str | None = None
     key, proposed = ("autonomous_success", "DP-OnIL_UCB") if onpolicy else ("test_performance", "MHGP-BDI")
     key = metric or key
     scale = 1.0 if key == "interventions" else 100.0
+    # a run's label without its sweep point ("BC subject=subject_a" -> "BC") pools a swept method over the sweep; a
+    # labelled variant of a method that also runs plainly ("DP-OnIL_UCB_pos" beside "DP-OnIL_UCB") is its own row,
+    # the labelled variants of a method that does not (Table C.2's "M=2", ...) pool under the method
+    bases = {label.split(" ")[0] for label in run.labels}
     by_method: dict[str, list[float]] = {}
+    method_of: dict[str, str] = {}
     for label in run.labels:
         for r in run.by_label[label]:
             if not r.get("learning_failure"):
-                by_method.setdefault(r["method"], []).append(r[key])
+                row = label.split(" ")[0] if r["method"] in bases else r["method"]
+                by_method.setdefault(row, []).append(r[key])
+                method_of[row] = r["method"]
     if proposed not in by_method:
         return "—", "—"
-    others = {m: v for m, v in by_method.items() if m != proposed and not m.startswith(proposed.split("_")[0])}
+    others = {m: v for m, v in by_method.items()  # other methods, not the proposed one's variants or relatives
+              if method_of[m] != proposed and not m.startswith(proposed.split("_")[0])}
     if versus is not None:
         best = versus if versus in others else None
     else:

@@ -376,3 +376,18 @@ def test_figure_scripts_lay_out_constrained_and_leave_matplotlib_as_it_was(tmp_p
     rng = np.random.default_rng(0)
     out = plot_rank_histograms({"a": rng.integers(0, 10, 50)}, 9, tmp_path / "ranks.png", bins=5)
     assert (tmp_path / "ranks.png").exists() and not isinstance(out.get_layout_engine(), ConstrainedLayoutEngine)
+
+
+def test_failure_timing_counts_the_steps_that_end_a_failed_episode():
+    """In auto mode: the auto-mode states near a clearance that end the episode; in expert mode: the expert's last
+    stretch."""
+    from paper_figures.handovers import failure_timing
+
+    mode = np.array([0, 1, 1, 0, 0, 0, 0], bool)
+    near = np.array([0, 0, 1, 0, 1, 1, 1], bool)
+    assert failure_timing(mode, near) == (True, 3)  # three near states in auto mode before the failure
+    assert failure_timing(mode, np.zeros(7, bool)) == (True, 0)  # failed away from any clearance
+    assert failure_timing(np.array([0, 0, 1, 1], bool), np.array([0, 1, 1, 1], bool)) == (False, 2)
+    assert failure_timing(np.ones(3, bool), np.zeros(3, bool)) == (False, 3)
+    with pytest.raises(ValueError, match="one flag per state"):
+        failure_timing(mode, near[:-1])
