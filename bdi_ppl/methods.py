@@ -78,7 +78,10 @@ def _mlp(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
 def _ensemble(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
-    return EnsemblePolicy(heads=p["num_heads"], **_nn(p, seed))
+    heads, risk_heads = p["num_heads"], check_int("risk_heads", p.get("risk_heads", 0), 0)
+    if risk_heads > heads:  # risk_heads heads estimate σ²_θ; the first num_heads of them act
+        return EnsemblePolicy(heads=risk_heads, act_heads=heads, **_nn(p, seed))
+    return EnsemblePolicy(heads=heads, **_nn(p, seed))
 
 
 def _seed_of(rng: np.random.Generator) -> int:
@@ -268,7 +271,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
                "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256,
-               "action_noise": "constant", "noise_floor": 0.25}
+               "action_noise": "constant", "noise_floor": 0.25, "risk_heads": 0}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -401,7 +404,11 @@ class OnPolicyRecipe:
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
               input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25)
-_ENS_C3 = {**_NN_C3, "num_heads": 5}
+# risk_heads: 0 (or at most num_heads) fits num_heads heads, as Table A.1; k > num_heads fits k heads, acts with the
+# mean of the first num_heads and computes σ²_θ (the gate's risk, 3.4) over all k (EnsemblePolicy's act_heads): five
+# heads' variance estimate decides the gate's timing on some fit seeds (benchmarks/gate_timing.py; docs/changelog.md,
+# 2026-12-25)
+_ENS_C3 = {**_NN_C3, "num_heads": 5, "risk_heads": 0}
 _RISK = dict(chi=None, chi_quantile=0.8)
 # precision_dims: the state coordinates V_λ(v | s) conditions on (None: the whole state, as in the thesis, whose
 # tasks' states are positions); a state that holds the agent's velocity needs its position dims here (aperture-v1)

@@ -107,6 +107,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
     # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger); seed below
     kw = {**_nn(params, np.random.default_rng(0)), "heads": params.get("num_heads", 1)}
+    if params.get("risk_heads", 0) > kw["heads"]:  # as methods._ensemble: risk_heads heads, the first num_heads act
+        kw.update(heads=params["risk_heads"], act_heads=kw["heads"])
     env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
     rows = []
     for s in args.fit_seeds:

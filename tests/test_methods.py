@@ -298,3 +298,17 @@ def test_the_chapter_4_rows_have_no_validation():
     assert "validation" not in get_method("disturbance", "BC").defaults
     with pytest.raises(ValueError, match="validation"):
         build_method("disturbance", "BC", {"validation": 0.2})
+
+
+def test_risk_heads_fit_more_heads_for_the_variance_than_act():
+    """``risk_heads`` > ``num_heads``: the ensemble has ``risk_heads`` heads and acts with the first ``num_heads``
+    (``EnsemblePolicy.act_heads``); at most ``num_heads`` (the registry's 0) leaves Table A.1's ensemble."""
+    from bdi_ppl.methods import _ensemble
+
+    spec = get_method("onpolicy", "DP-OnIL_UCB")
+    pi = _ensemble(spec.resolve({"risk_heads": 25}), 0)
+    assert (pi.heads, pi.act_heads) == (25, 5)
+    pi = _ensemble(spec.resolve({"risk_heads": 3}), 0)
+    assert (pi.heads, pi.act_heads) == (5, None)
+    with pytest.raises(ValueError, match="risk_heads"):
+        _ensemble(spec.resolve({"risk_heads": -1}), 0)

@@ -50,6 +50,12 @@ never all of them; it trains (bootstrap or not) on the rest. A fit stops when no
 held-out rows has improved for ``patience`` epochs, and each head keeps the weights of its own best held-out epoch.
 Across the ensemble every demonstration is trained on by most heads; a single network (BC) trains on the rest only.
 
+**More heads for the variance than for the action** (``act_heads``; ``None``, all, by default): with
+``heads = H`` and ``act_heads = K < H`` the action is the mean of the first ``K`` heads (a ``K``-head ensemble's
+policy) and ``σ²_θ`` the across-head variance of all ``H``. Heads are exchangeable, so both estimate the same
+quantities; five heads give ``σ²_θ`` a relative spread of ≈ 70 % (a 4-degree-of-freedom sample variance), which decides
+where DP-OnIL's gate (3.5) hands over on some fit seeds (docs/changelog.md, 2026-12-25, "the gate's timing").
+
 **Signal-dependent action noise** (``action_noise="speed"``; ``"constant"``, the model above, by default): the
 demonstrator's speed mean and variance fall together where the task is narrow (section 3.4.1), so each action's
 noise can be modelled as growing with its speed, ``a_n ~ N(f(s_n), ½ I / w_n)`` with the relative precision
@@ -154,6 +160,8 @@ class BatchedPolicy(NeuralModel):
         docstring).
     :param noise_floor: with ``action_noise="speed"``, the speed (a fraction of the median demonstrated speed) below
         which an action's noise stops shrinking.
+    :param act_heads: the action is the mean of the first ``act_heads`` heads (``None``: of all); the across-head
+        variance ``σ²_θ`` is always over all ``heads`` (module docstring).
     """
 
     def __init__(
@@ -175,6 +183,7 @@ class BatchedPolicy(NeuralModel):
         validation: float = 0.0,
         action_noise: str = "constant",
         noise_floor: float = 0.25,
+        act_heads: int | None = None,
     ):
         super().__init__(seed)
         self.action_noise = check_choice("action_noise", action_noise, ACTION_NOISE)
@@ -184,6 +193,9 @@ class BatchedPolicy(NeuralModel):
         self.constant_actions = check_choice("constant_actions", constant_actions, CONSTANT_ACTIONS)
         self.binary_actions = check_choice("binary_actions", binary_actions, BINARY_ACTIONS)
         self.heads, self.hidden = check_int("heads", heads), check_sizes("hidden", hidden)
+        if act_heads is not None and not 1 <= check_int("act_heads", act_heads) <= self.heads:
+            raise ValueError(f"act_heads must be between 1 and heads={self.heads}; got {act_heads}")
+        self.act_heads = act_heads
         self.activation = activation_name(activation)
         self.lr = check_number("lr", lr, low=0.0, low_open=True)
         self.weight_decay = check_number("weight_decay", weight_decay, low=0.0)
@@ -378,7 +390,7 @@ class BatchedPolicy(NeuralModel):
         """Head mean ``[N, D]`` (two-valued dimensions thresholded, as :meth:`act`) and per-dimension across-head
         variance ``[N, D]`` of the regressed values (original units)."""
         out = self.heads_predict(states)
-        return self._snap(out.mean(axis=0)), out.var(axis=0)
+        return self._snap(out[: self.act_heads].mean(axis=0)), out.var(axis=0)
 
     def _snap(self, mean: np.ndarray) -> np.ndarray:
         """``mean [..., D]`` with each two-valued dimension set to the nearer of its two values (a copy)."""
@@ -414,7 +426,7 @@ class BatchedPolicy(NeuralModel):
         if self._weights is None:
             self._check_fitted()
         _, _, ym, ys, _, _ = self._act_cache
-        return self._snap(self._heads_one(state).mean(axis=0) * ys + ym)
+        return self._snap(self._heads_one(state)[: self.act_heads].mean(axis=0) * ys + ym)
 
     def to_inference_data(self, states: np.ndarray, actions: np.ndarray, num_samples: int = 100, chains: int = 4,
                           seed: int | None = None):
@@ -454,7 +466,8 @@ class EnsemblePolicy(BatchedPolicy):
         validation: float = 0.0,
         action_noise: str = "constant",
         noise_floor: float = 0.25,
+        act_heads: int | None = None,
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
                          bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor, validation,
-                         action_noise, noise_floor)
+                         action_noise, noise_floor, act_heads)

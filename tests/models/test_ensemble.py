@@ -223,3 +223,17 @@ def test_speed_noise_fits_and_keeps_its_setting_through_save(tmp_path):
     back = EnsemblePolicy.load(pi.save(tmp_path / "pi.pt"))
     assert back.action_noise == "speed" and back.noise_floor == 0.25
     np.testing.assert_allclose(back.predict(s)[0], pi.predict(s)[0])
+
+
+def test_act_heads_act_with_the_first_heads_and_the_variance_uses_all():
+    s, a = toy_data(60)
+    pi = EnsemblePolicy(heads=6, act_heads=2, max_epochs=5, seed=0).fit(s, a)
+    heads = pi.heads_predict(s)
+    mean, var = pi.predict(s)
+    np.testing.assert_allclose(mean, heads[:2].mean(axis=0))
+    np.testing.assert_allclose(var, heads.var(axis=0))
+    np.testing.assert_allclose(pi.act(s[3]), heads[:2, 3].mean(axis=0), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(pi.uncertainty_one(s[3]), heads[:, 3].var(axis=0).mean(), rtol=1e-6)
+    for bad in (0, 7):
+        with pytest.raises(ValueError, match="act_heads"):
+            EnsemblePolicy(heads=6, act_heads=bad)
