@@ -75,13 +75,18 @@ def _mlp(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
     return MLPPolicy(**_nn(p, seed))
 
 
+def ensemble_heads(p: dict[str, Any]) -> dict[str, Any]:
+    """The ``EnsemblePolicy`` head keywords of a chapter-3 row's hyperparameters: ``num_heads`` heads (one without
+    it: a single-network row), or with ``risk_heads`` > ``num_heads`` that many heads, of which the first
+    ``num_heads`` act (``act_heads``) and all estimate ``σ²_θ``."""
+    heads, risk_heads = p.get("num_heads", 1), check_int("risk_heads", p.get("risk_heads", 0), 0)
+    return {"heads": risk_heads, "act_heads": heads} if risk_heads > heads else {"heads": heads}
+
+
 def _ensemble(p: dict[str, Any], seed: int | np.random.Generator) -> Policy:
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
-    heads, risk_heads = p["num_heads"], check_int("risk_heads", p.get("risk_heads", 0), 0)
-    if risk_heads > heads:  # risk_heads heads estimate σ²_θ; the first num_heads of them act
-        return EnsemblePolicy(heads=risk_heads, act_heads=heads, **_nn(p, seed))
-    return EnsemblePolicy(heads=heads, **_nn(p, seed))
+    return EnsemblePolicy(**ensemble_heads(p), **_nn(p, seed))
 
 
 def _seed_of(rng: np.random.Generator) -> int:

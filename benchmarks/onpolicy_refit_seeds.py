@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.config import parse_overrides
     from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import _nn, get_method
+    from bdi_ppl.methods import _nn, ensemble_heads, get_method
     from bdi_ppl.models.ensemble import EnsemblePolicy
     from bdi_ppl.run_folder import result_path
 
@@ -106,9 +106,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     overrides = {**row.get("hyperparameters", {}), **parse_overrides(args.set), **flags}
     params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
     # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger); seed below
-    kw = {**_nn(params, np.random.default_rng(0)), "heads": params.get("num_heads", 1)}
-    if params.get("risk_heads", 0) > kw["heads"]:  # as methods._ensemble: risk_heads heads, the first num_heads act
-        kw.update(heads=params["risk_heads"], act_heads=kw["heads"])
+    kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
     env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
     rows = []
     for s in args.fit_seeds:
