@@ -3,6 +3,15 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# torch comes from pip (it takes this machine's CPU build of torch 2.13.0 from disk; uv would download a CUDA build).
+# The rest, which the installed torch already satisfies, is installed by uv: 5 s here against pip's 60 s, the same
+# versions. UV=0 uses pip for everything.
+UV     ?= 1
+ifeq ($(UV),1)
+PIP_REST = $(PY) -m pip install -q uv && $(PY) -m uv pip install -q --python $(PY)
+else
+PIP_REST = $(PY) -m pip install -q
+endif
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test lint bench clean setup docs
@@ -14,7 +23,7 @@ $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev,teleop]"
+	$(PIP_REST) -c constraints.txt -e ".[dev,teleop]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -34,7 +43,7 @@ bench: $(STAMP)
 DOCS_STAMP := $(VENV)/.docs-installed
 
 $(DOCS_STAMP): $(STAMP)
-	$(PY) -m pip install -q -c constraints.txt -e ".[docs]"
+	$(PIP_REST) -c constraints.txt -e ".[docs]"
 	touch $(DOCS_STAMP)
 
 # the results and method pages are generated from studies/ and the registry, then the site is built offline,

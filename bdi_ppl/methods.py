@@ -150,7 +150,8 @@ def split_gp_params(params: dict[str, Any], num_points: int | None = None) -> tu
     budget = p.pop("num_inducing", ADDED_LATER["num_inducing"])
     if num_points is not None and p.get("max_points") is not None:
         num_points = min(num_points, p["max_points"])  # max_points thins the data first
-    p["engine"] = gp_engine(p.pop("engine", ADDED_LATER["engine"]), budget, num_points)
+    epochs = p.pop("svi_max_epochs", ADDED_LATER["svi_max_epochs"])
+    p["engine"] = gp_engine(p.pop("engine", ADDED_LATER["engine"]), budget, num_points, max_epochs=epochs)
     single_warm = check_bool("warm_unimodal", p.pop("warm_unimodal", False))
     if p.get("num_components") == 1 and not single_warm:
         p["warm_start"] = False  # before warm_unimodal a single GP had no warm start (the folders recorded then)
@@ -167,17 +168,19 @@ def split_gp_params(params: dict[str, Any], num_points: int | None = None) -> tu
     return p, thesis, assignments
 
 
-def gp_engine(name: str, num_inducing: int, num_points: int | None = None) -> Any:
+def gp_engine(name: str, num_inducing: int, num_points: int | None = None, max_epochs: int = 200) -> Any:
     """``MHGP``'s ``engine`` for a GP row's ``engine``: ``None`` (``"collapsed"``: variational EM, q(f) at its
     optimum) or an :class:`~bdi_ppl.mhgp.svi.SVIEngine` (``"svi"``) with ``num_inducing`` inducing inputs per GP,
-    at most ``num_points`` (a fit on fewer points than the row's budget uses them all)."""
+    at most ``num_points`` (a fit on fewer points than the row's budget uses them all), and at most ``max_epochs``
+    passes over the data (the row's ``svi_max_epochs``; the collapsed engine has its own ``max_iter``)."""
     name = check_choice("engine", name, ("collapsed", "svi"))
+    budget = check_int("num_inducing", num_inducing, 1)
+    epochs = check_int("svi_max_epochs", max_epochs, 1)
     if name == "collapsed":
         return None
     from bdi_ppl.mhgp.svi import SVIEngine
 
-    budget = check_int("num_inducing", num_inducing, 1)
-    return SVIEngine(num_inducing=budget if num_points is None else min(budget, num_points))
+    return SVIEngine(num_inducing=budget if num_points is None else min(budget, num_points), max_epochs=epochs)
 
 
 def fit_groups(assignments: str, demos: Demonstrations) -> np.ndarray | None:
@@ -264,11 +267,12 @@ _CVAE = dict(hidden=(64, 64), latent_dim=5, lr=1e-3, weight_decay=1e-5, batch_si
 # per epoch is linear in N: on one kappa* seed's final demonstrations (10,863 points, M = 5) a fresh fit takes 44-57 s
 # against the collapsed engine's 786-2,311 s, with the same policy success on six fit seeds (docs/guide/svi.md);
 # "collapsed" (before 2026-12-25): variational EM with q(f) at its optimum (the max_iter, tol, max_rank settings are
-# its own; the SVI engine uses them only for its collapsed start on a subsample).
+# its own; the SVI engine uses them only for its collapsed start on a subsample). svi_max_epochs: the SVI engine's
+# epoch budget (SVIEngine.max_epochs, 200; the quick studies set less).
 _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_iter=15, tol=1e-4,
            max_points=None, max_rank=256, restarts=1, thesis_config=False, warm_start=True, select="gated",
            lengthscale_init=1.0, mu0_init=0.01, warm_lengthscales=(1.0, 0.1), assignments="demonstration",
-           continue_fits=True, engine="svi", num_inducing=256)
+           continue_fits=True, engine="svi", num_inducing=256, svi_max_epochs=200)
 
 #: Hyperparameters added to the registry after studies had recorded theirs, with the value that keeps the old
 #: behaviour: a finished pair that did not record one of them ran with this value (``study`` checks, on resume,
@@ -276,7 +280,7 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
                "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256,
-               "action_noise": "constant", "noise_floor": 0.25, "risk_heads": 0}
+               "action_noise": "constant", "noise_floor": 0.25, "risk_heads": 0, "svi_max_epochs": 200}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:

@@ -92,6 +92,7 @@ _WHY_GP = {
               "of whole demonstrations (memoized natural-gradient updates); the thesis's inference, q(f) in closed "
               "form, is `engine=\"collapsed\"`, 15-40 times slower at 10,000 points for the same policies (SVI guide).",
     "num_inducing": "inducing inputs per GP of the SVI engine (at most the points fitted).",
+    "svi_max_epochs": "the SVI engine's budget of passes over the data (its relative-change rule may stop it sooner).",
     "episode_gate": "a test episode keeps to the components its own steps support (one assignment per "
                     "demonstration).",
 }

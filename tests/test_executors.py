@@ -121,8 +121,8 @@ def test_sigkill_loses_only_running_pairs_and_a_rerun_completes_bit_for_bit(conf
         assert not _alive(m["worker_pid"])
     st = study_status(out)
     assert len(st.done) == len(done_before) and not st.running and len(st.pending) == len(PAIRS) - len(done_before)
-    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert rerun.returncode == 0, rerun.stderr
+    # the rerun resumes in this process (one worker: the same numbers, without starting three more interpreters)
+    run_study(config, out=out, workers=1, progress=False, print_table=False)
     for p, data in done_before.items():
         assert p.read_bytes() == data  # finished pairs were kept, not redone
     _assert_same_folder(clean, out)
@@ -145,7 +145,7 @@ def test_ctrl_c_keeps_finished_pairs_and_clears_running_markers(config, clean, t
     assert proc.returncode == 130 and "interrupted" in err and "rerun to resume" in err
     assert not list(out.glob("results/*/*.running.json"))
     assert 1 <= len(study_status(out).done) < len(PAIRS)
-    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    run_study(config, out=out, workers=1, progress=False, print_table=False)  # resumes, as above
     _assert_same_folder(clean, out)
 
 

@@ -10,15 +10,19 @@ from bdi_ppl.config import load_config
 from bdi_ppl.study import load_results
 from tests.conftest import EXPERIMENTS
 
+#: the quick studies that run in `make test`; each is a shipped config run end to end with ``--quick``
 QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivity", "ch4_demonstrator_calibration",
-         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading", "ur5e_ring_threading_sim",
-         "ur5e_shaft_insertion", "metaworld_assembly", "tableC2_sensitivity", "ur5e_shaft_reach_ch3",
-         "ur5e_shaft_insertion_subjects", "ch3_ring_threading_calibration", "metaworld_assembly_fig3_7",
-         "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2",
+         "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading_sim", "ur5e_shaft_insertion",
+         "metaworld_assembly", "tableC2_sensitivity", "ur5e_shaft_insertion_subjects", "ch3_ring_threading_calibration",
+         "metaworld_assembly_fig3_7", "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2",
          "metaworld_assembly_v2_fig3_7"]
+#: earlier versions of a task whose quick section is its successor's (the same methods and loop on an earlier scene):
+#: `pytest -m slow` runs them; `make test` runs the successor, and tests/envs/ their scenes and experts
+EARLIER = ["ur5e_shaft_reach_ch3", "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading"]
+STUDIES = QUICK + [pytest.param(name, marks=pytest.mark.slow) for name in EARLIER]
 
 
-@pytest.mark.parametrize("name", QUICK)
+@pytest.mark.parametrize("name", STUDIES)
 def test_quick_study_end_to_end(quick_study, name):
     folder = quick_study(name)
     cfg, results = load_results(folder)
@@ -43,7 +47,7 @@ def test_quick_study_end_to_end(quick_study, name):
     json.loads((folder / "config.json").read_text())
 
 
-@pytest.mark.parametrize("name", QUICK)
+@pytest.mark.parametrize("name", STUDIES)
 def test_quick_study_figures(quick_study, name, tmp_path):
     from paper_figures import draw_all
 

@@ -226,7 +226,7 @@ def test_routes_table_on_a_robot_task(quick_study, tmp_path):
         assert sum(count.values()) == stored > 0
     assert "route hook" in out.read_text()
     with pytest.raises(ValueError, match="neither a 2-D layout nor a route hook"):
-        routes.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out)))
+        routes.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3_v2")), out=str(out)))
 
 
 def test_subjects_report(quick_study, tmp_path):
@@ -256,7 +256,7 @@ def test_handovers_on_a_robot_task(quick_study, tmp_path):
     from paper_figures import handovers
 
     out = tmp_path / "handovers.md"
-    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out),
+    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3_v2")), out=str(out),
                                              margin=1.0, far=None))
     assert len(rows) == 8
     gated = [r for r in rows if not r["label"].startswith("BC")]
@@ -266,7 +266,7 @@ def test_handovers_on_a_robot_task(quick_study, tmp_path):
     text = out.read_text()
     assert "near hook" in text and "0.01 m" in text
     with pytest.raises(ValueError, match="far must be a positive distance in m"):
-        handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out),
+        handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3_v2")), out=str(out),
                                           margin=1.0, far=-1.0))
 
 
@@ -276,7 +276,7 @@ def test_handovers_counts_the_gate_s_stretches(quick_study, tmp_path):
     np.testing.assert_array_equal(handovers.expert_stretches(np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)), [2, 1, 3])
     assert handovers.expert_stretches(np.zeros(4, bool)).size == 0
     np.testing.assert_array_equal(handovers.expert_stretches(np.ones(3, bool)), [3])
-    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")),
+    rows = handovers.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3_v2")),
                                              out=str(tmp_path / "h.md"), margin=1.0, far=None))
     for r in rows:
         if r["label"].startswith("BC"):  # BC's episodes are all expert-driven: one hand-over, one long stretch
@@ -287,7 +287,7 @@ def test_handovers_counts_the_gate_s_stretches(quick_study, tmp_path):
     assert "hand-overs per episode" in (tmp_path / "h.md").read_text()
 
 
-@pytest.mark.parametrize("name", ["ur5e_shaft_reach_ch3", "ur5e_shaft_reach"])
+@pytest.mark.parametrize("name", ["ur5e_shaft_reach_ch3_v2", "ur5e_shaft_reach"])
 def test_test_ends_table(quick_study, tmp_path, name):
     """Both loops: the final test's terminations add up to its episodes; the stored tests split into ended and
     timed out, each trajectory judged against the task's time limit."""
@@ -310,7 +310,7 @@ def test_test_ends_table(quick_study, tmp_path, name):
     run = test_ends.RunFolder(folder)
     label = rows[0]["label"]
     limit = test_ends._max_steps(run, label)
-    assert limit == {"ur5e_shaft_reach_ch3": 150, "ur5e_shaft_reach": 400}[name]
+    assert limit == {"ur5e_shaft_reach_ch3_v2": 150, "ur5e_shaft_reach": 400}[name]
     trajs = [t for x in run.by_label[label] for t in npz_list(run.artifact(label, x["seed"], "test_trajectories.npz"))]
     assert rows[0]["timed_out"] == sum(len(t) > limit for t in trajs)
     assert "timed out" in out.read_text()
@@ -322,7 +322,7 @@ def test_fig3_9_on_policy_modes_on_a_robot_task(quick_study, tmp_path):
     from paper_figures import fig3_9
 
     out = tmp_path / "fig3_9.png"
-    data = fig3_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_ring_threading")), out=str(out)))
+    data = fig3_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_ring_threading_v1")), out=str(out)))
     assert set(data["modes"]) == {"EnsembleDAgger subject=subject_a", "DP-OnIL_mu subject=subject_a",
                                   "DP-OnIL_UCB subject=subject_a"}
     assert all(m["expert"] > 0 and m["auto"] > 0 for m in data["modes"].values())  # both modes drawn
@@ -342,7 +342,7 @@ def test_fig4_9_disturbance_along_a_demonstration(quick_study, tmp_path):
     assert data["near_mean"]["MHGP-BDI"] < data["far_mean"]["MHGP-BDI"]
     assert out.exists() and out.stat().st_size > 30_000
     with pytest.raises(ValueError, match="disturbance"):
-        fig4_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3")), out=str(out)))
+        fig4_9.main(argparse.Namespace(run_folder=str(quick_study("ur5e_shaft_reach_ch3_v2")), out=str(out)))
 
 
 def test_draw_all_adds_the_robot_and_subject_figures():
