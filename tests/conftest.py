@@ -73,17 +73,30 @@ def _quick_study_of(item: pytest.Item) -> str | None:
     return found.group(1) if found else None
 
 
+def _shares_a_module_fixture(item: pytest.Item) -> bool:
+    """Whether the test uses a module- or class-scoped fixture (computed once per worker that runs one of its tests)."""
+    defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+    return any(d.scope in ("module", "class") for fixturedefs in defs.values() for d in fixturedefs)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under pytest-xdist (``--dist loadgroup``) every test of one quick study runs on the worker that runs the study,
     instead of another worker blocking on its lock; those tests are collected first (grouped by study, in order of
-    their first test), so the studies start early and the short tests fill in behind them."""
+    their first test), so the studies start early and the short tests fill in behind them. The tests of a module that
+    share a module- or class-scoped fixture (a hundred expert episodes, a reference study) run on one worker too, so
+    that the fixture is computed once, not once per worker; they come next."""
     groups: dict[str, list[pytest.Item]] = {}
+    modules: list[pytest.Item] = []
     rest = []
     for item in items:
         name = _quick_study_of(item)
-        if name is None:
-            rest.append(item)
-        else:
+        if name is not None:
             item.add_marker(pytest.mark.xdist_group(f"quick_study:{name}"))
             groups.setdefault(name, []).append(item)
-    items[:] = [item for group in groups.values() for item in group] + rest
+        elif _shares_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(f"module:{item.nodeid.split('::')[0]}"))
+            modules.append(item)
+        else:
+            rest.append(item)
+    # the long groups first, then the tests that go anywhere fill the workers up evenly
+    items[:] = [item for group in groups.values() for item in group] + modules + rest
