@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 # versions. UV=0 uses pip for everything.
 UV     ?= 1
 ifeq ($(UV),1)
-PIP_REST = $(PY) -m pip install -q uv && $(PY) -m uv pip install -q --python $(PY)
+PIP_REST = $(PY) -m pip install -q -c constraints.txt uv && $(PY) -m uv pip install -q --python $(PY)
 else
 PIP_REST = $(PY) -m pip install -q
 endif
