@@ -15,7 +15,10 @@ autonomous tests from the same seeded starts):
     .venv/bin/python benchmarks/refit_levers.py studies/ch3_aperture_v1_refit_data/results/BC/seed0 --iter 5 \\
         --lever gp --json benchmarks/results/refit_levers/aperture_BC_s0_gp.json
 
-Neither is a registry option: the changelog (2026-12-25, "A Gaussian-process policy and projected states") says what
+* ``--lever median``: the registry's ensemble (its fit seeds), acting on the per-dimension median of its heads
+  instead of their mean (section 3.4.2 forms the mean): is a failing fit one or two heads that pull the mean away?
+
+None is a registry option: the changelog (2026-12-25, "A Gaussian-process policy and projected states") says what
 they measured and why.
 """
 
@@ -99,6 +102,24 @@ class GPPolicy:
         return self.y_scaler.inverse(mean[None])[0]
 
 
+class MedianPolicy:
+    """A fitted ensemble that acts on the per-dimension median of its heads."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def fit(self, states: np.ndarray, actions: np.ndarray, groups=None) -> MedianPolicy:
+        self.inner.fit(states, actions, groups=groups)
+        return self
+
+    def reset(self, rng=None) -> None:
+        self.inner.reset(rng)
+
+    def act(self, state: np.ndarray) -> np.ndarray:
+        heads = self.inner.heads_predict(np.asarray(state, dtype=np.float64)[None])[:, 0]  # [H, D]
+        return self.inner._snap(np.median(heads, axis=0))
+
+
 class ProjectedPolicy:
     """``inner`` fitted on the standardised states' principal components, those with variance ≥ ``rel`` of the
     largest."""
@@ -138,13 +159,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
     ap.add_argument("--iter", type=int, required=True, help="refit on the data after this iteration")
-    ap.add_argument("--lever", choices=["gp", "pca"], required=True)
+    ap.add_argument("--lever", choices=["gp", "pca", "median"], required=True)
     ap.add_argument("--rel", type=float, default=1e-3, help="pca: the relative variance below which a direction goes")
-    ap.add_argument("--fit-seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5], help="pca: the policy's seeds")
+    ap.add_argument("--fit-seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5],
+                    help="pca, median: the policy's seeds")
     ap.add_argument("--test", type=int, default=30, help="autonomous test episodes per fit")
     ap.add_argument("--test-seed", type=int, default=123)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="pca: override one of the method's hyperparameters (a TOML literal)")
+                    help="pca, median: override one of the method's hyperparameters (a TOML literal)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the rows to PATH")
     args = ap.parse_args(argv)
     if not (args.rel > 0 and math.isfinite(args.rel)):
@@ -165,10 +187,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
         if args.lever == "gp":
             pi = GPPolicy(kw["input_std_floor"]).fit(data.states, data.actions)
             extra = {"lengthscales": np.round(pi.lengthscales, 3).tolist(), "noise_std": pi.noise_std.round(4).tolist()}
-        else:
+        elif args.lever == "pca":
             pi = ProjectedPolicy(EnsemblePolicy(**{**kw, "seed": s}), args.rel, kw["input_std_floor"])
             pi.fit(data.states, data.actions, groups=data.episode)
             extra = {"kept": int(pi.basis.shape[1]), "relative_variances": np.round(pi.variances, 7).tolist()}
+        else:
+            if kw["heads"] < 3:
+                raise SystemExit(f"--lever median needs an ensemble; {row['method']} has {kw['heads']} head(s)")
+            pi = MedianPolicy(EnsemblePolicy(**{**kw, "seed": s})).fit(data.states, data.actions, groups=data.episode)
+            extra = {}
         fit_cpu = time.process_time() - t0
         ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed))
         rows.append({"fit_seed": s, "success": ev.success_rate, "terminations": ev.terminations, **extra,
