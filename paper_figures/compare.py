@@ -1,4 +1,5 @@
-"""The measured table beside the thesis's numbers (the ``[thesis]`` table of a study config).
+"""The measured table beside the thesis's numbers (the ``[thesis]`` table of a study config: the run folder's, updated
+by the shipped config of the same name, :func:`thesis_numbers`).
 
 >>> # python -m paper_figures.compare runs/ch3_aperture --out compare.md
 """
@@ -16,8 +17,12 @@ from paper_figures._common import RunFolder, parser, write_table
 FIRST = 10
 
 
-def _pct(x: float | None) -> str:
-    return "—" if x is None else f"{100 * x:.0f}"
+def _pct(x: float | str | None) -> str:
+    """A thesis number as a percentage; a string as the thesis writes it (``"N/A"``: no policy learned); "—" where
+    the thesis gives none."""
+    if x is None:
+        return "—"
+    return x if isinstance(x, str) else f"{100 * x:.0f}"
 
 
 def first_tests(result: dict, n: int = FIRST) -> float | None:
@@ -38,9 +43,27 @@ def _ref_name(ref: str | None, method: str) -> str:
     return ref if ref is not None else f"{method} (none in this folder yet)"
 
 
+def thesis_numbers(cfg: dict) -> dict:
+    """A run's ``[thesis]`` table: the one its folder recorded, updated by the shipped study config of the same name
+    if there is one. The thesis's numbers are facts about the thesis, not about the run, and a config shipped later
+    can carry more of them (a robot table's per-method numbers) than the folder recorded."""
+    import tomllib
+
+    from bdi_ppl.resources import experiments_dir
+
+    thesis = dict(cfg.get("thesis", {}))
+    try:
+        shipped = experiments_dir() / f"{cfg.get('name', '')}.toml"
+    except FileNotFoundError:  # an install without its study configs: the folder's record alone
+        return thesis
+    if cfg.get("name") and shipped.is_file():
+        thesis.update(tomllib.loads(shipped.read_text()).get("thesis", {}))
+    return thesis
+
+
 def main(args) -> dict:
     run = RunFolder(args.run_folder)
-    thesis = run.cfg.get("thesis", {})
+    thesis = thesis_numbers(run.cfg)
     rows, data = [], {}
     if run.cfg["loop"] == "onpolicy":
         ref = run.find("DP-OnIL_UCB")
@@ -67,9 +90,13 @@ def main(args) -> dict:
         # final demonstrations and no test)
         ref = run.find("MHGP-BDI")
         ref_ok = [r for r in run.by_label.get(ref, []) if not r["learning_failure"]]
-        head = ("| method | demo success % (final, 10 attempts) | task performance % | task performance %, first "
-                f"{FIRST} tests | learning failures | p vs {_ref_name(ref, 'MHGP-BDI')} (demo / task) |\n"
-                "|---|---|---|---|---|---|")
+        # the thesis's per-method numbers (a robot table: demonstration success and test performance), if the
+        # config has them, each beside ours
+        beside = "demo_success" in thesis or "test_performance" in thesis
+        t_demo, t_test = (" thesis |", " thesis |") if beside else ("", "")
+        head = (f"| method | demo success % (final, 10 attempts) |{t_demo} task performance % | task performance %, "
+                f"first {FIRST} tests |{t_test} learning failures | p vs {_ref_name(ref, 'MHGP-BDI')} (demo / task) "
+                "|\n|---|---|---|---|---|---|" + ("---|---|" if beside else ""))
         for label in run.labels:
             rs = run.by_label[label]
             ok = [r for r in rs if not r["learning_failure"]]
@@ -77,8 +104,11 @@ def main(args) -> dict:
             p = "—" if not ref or label == ref else (
                 f"{_p(demo, [r['final_demo_success'] for r in ref_ok])} / "
                 f"{_p(task, [r['test_performance'] for r in ref_ok])}")
-            rows.append(f"| {label} | {mean_std(demo)} | {mean_std(task)} | "
-                        f"{mean_std([first_tests(r) for r in ok])} | "
+            m = rs[0]["method"]
+            t_demo = f" {_pct(thesis.get('demo_success', {}).get(m))} |" if beside else ""
+            t_test = f" {_pct(thesis.get('test_performance', {}).get(m))} |" if beside else ""
+            rows.append(f"| {label} | {mean_std(demo)} |{t_demo} {mean_std(task)} | "
+                        f"{mean_std([first_tests(r) for r in ok])} |{t_test} "
                         f"{sum(r['learning_failure'] for r in rs)}/{len(rs)} | {p} |")
             data[label] = ok
     table = head + "\n" + "\n".join(rows)

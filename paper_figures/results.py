@@ -116,7 +116,7 @@ ITEMS: tuple[Item, ...] = (
           (f"{_RS}/ur5e_shaft_reach", "experiments/ur5e_shaft_reach.toml"),
           (f"{_RS}/ur5e_shaft_insertion", "experiments/ur5e_shaft_insertion.toml")), "fig4_7.png",
          thesis="table sweep: MHGP-BDI and MGP-BDI 20/20; shaft reach and shaft insertion: MHGP-BDI 10/10, the "
-                "uni-modal methods 0/10"),
+                "uni-modal methods 0/10 (every method's numbers are in the tables' thesis columns)"),
     Item("table_4_5", "Table 4.5", "shaft insertion over four subjects",
          ((f"{_RS}/ur5e_shaft_insertion_subjects", "experiments/ur5e_shaft_insertion_subjects.toml"),),
          "subjects.png", table="subjects", thesis="MHGP-BDI 95 ± 5 %, MGP-BC 40 ± 15.8 %"),

@@ -42,3 +42,17 @@ def test_the_readme_table_is_the_generated_one() -> None:
     assert "\n".join(rows) in readme
     row = next(r for r in rows if r.startswith("| Table 3.2 |"))
     assert row.count("EnsembleDAgger ") == 3  # the thesis cell and one comparison per folder
+
+
+def test_the_thesis_numbers_come_from_the_shipped_config_over_the_folders_record():
+    """A folder recorded its config's ``[thesis]`` when it ran; the shipped config of the same name may carry more of
+    the thesis's numbers (Table 4.4's per method), and the compare table sets them beside ours."""
+    from paper_figures.compare import thesis_numbers
+
+    recorded = {"name": "ur5e_shaft_reach", "thesis": {"summary": "as recorded", "extra": 1}}
+    t = thesis_numbers(recorded)
+    assert t["extra"] == 1  # the folder's own entries stay
+    assert t["test_performance"]["MHGP-BDI"] == 1.0 and t["test_performance"]["DART"] == "N/A"  # Table 4.4
+    assert t["demo_success"]["MGP-BDI"] == 0.2
+    assert thesis_numbers({"name": "no_such_study", "thesis": {"summary": "x"}}) == {"summary": "x"}
+    assert thesis_numbers({"thesis": {}}) == {}
