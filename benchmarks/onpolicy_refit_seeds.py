@@ -50,6 +50,32 @@ def training_data(folder: Path, k: int, budget: int):
     return Demonstrations.concatenate(parts)
 
 
+def refit_setup(pair: Path, k: int, overrides: dict | None = None):
+    """What a refit of ``pair`` (``results/<label>/seed<j>`` of a chapter-3 run folder) after iteration ``k`` needs:
+    ``(row, data, kw, env)``: the run's record of the pair's method (``row["method"]``, its label and
+    hyperparameters), its training data (:func:`training_data`), the ``EnsemblePolicy`` keywords of its method's
+    hyperparameters with ``overrides`` on top (the seed left to the caller), and the run's task.
+
+    :raises SystemExit: no run of the folder has its results in ``pair``.
+    """
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.methods import _nn, ensemble_heads, get_method
+    from bdi_ppl.run_folder import result_path
+
+    run = pair.parents[2]
+    cfg = json.loads((run / "config.json").read_text())
+    # the pair's own record names its method and label (a swept run's folder is its label, e.g. "BC_subject=...")
+    row = next((r for r in cfg["runs"] if result_path(run, r["label"], 0).parent == pair.parent), None)
+    if row is None:
+        raise SystemExit(f"{pair}: no run of {run / 'config.json'} has its results in {pair.parent}")
+    data = training_data(pair, k, int(cfg["loop_config"]["pairs_per_iteration"]))
+    params = get_method("onpolicy", row["method"]).resolve({**row.get("hyperparameters", {}), **(overrides or {})})
+    # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger)
+    kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
+    env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
+    return row, data, kw, env
+
+
 def extrapolation(policy, ev, train_actions: np.ndarray) -> dict:
     """How far the policy's test actions leave its training actions: the share of test steps (of the failed and of
     the successful episodes) at which some action dimension lies outside the training range by more than a tenth of
@@ -71,11 +97,8 @@ def extrapolation(policy, ev, train_actions: np.ndarray) -> dict:
 
 def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.config import parse_overrides
-    from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import _nn, ensemble_heads, get_method
     from bdi_ppl.models.ensemble import EnsemblePolicy
-    from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
@@ -92,22 +115,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--json", type=Path, default=None, metavar="PATH",
                     help="also write the run (its arguments and every finished fit's row) to PATH, after each fit")
     args = ap.parse_args(argv)
-    run = args.pair.parents[2]
-    cfg = json.loads((run / "config.json").read_text())
-    # the pair's own record names its method and label (a swept run's folder is its label, e.g. "BC_subject=...")
-    row = next((r for r in cfg["runs"] if result_path(run, r["label"], 0).parent == args.pair.parent), None)
-    if row is None:
-        raise SystemExit(f"{args.pair}: no run of {run / 'config.json'} has its results in {args.pair.parent}")
-    method = row["method"]
-    budget = int(cfg["loop_config"]["pairs_per_iteration"])
-    data = training_data(args.pair, args.iter, budget)
     flags = {k: v for k, v in (("constant_actions", args.constant_actions), ("binary_actions", args.binary_actions))
              if v is not None}
-    overrides = {**row.get("hyperparameters", {}), **parse_overrides(args.set), **flags}
-    params = get_method("onpolicy", method).resolve(overrides)  # raises on an unknown hyperparameter
-    # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger); seed below
-    kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
-    env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
+    # parse_overrides' values and the flags are checked by resolve (an unknown hyperparameter raises)
+    row, data, kw, env = refit_setup(args.pair, args.iter, {**parse_overrides(args.set), **flags})
+    method = row["method"]
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()

@@ -1,4 +1,4 @@
-"""Two levers on the chapter-3 refits that change the learner more than its training budget does, measured on the
+"""Three levers on the chapter-3 refits that change the learner more than its training budget does, measured on the
 same data as ``benchmarks/onpolicy_refit_seeds.py`` (one on-policy pair's training data after iteration ``k``, robot-
 autonomous tests from the same seeded starts):
 
@@ -11,15 +11,14 @@ autonomous tests from the same seeded starts):
   directions, dropping the directions whose variance is below ``--rel`` of the largest (the arm's joint angles and
   its tcp position are one 3-D manifold in 9 coordinates: does removing the near-constant combinations, along which a
   fit extrapolates freely, stop the coin flips?).
+* ``--lever median``: the registry's ensemble (its fit seeds), acting on the per-dimension median of its heads
+  instead of their mean (section 3.4.2 forms the mean): is a failing fit one or two heads that pull the mean away?
 
     .venv/bin/python benchmarks/refit_levers.py studies/ch3_aperture_v1_refit_data/results/BC/seed0 --iter 5 \\
         --lever gp --json benchmarks/results/refit_levers/aperture_BC_s0_gp.json
 
-* ``--lever median``: the registry's ensemble (its fit seeds), acting on the per-dimension median of its heads
-  instead of their mean (section 3.4.2 forms the mean): is a failing fit one or two heads that pull the mean away?
-
-None is a registry option: the changelog (2026-12-25, "A Gaussian-process policy and projected states") says what
-they measured and why.
+None is a registry option: the changelog (2026-12-25, "Chapter 3's refits with a Gaussian-process policy, and with
+projected states") says what they measured and why.
 """
 
 from __future__ import annotations
@@ -34,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from onpolicy_refit_seeds import training_data  # noqa: E402
+from onpolicy_refit_seeds import refit_setup  # noqa: E402
 
 
 class GPPolicy:
@@ -150,11 +149,8 @@ class ProjectedPolicy:
 
 def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.config import parse_overrides
-    from bdi_ppl.envs import make_task
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.methods import _nn, ensemble_heads, get_method
     from bdi_ppl.models.ensemble import EnsemblePolicy
-    from bdi_ppl.run_folder import result_path
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
@@ -171,16 +167,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     args = ap.parse_args(argv)
     if not (args.rel > 0 and math.isfinite(args.rel)):
         ap.error(f"--rel must be a positive number; got {args.rel}")
-    run = args.pair.parents[2]
-    cfg = json.loads((run / "config.json").read_text())
-    row = next((r for r in cfg["runs"] if result_path(run, r["label"], 0).parent == args.pair.parent), None)
-    if row is None:
-        raise SystemExit(f"{args.pair}: no run of {run / 'config.json'} has its results in {args.pair.parent}")
-    data = training_data(args.pair, args.iter, int(cfg["loop_config"]["pairs_per_iteration"]))
-    params = get_method("onpolicy", row["method"]).resolve({**row.get("hyperparameters", {}),
-                                                            **parse_overrides(args.set)})
-    kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
-    env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
+    row, data, kw, env = refit_setup(args.pair, args.iter, parse_overrides(args.set))
     rows = []
     for s in ([None] if args.lever == "gp" else args.fit_seeds):
         t0 = time.process_time()

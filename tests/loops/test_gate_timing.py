@@ -6,17 +6,13 @@ from __future__ import annotations
 
 import pytest
 
-from bdi_ppl.envs.approach import CLEARANCE, approach_demos, gate_timing
-from bdi_ppl.loops.gates import ThresholdGate
-from bdi_ppl.models.ensemble import EnsemblePolicy
-from bdi_ppl.models.precision import PrecisionEstimator
-from bdi_ppl.models.risk import CollisionRisk
+from bdi_ppl.envs.approach import CLEARANCE
+from benchmarks.gate_timing import gate_row
 
 
 def _timing(seed: int, heads: int) -> dict:
-    s, a, v = approach_demos(seed)
-    risk = CollisionRisk(PrecisionEstimator(seed=seed).fit(s, v), EnsemblePolicy(heads=heads, seed=seed).fit(s, a))
-    return gate_timing(ThresholdGate(risk, quantile=0.8).calibrate(s), offset=0.03)
+    """The benchmark's row: the gate fitted to the approach's demonstrations, walked 0.03 beside them."""
+    return gate_row(seed, heads, offset=0.03)
 
 
 def _in_time(t: dict) -> bool:
