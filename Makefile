@@ -3,14 +3,26 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-# torch comes from pip (it takes this machine's CPU build of torch 2.13.0 from disk; uv would download a CUDA build).
-# The rest, which the installed torch already satisfies, is installed by uv: 5 s here against pip's 60 s, the same
-# versions. UV=0 uses pip for everything.
+# Everything is installed by uv (5-10 s here against pip's 90 s, the same versions). torch==2.13.0, the CPU build,
+# comes from pip's own find-links (PIP_FIND_LINKS or `pip config get global.find-links`: on this machine the CPU
+# wheel lies there), installed by uv without an index so that it can never be PyPI's CUDA build; where pip has no
+# such folder, or it holds no torch 2.13.0, pip installs torch. UV=0 uses pip for everything.
 UV     ?= 1
 ifeq ($(UV),1)
-PIP_REST = $(PY) -m pip install -q -c constraints.txt uv && $(PY) -m uv pip install -q --python $(PY)
+PIP_REST = $(PY) -m uv pip install -q --python $(PY)
+define INSTALL_TORCH
+	$(PY) -m pip install -q -c constraints.txt uv
+	links="$${PIP_FIND_LINKS:-$$($(PY) -m pip config get global.find-links 2>/dev/null)}"; \
+	  flags=""; for l in $$links; do flags="$$flags --find-links $$l"; done; \
+	  { [ -n "$$flags" ] && $(PY) -m uv pip install -q --python $(PY) --no-index --no-deps $$flags \
+	      -c constraints.txt torch==2.13.0; } || $(PY) -m pip install -q -c constraints.txt torch==2.13.0
+endef
 else
 PIP_REST = $(PY) -m pip install -q
+define INSTALL_TORCH
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
+endef
 endif
 export MUJOCO_GL ?= egl
 
@@ -21,8 +33,7 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	@./.ci/system-deps.sh
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
+	$(INSTALL_TORCH)
 	$(PIP_REST) -c constraints.txt -e ".[dev,teleop]"
 	touch $(STAMP)
 

@@ -47,18 +47,25 @@ def _cli(*args, cwd=None):
         "status-not-a-run",
         "figures-not-a-run", "unknown-bench", "sbc-draws", "sbc-replications",
         "diagnose-odd-groups"])
-def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path):
+def test_user_errors_print_one_line_and_exit_2(args, message, tmp_path, capsys):
+    """In-process (the same ``main`` the console script calls; ``test_console_script_help`` and
+    ``test_debug_shows_the_traceback`` run the real process): status 2, one ``bdi-ppl: error:`` line, no traceback,
+    no run folder."""
     from pathlib import Path
+
+    from bdi_ppl.cli import main
 
     cfg = Path(__file__).resolve().parent.parent / "experiments" / "ch3_aperture.toml"
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nseeds = [0,\n')
     args = [a.format(cfg=cfg, bad=bad, tmp=tmp_path) for a in args]
-    out = _cli(*args, "--out", str(tmp_path / "o")) if args[0] == "run" else _cli(*args)
-    assert out.returncode == 2, out.stderr
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bdi-ppl: error: ") and message in lines[0], out.stderr
-    assert "Traceback" not in out.stderr and not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as e:
+        main([*args, "--out", str(tmp_path / "o")] if args[0] == "run" else args)
+    err = capsys.readouterr().err
+    assert e.value.code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bdi-ppl: error: ") and message in lines[0], err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
 
 
 def test_debug_shows_the_traceback(tmp_path):
@@ -101,9 +108,10 @@ def test_a_closed_pipe_is_not_a_traceback(monkeypatch, tmp_path):
 
 def test_diagnose_with_one_assignment_per_group(tmp_path):
     """``bdi-ppl diagnose --groups``: the NUTS reference and the report for a grouped fit, end to end (tiny)."""
-    out = _cli("diagnose", "--n", "16", "--groups", "4", "--samples", "10", "--warmup", "10", "--chains", "2",
-               "--no-progress", "--out", str(tmp_path / "d"))
-    assert out.returncode == 0, out.stderr
+    from bdi_ppl.cli import main
+
+    assert main(["diagnose", "--n", "16", "--groups", "4", "--samples", "10", "--warmup", "10", "--chains", "2",
+                 "--no-progress", "--out", str(tmp_path / "d")]) == 0
     text = (tmp_path / "d" / "report.md").read_text()
     assert "## VI against NUTS" in text and "elpd_loo" in text
 

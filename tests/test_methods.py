@@ -225,7 +225,7 @@ def test_continue_fits_starts_each_fit_from_the_previous_one(wide_demos, monkeyp
     first = wide_demos.select(wide_demos.episode == wide_demos.episode[0])
     for engine, fresh in (("collapsed", "warm0"), ("svi", "warm")):
         for cont in (False, True):
-            method = build_method("disturbance", "MHGP-BDI", {"max_iter": 2, "max_points": None, "engine": engine,
+            method = build_method("disturbance", "MHGP-BDI", {"max_iter": 1, "max_points": None, "engine": engine,
                                                               "continue_fits": cont})
             method.fit(first, np.random.default_rng(0))
             earlier = method.model

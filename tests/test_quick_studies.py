@@ -13,13 +13,17 @@ from tests.conftest import EXPERIMENTS
 #: the quick studies that run in `make test`; each is a shipped config run end to end with ``--quick``
 QUICK = ["ch4_wall_wide", "ch4_wall_complex", "ch3_aperture", "ch3_chi_sensitivity", "ch4_demonstrator_calibration",
          "ur5e_shaft_reach", "ur5e_table_sweep", "ur5e_ring_threading_sim", "ur5e_shaft_insertion",
-         "metaworld_assembly", "tableC2_sensitivity", "ur5e_shaft_insertion_subjects", "ch3_ring_threading_calibration",
-         "metaworld_assembly_fig3_7", "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2",
-         "metaworld_assembly_v2_fig3_7"]
+         "metaworld_assembly", "ur5e_shaft_insertion_subjects", "ch3_ring_threading_calibration",
+         "ur5e_ring_threading_v1", "ur5e_shaft_reach_ch3_v2", "metaworld_assembly_v2_fig3_7"]
 #: earlier versions of a task whose quick section is its successor's (the same methods and loop on an earlier scene):
-#: `pytest -m slow` runs them; `make test` runs the successor, and tests/envs/ their scenes and experts
-EARLIER = ["ur5e_shaft_reach_ch3", "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading"]
-STUDIES = QUICK + [pytest.param(name, marks=pytest.mark.slow) for name in EARLIER]
+#: `pytest -m slow` runs them; `make test` runs the successor, and tests/envs/ their scenes and experts.
+#: ``metaworld_assembly_fig3_7`` (the wider peg) also runs HG-DAgger, which ``make test`` runs end to end in
+#: ``ur5e_ring_threading_sim``'s quick study and tests/test_executors.py's study.
+EARLIER = ["ur5e_shaft_reach_ch3", "ur5e_shaft_reach_ch3_v1", "ur5e_ring_threading", "metaworld_assembly_fig3_7"]
+#: sweeps whose loop, task and methods a quick study above already runs: ``tableC2_sensitivity`` (two MHGP-BDI
+#: variants on ``wall_complex``, the loop and task of ``ch4_wall_complex``; labelled rows as ``ch3_chi_sensitivity``)
+SWEEPS = ["tableC2_sensitivity"]
+STUDIES = QUICK + [pytest.param(name, marks=pytest.mark.slow) for name in EARLIER + SWEEPS]
 
 
 @pytest.mark.parametrize("name", STUDIES)

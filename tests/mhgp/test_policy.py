@@ -27,6 +27,13 @@ STARTS = [(0.0, 0.0), (0.0, 0.02), (0.0, -0.02)]
 #: assignment per demonstration) 12/12 (``benchmarks/mhgp_two_routes.py --configs registry_demo_ls01``), and
 #: 12/12 with its episodes kept to the components they started on (``--configs registry_gate``, 2026-12-22).
 MIN_SUCCESSES = {"default": 4, "thesis": 2, "warm": 2, "registry": 4}
+#: The (demonstration seed, fit seed) pairs fitted: ``make test`` fits two of the four, a different fit seed on each
+#: demonstration seed, and asks for the same share of successes (half for the thesis's and the warm start's
+#: configurations, all for the others); ``pytest -m slow`` fits all four
+FITS = {"fast": ((0, 0), (1, 1)), "slow": ((0, 0), (0, 1), (1, 0), (1, 1))}
+#: configurations checked by ``pytest -m slow`` only: the warm start with per-point q(Z) is neither the registry's nor
+#: the thesis's, and its fits are the costliest here; the registry's warm start is checked in ``make test``
+SLOW = {"warm"}
 
 
 def succeeds(policy) -> bool:
@@ -50,11 +57,12 @@ def test_unimodal_gp_drives_into_the_wall(demos):
         assert [two_routes_outcome(policy.act, s) for s in STARTS] == ["wall"] * 3, config
 
 
-@pytest.mark.parametrize("config", list(CONFIGS))
-def test_mixture_goes_round_the_wall(demos, config):
+@pytest.mark.parametrize("fits", [pytest.param("slow", marks=pytest.mark.slow), "fast"])
+@pytest.mark.parametrize("config", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW else c for c in CONFIGS])
+def test_mixture_goes_round_the_wall(demos, config, fits):
     def fit(demo_seed, fit_seed):
         S, A, E = demos[demo_seed]
         return CONFIGS[config](3, fit_seed).fit(S, A, groups=E if config in GROUPED else None)
 
-    wins = [succeeds(fit(demo_seed, fit_seed).as_policy()) for demo_seed in (0, 1) for fit_seed in (0, 1)]
-    assert sum(wins) >= MIN_SUCCESSES[config], wins
+    wins = [succeeds(fit(demo_seed, fit_seed).as_policy()) for demo_seed, fit_seed in FITS[fits]]
+    assert sum(wins) >= MIN_SUCCESSES[config] * len(wins) / 4, wins
