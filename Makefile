@@ -40,10 +40,13 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(VENV)/bin/bdi-ppl demo --out runs/demo
 
-# one pytest-xdist worker per core (each single-threaded: tests/conftest.py); NPROC=0 runs in one process, no workers
+# one pytest-xdist worker per core (each single-threaded: tests/conftest.py); NPROC=0 runs in one process, no workers.
+# Python may write its bytecode caches here even where the environment says not to (PYTHONDONTWRITEBYTECODE): the
+# suite starts dozens of interpreters (workers, the CLI, study pools), and without the caches each one compiles every
+# module it imports (torch, pyro, ...) from source again
 NPROC ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(NPROC)
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -q -n $(NPROC)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bdi_ppl tests paper_figures benchmarks

@@ -65,7 +65,8 @@ def _nn(p: dict[str, Any], seed: int | np.random.Generator) -> dict[str, Any]:
                 batch_size=p["batch_size"], max_epochs=p["max_epochs"], patience=p["patience"],
                 constant_actions=p["constant_actions"],
                 binary_actions=p["binary_actions"], input_std_floor=p["input_std_floor"],
-                **{k: p[k] for k in ("validation", "action_noise", "noise_floor") if k in p},  # the chapter-3 rows'
+                # the chapter-3 rows' keys
+                **{k: p[k] for k in ("validation", "action_noise", "noise_floor", "optimizer") if k in p},
                 seed=_seed_of(seed) if isinstance(seed, np.random.Generator) else seed)
 
 
@@ -280,7 +281,8 @@ _GP = dict(num_components=5, heteroscedastic=True, inject=True, beta=100.0, max_
 ADDED_LATER = {"continue_fits": False, "warm_unimodal": False, "episode_gate": False, "continue_resp": "uniform",
                "constant_actions": "fit", "binary_actions": "fit", "input_std_floor": 0.0, "gate_hold": 0,
                "patience": 30, "validation": 0.0, "engine": "collapsed", "num_inducing": 256,
-               "action_noise": "constant", "noise_floor": 0.25, "risk_heads": 0, "svi_max_epochs": 200}
+               "action_noise": "constant", "noise_floor": 0.25, "risk_heads": 0, "svi_max_epochs": 200,
+               "optimizer": "adam"}
 
 
 def _gp(m: int, hetero: bool, inject: bool) -> dict[str, Any]:
@@ -410,9 +412,15 @@ class OnPolicyRecipe:
 # with its speed (noise_floor: the floor, a fraction of the median speed; BatchedPolicy docstring). On the refits of
 # aperture_v1 and shaft reach v2 it lowers most pairs' success and leaves the stalls (timeouts) that end most failing
 # fits (docs/changelog.md, 2026-12-25, "signal-dependent action noise"): not the default.
+# optimizer: "adam" is Table A.1's minibatch Adam with the plateau rule; "lbfgs" fits each head by full-batch L-BFGS
+# to a stationary point of the same objective in at most max_epochs iterations (BatchedPolicy docstring). Refitting
+# 18 pairs' final data (six fit seeds each), "lbfgs" with max_epochs=2000 raised 13 pairs' mean success (87 % against
+# 67 % over all 18) and leaves 10 of them spread by more than 20 points (docs/changelog.md, 2026-12-25, "full-batch
+# L-BFGS"): not yet the default, until the chapter-3 studies have run with it.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
-              input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25)
+              input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25,
+              optimizer="adam")
 # risk_heads: 0 (or at most num_heads) fits num_heads heads, as Table A.1; k > num_heads fits k heads, acts with the
 # mean of the first num_heads and computes σ²_θ (the gate's risk, 3.4) over all k (EnsemblePolicy's act_heads): five
 # heads' variance estimate decides the gate's timing on some fit seeds (benchmarks/gate_timing.py; docs/changelog.md,

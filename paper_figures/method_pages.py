@@ -73,7 +73,8 @@ actions as the on-policy methods.
 
 #: thesis section, table, the thesis's values (registry key -> value; None: the thesis has no such parameter), the
 #: reasons for the registry's deviations, and the method's equations
-_NN3 = {"hidden": (64, 64), "activation": "hardswish", "lr": 1e-3, "weight_decay": 1e-5, "batch_size": 100}
+_NN3 = {"hidden": (64, 64), "activation": "hardswish", "lr": 1e-3, "weight_decay": 1e-5, "batch_size": 100,
+        "optimizer": "adam"}
 #: what (4.34), (4.16), C.2.1 and Appendix B fix for the GP rows (one cold start, selection (4.34), one assignment per
 #: transition, q(f) in closed form)
 _GP_THESIS = {"warm_start": False, "select": "variance", "assignments": "transition", "restarts": 1,

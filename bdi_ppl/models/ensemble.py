@@ -65,6 +65,13 @@ likelihood's ``θ``-free normaliser is taken back out, so the loss keeps the con
 refits of the chapter-3 studies' final data it does not make a fit a function of its data and lowers most pairs'
 success (docs/changelog.md, 2026-12-25, "signal-dependent action noise"), so it is not the registry's default.
 
+**Full-batch L-BFGS** (``optimizer="lbfgs"``; Table A.1's minibatch ``"adam"`` by default): each head is fitted on
+its own rows by L-BFGS (:func:`~bdi_ppl.models.training.train_lbfgs`) to a stationary point of the same objective, in
+at most ``max_epochs`` iterations (``lr``, ``batch_size``, ``patience`` unused), not stopped wherever its
+initialisation had got to on the loss's first plateau. On 18 chapter-3 pairs' final data, refitted with six fit seeds
+each, 2,000 iterations raised 13 pairs' mean success (87 % against 67 %), but 10 pairs still spread by more than 20
+points (docs/changelog.md, 2026-12-25, "full-batch L-BFGS").
+
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
 >>> pi = EnsemblePolicy(max_epochs=20, seed=0).fit(s, a)
@@ -103,8 +110,10 @@ from bdi_ppl.models.nets import (
     train_elbo,
 )
 from bdi_ppl.models.saving import load_as, register, save_model
+from bdi_ppl.models.training import train_lbfgs
 
-__all__ = ["ACTION_NOISE", "BINARY_ACTIONS", "CONSTANT_ACTIONS", "BatchedPolicy", "EnsemblePolicy", "two_valued"]
+__all__ = ["ACTION_NOISE", "BINARY_ACTIONS", "CONSTANT_ACTIONS", "OPTIMIZERS", "BatchedPolicy", "EnsemblePolicy",
+           "two_valued"]
 
 #: ``constant_actions`` values (:class:`BatchedPolicy`); an action dimension whose training std is below
 #: :data:`~bdi_ppl.models.scaling.CONSTANT_STD` (below which :class:`~bdi_ppl.models.scaling.Scaler` does not scale) is
@@ -114,6 +123,8 @@ CONSTANT_ACTIONS = ("exact", "fit")
 BINARY_ACTIONS = ("threshold", "fit")
 #: ``action_noise`` values (:class:`BatchedPolicy`)
 ACTION_NOISE = ("constant", "speed")
+#: ``optimizer`` values (:class:`BatchedPolicy`)
+OPTIMIZERS = ("adam", "lbfgs")
 
 
 def two_valued(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,6 +173,10 @@ class BatchedPolicy(NeuralModel):
         which an action's noise stops shrinking.
     :param act_heads: the action is the mean of the first ``act_heads`` heads (``None``: of all); the across-head
         variance ``σ²_θ`` is always over all ``heads`` (module docstring).
+    :param optimizer: ``"adam"``: minibatch Adam (``lr``, ``batch_size``) with the epoch loss's plateau rule
+        (``patience``) or held-out stopping; ``"lbfgs"``: full-batch L-BFGS on every head's own rows (bootstrap or
+        not) to a stationary point of the same objective, at most ``max_epochs`` iterations
+        (:func:`~bdi_ppl.models.training.train_lbfgs`; no ``lr``, ``batch_size`` or ``patience``; module docstring).
     """
 
     def __init__(
@@ -184,8 +199,10 @@ class BatchedPolicy(NeuralModel):
         action_noise: str = "constant",
         noise_floor: float = 0.25,
         act_heads: int | None = None,
+        optimizer: str = "adam",
     ):
         super().__init__(seed)
+        self.optimizer = check_choice("optimizer", optimizer, OPTIMIZERS)
         self.action_noise = check_choice("action_noise", action_noise, ACTION_NOISE)
         self.noise_floor = check_number("noise_floor", noise_floor, low=0.0, low_open=True)
         self.validation = check_number("validation", validation, low=0.0, high=1.0, high_open=True)
@@ -348,12 +365,21 @@ class BatchedPolicy(NeuralModel):
             if held is not None and self._guide is not empty_guide:
                 raise ValueError(f"validation={self.validation} restores the heads' weights, which needs weights "
                                  f"without priors (validation=0 with a prior on a weight)")
-            self.fit_report = train_elbo(self, self._guide, lambda: self._epoch(x, y, base, g, w),
-                                         n_total=base.shape[1], lr=self.lr, weight_decay=self.weight_decay,
-                                         max_epochs=self.max_epochs, patience=self.patience,
-                                         fast_loss=self._nll if self._guide is empty_guide else None,
-                                         validation=None if held is None else self._validation_loss(x, y, held, w),
-                                         keep=None if held is None else list(self.net.parameters()))
+            if self.optimizer == "lbfgs" and (held is not None or self._guide is not empty_guide):
+                raise ValueError("optimizer='lbfgs' fits the weights to a stationary point of the likelihood: it needs "
+                                 "validation=0 and weights without priors")
+            if self.optimizer == "lbfgs":
+                xb, yb, wb = x[base], y[base], None if w is None else w[base]
+                self.fit_report = train_lbfgs(lambda: self._nll(xb, yb, base.shape[1], wb),
+                                              list(self.net.parameters()), max_iter=self.max_epochs,
+                                              weight_decay=self.weight_decay)
+            else:
+                self.fit_report = train_elbo(
+                    self, self._guide, lambda: self._epoch(x, y, base, g, w), n_total=base.shape[1], lr=self.lr,
+                    weight_decay=self.weight_decay, max_epochs=self.max_epochs, patience=self.patience,
+                    fast_loss=self._nll if self._guide is empty_guide else None,
+                    validation=None if held is None else self._validation_loss(x, y, held, w),
+                    keep=None if held is None else list(self.net.parameters()))
             self._weights = snapshot(self.net, self._guide)
         pinned = (a.std(axis=0) < CONSTANT_STD) if self.constant_actions == "exact" else np.zeros(a.shape[1], bool)
         self._out_std = np.where(pinned, 0.0, self.y_scaler.std)
@@ -467,7 +493,8 @@ class EnsemblePolicy(BatchedPolicy):
         action_noise: str = "constant",
         noise_floor: float = 0.25,
         act_heads: int | None = None,
+        optimizer: str = "adam",
     ):
         super().__init__(heads, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
                          bootstrap, warm_start, seed, constant_actions, binary_actions, input_std_floor, validation,
-                         action_noise, noise_floor, act_heads)
+                         action_noise, noise_floor, act_heads, optimizer)

@@ -51,11 +51,12 @@ class MLPPolicy(BatchedPolicy):
         validation: float = 0.0,
         action_noise: str = "constant",
         noise_floor: float = 0.25,
+        optimizer: str = "adam",
     ):
         super().__init__(1, hidden, activation, lr, weight_decay, batch_size, max_epochs, patience,
                          bootstrap=False, warm_start=warm_start, seed=seed, constant_actions=constant_actions,
                          binary_actions=binary_actions, input_std_floor=input_std_floor, validation=validation,
-                         action_noise=action_noise, noise_floor=noise_floor)
+                         action_noise=action_noise, noise_floor=noise_floor, optimizer=optimizer)
 
     def predict(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Action ``[N, D]`` (as :meth:`act`) and a zero variance ``[N, D]`` (a deterministic point-estimate

@@ -16,7 +16,7 @@ import torch
 from pyro.infer import Trace_ELBO
 from pyro.nn import PyroModule
 
-__all__ = ["FitReport", "train_elbo", "single_thread"]
+__all__ = ["FitReport", "train_elbo", "train_lbfgs", "single_thread"]
 
 
 @contextlib.contextmanager
@@ -136,6 +136,38 @@ def train_elbo(
     if held is not None:
         report.validation_losses, report.best_epochs = held.history, held.best_epoch.tolist()
     return report
+
+
+def train_lbfgs(loss: Callable[[], torch.Tensor], params: Sequence[torch.Tensor], *, max_iter: int,
+                weight_decay: float = 0.0, tolerance_grad: float = 1e-7, tolerance_change: float = 1e-12,
+                history_size: int = 50) -> FitReport:
+    """Minimise the full-batch ``loss() + ½ · weight_decay · ‖θ‖²`` (the objective whose gradient Adam's coupled
+    ``weight_decay`` follows) by L-BFGS with a strong-Wolfe line search (``torch.optim.LBFGS``), until the largest
+    gradient entry is below ``tolerance_grad``, a step changes the loss or the parameters by less than
+    ``tolerance_change``, or after ``max_iter`` iterations. Unlike minibatch Adam it has no learning rate and stops at
+    a stationary point of the objective, not on a plateau of its epoch loss.
+
+    :returns: a :class:`FitReport` whose ``epochs`` are the loss evaluations and ``losses`` their values.
+    """
+    params = list(params)
+    opt = torch.optim.LBFGS(params, lr=1.0, max_iter=max_iter, max_eval=max_iter * 5 // 4,
+                            tolerance_grad=tolerance_grad, tolerance_change=tolerance_change,
+                            history_size=history_size, line_search_fn="strong_wolfe")
+    losses: list[float] = []
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        value = loss()
+        if weight_decay > 0:
+            value = value + 0.5 * weight_decay * sum((p * p).sum() for p in params)
+        value.backward()
+        losses.append(float(value.detach()))
+        return value
+
+    t0 = time.perf_counter()
+    with single_thread():
+        opt.step(closure)
+    return FitReport(epochs=len(losses), loss=losses[-1], seconds=time.perf_counter() - t0, losses=losses)
 
 
 class _HeldOut:

@@ -237,3 +237,29 @@ def test_act_heads_act_with_the_first_heads_and_the_variance_uses_all():
     for bad in (0, 7):
         with pytest.raises(ValueError, match="act_heads"):
             EnsemblePolicy(heads=6, act_heads=bad)
+
+
+def test_lbfgs_reaches_a_lower_loss_of_the_same_objective_and_is_seeded(tmp_path):
+    """``optimizer="lbfgs"``: full-batch L-BFGS on each head's own rows reaches a lower loss of the same objective than
+    minibatch Adam's plateau rule, within its iteration budget, is seeded and kept by ``save``; bad values name the
+    argument."""
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (300, 2))
+    a = np.c_[np.sin(3 * s[:, 0]) * s[:, 1], np.cos(2 * s[:, 1])]
+    adam = EnsemblePolicy(seed=0).fit(s, a)
+    lbfgs = EnsemblePolicy(seed=0, optimizer="lbfgs").fit(s, a)
+    assert lbfgs.fit_report.epochs <= 300 * 5 // 4 and lbfgs.fit_report.loss < adam.fit_report.loss
+    with local_params(), torch.no_grad():  # the report's loss: the model's objective at its weights (decay aside)
+        x = torch.as_tensor(lbfgs.x_scaler.transform(s), dtype=torch.float32).expand(5, -1, -1)
+        y = torch.as_tensor(lbfgs.y_scaler.transform(a), dtype=torch.float32).expand(5, -1, -1)
+        full = float(lbfgs._nll(x, y, 300))
+    assert full == pytest.approx(lbfgs.fit_report.loss, rel=0.05)  # bootstrap rows against all rows
+    again = EnsemblePolicy(seed=0, optimizer="lbfgs").fit(s, a)
+    np.testing.assert_array_equal(again.heads_predict(s), lbfgs.heads_predict(s))
+    loaded = EnsemblePolicy.load(lbfgs.save(tmp_path / "lbfgs.pt"))
+    assert loaded.optimizer == "lbfgs"
+    np.testing.assert_array_equal(loaded.heads_predict(s), lbfgs.heads_predict(s))
+    with pytest.raises(ValueError, match="optimizer"):
+        EnsemblePolicy(optimizer="sgd")
+    with pytest.raises(ValueError, match="optimizer='lbfgs'.*validation=0"):
+        EnsemblePolicy(optimizer="lbfgs", validation=0.2).fit(s, a, groups=np.arange(300) // 30)
