@@ -28,6 +28,10 @@ class UserError(Exception):
 USER_ERRORS = (ValueError, TypeError, FileNotFoundError, NotADirectoryError, TOMLDecodeError)
 
 
+#: the status of a run stopped by Ctrl-C or SIGTERM (128 + SIGINT), its finished pairs kept
+INTERRUPTED = 130
+
+
 def _user_errors(fn, *args, **kwargs):
     """Call ``fn``; its bad-input exceptions become :class:`UserError` (only for set-up steps that run
     no study code, so a bug inside a study is never mistaken for a user's mistake)."""
@@ -78,7 +82,7 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         folders = ", ".join(str(p.folder) for p in plans)
         print(f"bdi-ppl: interrupted; finished pairs are kept in {folders}, rerun to resume", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     for plan, failed in zip(plans, failures, strict=True):
         summarise(plan, failed)
         if failed:
@@ -256,7 +260,7 @@ def _sbc(args: argparse.Namespace) -> int:
         run = _user_errors(run_sbc, cfg, args.replications, args.out, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"bdi-ppl: interrupted; finished replications are kept in {args.out}, rerun to resume", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     checks = write_report(run, figure=args.figure)
     print((run.folder / "sbc_table.md").read_text())
     print(f"{len(checks)} quantities, {len(run.records)} replications: {run.folder}", file=sys.stderr)
@@ -412,5 +416,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 141
 
 
+def console() -> None:
+    """The ``bdi-ppl`` console script: :func:`main`, then exit with its status. An interrupted run exits at once,
+    without the interpreter's shutdown: its finished pairs are on disk and its pool's workers were killed, and joining
+    the process pool's threads at shutdown after that can block (seen once under load: the run had printed its
+    message and did not exit within a minute)."""
+    code = main()
+    if code == INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()

@@ -414,7 +414,7 @@ class OnPolicyRecipe:
 # fits (docs/changelog.md, 2026-12-25, "signal-dependent action noise"): not the default.
 # optimizer: "adam" is Table A.1's minibatch Adam with the plateau rule; "lbfgs" fits each head by full-batch L-BFGS
 # to a stationary point of the same objective in at most max_epochs iterations (BatchedPolicy docstring). Refitting
-# 18 pairs' final data (six fit seeds each), "lbfgs" with max_epochs=2000 raised 13 pairs' mean success (87 % against
+# 18 pairs' final data (six fit seeds each), "lbfgs" with max_epochs=2000 raised 14 pairs' mean success (87 % against
 # 67 % over all 18) and leaves 10 of them spread by more than 20 points (docs/changelog.md, 2026-12-25, "full-batch
 # L-BFGS"): not yet the default, until the chapter-3 studies have run with it.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,

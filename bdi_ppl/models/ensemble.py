@@ -69,7 +69,7 @@ success (docs/changelog.md, 2026-12-25, "signal-dependent action noise"), so it 
 its own rows by L-BFGS (:func:`~bdi_ppl.models.training.train_lbfgs`) to a stationary point of the same objective, in
 at most ``max_epochs`` iterations (``lr``, ``batch_size``, ``patience`` unused), not stopped wherever its
 initialisation had got to on the loss's first plateau. On 18 chapter-3 pairs' final data, refitted with six fit seeds
-each, 2,000 iterations raised 13 pairs' mean success (87 % against 67 %), but 10 pairs still spread by more than 20
+each, 2,000 iterations raised 14 pairs' mean success (87 % against 67 %), but 10 pairs still spread by more than 20
 points (docs/changelog.md, 2026-12-25, "full-batch L-BFGS").
 
 >>> import numpy as np
