@@ -43,3 +43,12 @@ def test_a_larger_learning_rate_makes_these_refits_agree():
     lowers shaft reach v2's refits."""
     rates = _successes([0, 1], lr=1e-2)
     assert min(rates) >= 0.9, rates
+
+
+def test_full_batch_lbfgs_makes_these_refits_agree():
+    """Every head fitted by full-batch L-BFGS (``optimizer="lbfgs"``) at the registry's budget of 300 (iterations
+    here): 100 % on all six fit seeds of this pair and of seeds 1 and 2's
+    (benchmarks/results/refit_lbfgs/ap_DP-OnIL_UCB_s*_lbfgs.json); not the registry's default, as it leaves most
+    shaft reach v2 pairs a coin flip (docs/changelog.md, 2026-12-25, "full-batch L-BFGS")."""
+    rates = _successes([0, 1], optimizer="lbfgs")
+    assert min(rates) >= 0.9, rates
