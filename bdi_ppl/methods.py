@@ -415,8 +415,9 @@ class OnPolicyRecipe:
 # optimizer: "adam" is Table A.1's minibatch Adam with the plateau rule; "lbfgs" fits each head by full-batch L-BFGS
 # to a stationary point of the same objective in at most max_epochs iterations (BatchedPolicy docstring). Refitting
 # 18 pairs' final data (six fit seeds each), "lbfgs" with max_epochs=2000 raised 14 pairs' mean success (87 % against
-# 67 % over all 18) and leaves 10 of them spread by more than 20 points (docs/changelog.md, 2026-12-25, "full-batch
-# L-BFGS"): not yet the default, until the chapter-3 studies have run with it.
+# 67 % over all 18) and leaves 10 of them spread by more than 20 points; run end to end on aperture_v1 and shaft reach
+# v2 it lifts BC and EnsembleDAgger to DP-OnIL_UCB's level or above, and DP-OnIL_UCB on shaft reach falls (74.6 ->
+# 67.1 %) (docs/changelog.md, 2026-12-25, "full-batch L-BFGS"): not the default.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
               input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25,
