@@ -365,10 +365,10 @@ class BatchedPolicy(NeuralModel):
             if held is not None and self._guide is not empty_guide:
                 raise ValueError(f"validation={self.validation} restores the heads' weights, which needs weights "
                                  f"without priors (validation=0 with a prior on a weight)")
-            if self.optimizer == "lbfgs" and (held is not None or self._guide is not empty_guide):
-                raise ValueError("optimizer='lbfgs' fits the weights to a stationary point of the likelihood: it needs "
-                                 "validation=0 and weights without priors")
             if self.optimizer == "lbfgs":
+                if held is not None or self._guide is not empty_guide:
+                    raise ValueError("optimizer='lbfgs' fits the weights to a stationary point of the likelihood: it "
+                                     "needs validation=0 and weights without priors")
                 xb, yb, wb = x[base], y[base], None if w is None else w[base]
                 self.fit_report = train_lbfgs(lambda: self._nll(xb, yb, base.shape[1], wb),
                                               list(self.net.parameters()), max_iter=self.max_epochs,
