@@ -19,6 +19,7 @@ an error that names it.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -302,6 +303,8 @@ class OnPolicyRecipe:
         self.qfunction = None
         self.offline: Demonstrations | None = None
         self.hold = check_int("gate_hold", params["gate_hold"], minimum=0)  # steps; 0: no hold
+        self.continues = check_bool("continue_fits", params["continue_fits"])
+        self.last: Policy | None = None  # the last fit (continue_fits: the next one starts from its weights)
         # every learner and the gate built once, unfitted, so that their checks of the hyperparameters run now
         policy_ = self._policy(_CHECK_SEED)
         precision_ = self._precision(_CHECK_SEED) if precision is not None else None
@@ -328,8 +331,14 @@ class OnPolicyRecipe:
 
     def fit(self, demos: Demonstrations, robot_rollouts: Demonstrations | None,
             rng: np.random.Generator) -> Policy:
-        policy = self._policy(_seed_of(rng))
+        seed = _seed_of(rng)
+        if self.continues and self.last is not None:  # from the previous fit's weights and scalers, with this seed
+            policy = copy.deepcopy(self.last)
+            policy.warm_start, policy.seed = True, seed
+        else:
+            policy = self._policy(seed)
         policy.fit(demos.states, demos.actions, groups=demos.episode)  # validation holds out whole episodes
+        self.last = policy
         if self.precision_kind is not None:
             self.precision = self._precision(_seed_of(rng))
             self.precision.fit(demos.states, demos.speeds)
@@ -397,14 +406,9 @@ class OnPolicyRecipe:
 # "Chapter 3 on the simulated robot tasks", "With an input-scale floor")
 # gate_hold=0: the thesis's per-state gate (3.5); k > 0 keeps expert mode for at least k steps once the gate hands
 # over (loops.gates.HoldGate; an ablation of Table 3.2's intervention counts, README "A hold on the gate")
-# patience: epochs without improvement of the epoch loss before a fit stops (BatchedPolicy). A chapter-3 fit's loss
-# falls in steps with plateaus of hundreds of epochs between them, and 30 epochs stop most fits on the first plateau,
-# each wherever its initialisation had got to: refit on the same data (benchmarks/onpolicy_refit_seeds.py, shaft
-# reach v2, iteration 2, six fit seeds) BC subject b scored 0 / 93 / 0 / 93 / 7 / 100 % at 300 / 30 and
-# 100 / 93 / 100 / 90 / 100 / 100 % at max_epochs=2000, patience=300; DP-OnIL_UCB subject b 93 / 0 / 93 / 80 / 97 / 83
-# and 100 / 97 / 97 / 97 / 100 / 100 %; on aperture_v1 it removes DP-OnIL_UCB's coin flip on three seeds but makes one
-# of EnsembleDAgger's, and BC stays one (docs/changelog.md, 2026-12-24). The longer budget runs 7-10x the epochs
-# and is not the default: it changes which fits fail more than whether some do.
+# patience: epochs without improvement of the epoch loss before a fit stops (BatchedPolicy). 30 epochs stop most
+# chapter-3 fits on the loss's first plateau; 2,000 epochs with patience 300 raise the refits' mean success but change
+# which fits fail more than whether some do, at 7-10x the epochs (docs/changelog.md, 2026-12-24): not the default.
 # validation: the fraction of the rows each policy head holds out as whole demonstrations (episodes) to stop its fit
 # on the held-out loss, with each head's best held-out weights restored (BatchedPolicy docstring); 0.0: no held-out
 # data, the training loss's plateau rule (as before; docs/changelog.md, 2026-12-25, measures it on the refits).
@@ -413,15 +417,17 @@ class OnPolicyRecipe:
 # aperture_v1 and shaft reach v2 it lowers most pairs' success and leaves the stalls (timeouts) that end most failing
 # fits (docs/changelog.md, 2026-12-25, "signal-dependent action noise"): not the default.
 # optimizer: "adam" is Table A.1's minibatch Adam with the plateau rule; "lbfgs" fits each head by full-batch L-BFGS
-# to a stationary point of the same objective in at most max_epochs iterations (BatchedPolicy docstring). Refitting
-# 18 pairs' final data (six fit seeds each), "lbfgs" with max_epochs=2000 raised 14 pairs' mean success (87 % against
-# 67 % over all 18) and leaves 10 of them spread by more than 20 points; run end to end on aperture_v1 and shaft reach
-# v2 it lifts BC and EnsembleDAgger to DP-OnIL_UCB's level or above, and DP-OnIL_UCB on shaft reach falls (74.6 ->
-# 67.1 %) (docs/changelog.md, 2026-12-25, "full-batch L-BFGS"): not the default.
+# to a stationary point of the same objective in at most max_epochs iterations (BatchedPolicy docstring). At 2,000
+# iterations it raised the 18 refit pairs' mean success (87 % against 67 %), leaves 10 spread by more than 20 points,
+# and end to end lifts BC and EnsembleDAgger to DP-OnIL_UCB's level or above (docs/changelog.md, 2026-12-25,
+# "full-batch L-BFGS"): not the default.
+# continue_fits (chapter 3): each iteration's policy is fitted from the last one's weights and scalers (a warm start),
+# not from a fresh initialisation. On shaft reach v2 it leaves DP-OnIL_UCB where it was, whose outcome still flips
+# between iterations, and lifts EnsembleDAgger (docs/changelog.md, 2026-12-25, "Continued fits"): not the default.
 _NN_C3 = dict(hidden=(64, 64), activation="hardswish", lr=1e-3, weight_decay=1e-5, batch_size=100,
               max_epochs=300, patience=30, constant_actions="exact", binary_actions="threshold",
               input_std_floor=0.01, gate_hold=0, validation=0.0, action_noise="constant", noise_floor=0.25,
-              optimizer="adam")
+              optimizer="adam", continue_fits=False)
 # risk_heads: 0 (or at most num_heads) fits num_heads heads, as Table A.1; k > num_heads fits k heads, acts with the
 # mean of the first num_heads and computes σ²_θ (the gate's risk, 3.4) over all k (EnsemblePolicy's act_heads): five
 # heads' variance estimate decides the gate's timing on some fit seeds (benchmarks/gate_timing.py; docs/changelog.md,

@@ -16,6 +16,9 @@ holds out whole episodes of the data), each head's best epoch and its held-out s
 writes the run's arguments and rows to ``PATH`` after every fit (``benchmarks/results/refit_heldout/`` holds the
 2026-12-25 runs).
 
+With the method's ``continue_fits`` (``--set continue_fits=true``, or a pair that ran with it) a refit is the loop's
+chain of fits: on the data after iterations 0, 1, …, ``k``, each fit starting from the last one's weights.
+
 A swept run's pair (its folder is the run's label, e.g. ``results/BC_subject=subject_b/seed0``) is refit with that
 run's method and hyperparameters; a single-network method (BC, DAgger, HG-DAgger) is refit as one network.
 """
@@ -73,7 +76,25 @@ def refit_setup(pair: Path, k: int, overrides: dict | None = None):
     # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger)
     kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
     env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
-    return row, data, kw, env
+    return {**row, "resolved": params}, data, kw, env
+
+
+def fit_policy(pair: Path, k: int, data, kw: dict, seed: int, chain: bool):
+    """One refit after iteration ``k``: a fresh fit of ``data`` from ``seed``, or (``chain``, the method's
+    ``continue_fits``) the loop's chain of fits, on the data after iterations 0, 1, …, ``k``, each starting from the
+    last one's weights (``warm_start``)."""
+    from bdi_ppl.models.ensemble import EnsemblePolicy
+
+    if not chain:
+        return EnsemblePolicy(**{**kw, "seed": seed}).fit(data.states, data.actions, groups=data.episode)
+    budget = int(json.loads((pair.parents[2] / "config.json").read_text())["loop_config"]["pairs_per_iteration"])
+    pi = EnsemblePolicy(**{**kw, "seed": seed})
+    for j in range(k + 1):
+        d = data if j == k else training_data(pair, j, budget)
+        pi.seed = seed * 1_000 + j  # each fit its own draws, as the loop's fits take theirs from one generator
+        pi.fit(d.states, d.actions, groups=d.episode)
+        pi.warm_start = True
+    return pi
 
 
 def extrapolation(policy, ev, train_actions: np.ndarray) -> dict:
@@ -98,7 +119,6 @@ def extrapolation(policy, ev, train_actions: np.ndarray) -> dict:
 def main(argv: list[str] | None = None) -> list[dict]:
     from bdi_ppl.config import parse_overrides
     from bdi_ppl.loops.common import evaluate_policy
-    from bdi_ppl.models.ensemble import EnsemblePolicy
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pair", type=Path, help="a chapter-3 pair's folder, results/<method>/seed<k>")
@@ -123,7 +143,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()
-        pi = EnsemblePolicy(**{**kw, "seed": s}).fit(data.states, data.actions, groups=data.episode)
+        pi = fit_policy(args.pair, args.iter, data, kw, s, bool(row["resolved"].get("continue_fits", False)))
         fit_cpu = time.process_time() - t0
         ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed), keep_trajectories=args.test)
         rep = pi.fit_report

@@ -312,3 +312,39 @@ def test_risk_heads_fit_more_heads_for_the_variance_than_act():
     assert (pi.heads, pi.act_heads) == (5, None)
     with pytest.raises(ValueError, match="risk_heads"):
         _ensemble(spec.resolve({"risk_heads": -1}), 0)
+
+
+@pytest.mark.parametrize("name", ["BC", "EnsembleDAgger"])
+def test_chapter3_continue_fits_starts_each_fit_from_the_last_policy(name, monkeypatch):
+    """``continue_fits`` (off by default, as the thesis refits): the next iteration's policy is fitted from the last
+    one's weights (and scalers: tests/models/test_ensemble.py), a copy, so the last policy is left as it was; without
+    it every fit starts from a fresh initialisation."""
+    import torch
+
+    from bdi_ppl.envs import make_task
+    from bdi_ppl.envs.experts import make_expert
+    from bdi_ppl.envs.rollout import collect
+    from bdi_ppl.methods import build_method
+    from bdi_ppl.models.ensemble import BatchedPolicy
+
+    assert get_method("onpolicy", name).defaults["continue_fits"] is False
+    env = make_task("aperture")
+    demos = collect(env, make_expert(env, np.random.default_rng(0)), 2, np.random.default_rng(1))
+    more = demos.concat(collect(env, make_expert(env, np.random.default_rng(3)), 1, np.random.default_rng(4)))
+    starts, fit = [], BatchedPolicy.fit  # each fit's policy and its weights when the fit begins
+    monkeypatch.setattr(BatchedPolicy, "fit", lambda self, *a, **k: (starts.append((self, [
+        t.detach().clone() for t in self.net.parameters()] if hasattr(self, "net") else None)), fit(self, *a, **k))[1])
+    for cont in (False, True):
+        starts.clear()
+        method = build_method("onpolicy", name, {"max_epochs": 5, "continue_fits": cont})
+        rng = np.random.default_rng(2)
+        first = method.fit(demos, None, rng)
+        fitted = [t.detach().clone() for t in first.net.parameters()]
+        before = first.predict(more.states)[0]
+        second = method.fit(more, demos, rng)
+        assert second is not first and method.last is second
+        np.testing.assert_array_equal(first.predict(more.states)[0], before)  # the last policy is untouched
+        begun = starts[-1][1]
+        assert (begun is not None and all(torch.equal(x, y) for x, y in zip(begun, fitted, strict=True))) is cont
+    with pytest.raises(ValueError, match="continue_fits"):
+        build_method("onpolicy", name, {"continue_fits": "yes"})

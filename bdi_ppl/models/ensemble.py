@@ -67,10 +67,9 @@ success (docs/changelog.md, 2026-12-25, "signal-dependent action noise"), so it 
 
 **Full-batch L-BFGS** (``optimizer="lbfgs"``; Table A.1's minibatch ``"adam"`` by default): each head is fitted on
 its own rows by L-BFGS (:func:`~bdi_ppl.models.training.train_lbfgs`) to a stationary point of the same objective, in
-at most ``max_epochs`` iterations (``lr``, ``batch_size``, ``patience`` unused), not stopped wherever its
-initialisation had got to on the loss's first plateau. On 18 chapter-3 pairs' final data, refitted with six fit seeds
-each, 2,000 iterations raised 14 pairs' mean success (87 % against 67 %), but 10 pairs still spread by more than 20
-points (docs/changelog.md, 2026-12-25, "full-batch L-BFGS").
+at most ``max_epochs`` iterations (``lr``, ``batch_size``, ``patience`` unused). On 18 chapter-3 pairs' final data,
+refitted with six fit seeds each, 2,000 iterations raised 14 pairs' mean success (87 % against 67 %), but 10 pairs
+still spread by more than 20 points (docs/changelog.md, 2026-12-25, "full-batch L-BFGS").
 
 >>> import numpy as np
 >>> s = np.linspace(-1, 1, 100)[:, None]; a = np.sin(3 * s)
@@ -155,7 +154,7 @@ class BatchedPolicy(NeuralModel):
     :param max_epochs: epoch budget (early stopping with ``patience``).
     :param patience: epochs without improvement before stopping.
     :param bootstrap: each head trains on its own bootstrap resample (else on a reshuffle of all data).
-    :param warm_start: keep the previous fit's weights instead of re-initialising.
+    :param warm_start: start from the previous fit's weights and scalers (its function), not a fresh initialisation.
     :param seed: seed of the model's ``torch.Generator``.
     :param constant_actions: ``"exact"``: an action dimension constant in the training data is predicted as that
         constant (module docstring); ``"fit"``: fitted like the others.
@@ -353,7 +352,8 @@ class BatchedPolicy(NeuralModel):
             g = self._generator(1)
             if not self.warm_start:
                 self._reinit(self.net, g)
-            self.x_scaler, self.y_scaler = Scaler.fit(s, self.input_std_floor), Scaler.fit(a)
+            if not (self.warm_start and self.x_scaler is not None):  # a warm start keeps the function f(s)
+                self.x_scaler, self.y_scaler = Scaler.fit(s, self.input_std_floor), Scaler.fit(a)
             x = torch.as_tensor(self.x_scaler.transform(s), dtype=torch.float32)
             y = torch.as_tensor(self.y_scaler.transform(a), dtype=torch.float32)
             n = x.shape[0]

@@ -263,3 +263,22 @@ def test_lbfgs_reaches_a_lower_loss_of_the_same_objective_and_is_seeded(tmp_path
         EnsemblePolicy(optimizer="sgd")
     with pytest.raises(ValueError, match="optimizer='lbfgs'.*validation=0"):
         EnsemblePolicy(optimizer="lbfgs", validation=0.2).fit(s, a, groups=np.arange(300) // 30)
+
+
+def test_a_warm_start_continues_from_the_last_fit_s_function():
+    """``warm_start``: a refit begins at the fitted weights *and* scalers, so one more epoch on the same data barely
+    moves the policy (measured 0.014 against the actions' mean deviation of 0.66), where a fresh one-epoch fit is far
+    from it (0.51)."""
+    import copy
+
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (300, 4))
+    a = np.sin(3 * s[:, :2])
+    first = EnsemblePolicy(max_epochs=100, seed=0).fit(s, a)
+    warm = copy.deepcopy(first)
+    warm.warm_start, warm.max_epochs, warm.seed = True, 1, 5
+    warm.fit(s[::2] + 0.5, a[::2])  # other data (another mean and scale): the scalers stay the first fit's
+    np.testing.assert_array_equal(warm.x_scaler.mean, first.x_scaler.mean)
+    fresh = EnsemblePolicy(max_epochs=1, seed=5).fit(s, a)
+    moved = {k: np.abs(p.predict(s)[0] - first.predict(s)[0]).mean() for k, p in (("warm", warm), ("fresh", fresh))}
+    assert moved["warm"] < 0.1 * moved["fresh"]
