@@ -28,7 +28,7 @@ import numpy as np
 from bdi_ppl.report import welch_p
 from bdi_ppl.study import load_results
 
-__all__ = ["Item", "ITEMS", "render_item", "glance_rows", "write_pages", "main"]
+__all__ = ["Item", "ITEMS", "render_item", "glance_rows", "write_pages", "command_options", "main"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,6 +61,8 @@ _RS = "studies/robot_suite"
 _FIG37 = ((f"{_RS}/ur5e_ring_threading_sim", "experiments/ur5e_ring_threading_sim.toml"),
           (f"{_RS}/metaworld_assembly_v2_fig3_7", "experiments/metaworld_assembly_v2_fig3_7.toml"))
 _AP = (("studies/ch3_aperture_v1", "experiments/ch3_aperture_v1.toml"),)
+#: ring threading v1 at the registry's settings, three seeds per subject (BC, EnsembleDAgger, DP-OnIL_UCB)
+_RING12 = ("studies/ur5e_ring_threading_v1_seeds012", "experiments/ur5e_ring_threading_v1.toml")
 _CH3_NOTE = ("Drawn on `aperture_v1`, the thesis's aperture geometry with inertia and the velocity observed, "
              "calibrated on BC alone ([the 2-D tasks](../tasks/2d.md)); on the thesis's own `aperture` BC already "
              "succeeds, so no gate can be seen to help.")
@@ -101,13 +103,13 @@ ITEMS: tuple[Item, ...] = (
                 "multi-modal ones near 100 %", note=_WALL_NOTE),
     Item("table_3_1", "Table 3.1", "on-policy demonstration and robot-autonomous success over four subjects",
          ((f"{_RS}/ur5e_shaft_reach_ch3_v2", "experiments/ur5e_shaft_reach_ch3_v2.toml"),
-          (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml")), "subjects.png",
+          (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml"), _RING12), "subjects.png",
          table="subjects",
          thesis="shaft reach: DP-OnIL_UCB 100 / 82.5 / 42.5 (on-policy demo / autonomous / ...), BC 0; "
                 "ring threading: 100 / 85 / 55, BC 0 (the thesis's means are in the table's thesis columns)"),
     Item("table_3_2", "Table 3.2", "interventions per method over four subjects",
          ((f"{_RS}/ur5e_shaft_reach_ch3_v2", "experiments/ur5e_shaft_reach_ch3_v2.toml"),
-          (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml")), "subjects.png",
+          (f"{_RS}/ur5e_ring_threading_v1", "experiments/ur5e_ring_threading_v1.toml"), _RING12), "subjects.png",
          table="subjects",
          thesis="DP-OnIL_UCB 10.5 (shaft reach) and 16.0 (ring threading) interventions; EnsembleDAgger 16.5 / 20.3",
          metric="interventions", versus="EnsembleDAgger"),
@@ -146,6 +148,34 @@ def _table(kind: str, folder: Path) -> str:
             # subjects draws its bars too: into the scratch folder, the committed figure is the folder's own
             return _quiet(subjects.main, argparse.Namespace(run_folder=str(folder), out=f"{tmp}/subjects.png"))["table"]
         return _quiet(compare.main, argparse.Namespace(run_folder=str(folder), out=f"{tmp}/compare.md"))["table"]
+
+
+def _toml(value) -> str:
+    """``value`` as a TOML literal for ``--set`` (JSON's numbers, booleans, strings and arrays are TOML's too)."""
+    return json.dumps(value)
+
+
+def command_options(folder: Path, config: str, root: Path = ROOT) -> str:
+    """The ``bdi-ppl run`` options that make ``config`` run what ``folder`` holds: ``--methods`` when its pairs are of
+    some of the config's methods, a ``--set`` for its seeds and for every hyperparameter of those methods it ran with
+    otherwise (its ``config.json`` against the shipped config's); empty when it ran the config as shipped."""
+    from bdi_ppl.config import load_config
+
+    ran, shipped = json.loads((folder / "config.json").read_text()), load_config(root / config)
+    out = []
+    done = {r["method"] for r in load_results(folder)[1]}  # `--methods` picks runs; the folder keeps every method
+    names = [m for m in dict.fromkeys(r["method"] for r in ran["runs"]) if m in done]
+    if len(names) < len(dict.fromkeys(r["method"] for r in shipped["runs"])):
+        out.append("--methods " + " ".join(names))
+    if ran["seeds"] != shipped["seeds"]:
+        out.append(f"--set 'seeds={_toml(ran['seeds'])}'")
+    for method, params in sorted(ran.get("hyperparameters", {}).items()):
+        if method not in names:
+            continue
+        own = shipped.get("hyperparameters", {}).get(method, {})
+        out += [f"--set 'hyperparameters.{method}.{k}={_toml(v)}'" for k, v in sorted(params.items())
+                if own.get(k) != v]
+    return "".join(f" {o}" for o in out)
 
 
 def _commits(folder: Path) -> str:
@@ -198,7 +228,8 @@ def render_item(item: Item, out_dir: str | Path, root: str | Path = ROOT) -> str
         folder = root / rel
         name = Path(rel).name
         lines += [f"## `{name}`", "",
-                  f"**Command:** `bdi-ppl run {config} --out {rel} --workers 2`, then "
+                  f"**Command:** `bdi-ppl run {config}{command_options(folder, config, root)} --out {rel} "
+                  "--workers 2`, then "
                   f"`python -m paper_figures.{'subjects' if item.table == 'subjects' else 'compare'} {rel}` "
                   f"and `bdi-ppl figures {rel}`.", "",
                   f"**Run folder:** `{rel}` ({_commits(folder)}).", "",

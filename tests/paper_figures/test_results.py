@@ -41,7 +41,8 @@ def test_the_readme_table_is_the_generated_one() -> None:
     rows = glance_rows()
     assert "\n".join(rows) in readme
     row = next(r for r in rows if r.startswith("| Table 3.2 |"))
-    assert row.count("EnsembleDAgger ") == 3  # the thesis cell and one comparison per folder
+    item = next(i for i in ITEMS if i.slug == "table_3_2")
+    assert row.count("EnsembleDAgger ") == 1 + len(item.folders)  # the thesis cell and one comparison per folder
 
 
 def test_the_thesis_numbers_come_from_the_shipped_config_over_the_folders_record():
@@ -56,3 +57,19 @@ def test_the_thesis_numbers_come_from_the_shipped_config_over_the_folders_record
     assert t["demo_success"]["MGP-BDI"] == 0.2
     assert thesis_numbers({"name": "no_such_study", "thesis": {"summary": "x"}}) == {"summary": "x"}
     assert thesis_numbers({"thesis": {}}) == {}
+
+
+def test_a_page_s_command_reruns_what_its_folder_holds() -> None:
+    """A folder that ran some of its config's methods, on other seeds or with other hyperparameters gets the options
+    that reproduce it; a folder that ran the config as shipped gets none."""
+    from paper_figures.results import command_options
+
+    ring = "experiments/ur5e_ring_threading_v1.toml"
+    assert command_options(ROOT / "studies/ur5e_ring_threading_v1_seeds012", ring) == (
+        " --methods BC EnsembleDAgger DP-OnIL_UCB --set 'seeds=[0, 1, 2]'")
+    assert command_options(ROOT / "studies/ur5e_ring_threading_v1_continue", ring) == (
+        " --methods BC EnsembleDAgger DP-OnIL_UCB --set 'seeds=[0, 1, 2]'"
+        " --set 'hyperparameters.BC.continue_fits=true'"
+        " --set 'hyperparameters.DP-OnIL_UCB.continue_fits=true'"
+        " --set 'hyperparameters.EnsembleDAgger.continue_fits=true'")
+    assert command_options(ROOT / "studies/robot_suite/ur5e_ring_threading_v1", ring) == ""
