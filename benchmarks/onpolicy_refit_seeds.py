@@ -71,26 +71,26 @@ def refit_setup(pair: Path, k: int, overrides: dict | None = None):
     row = next((r for r in cfg["runs"] if result_path(run, r["label"], 0).parent == pair.parent), None)
     if row is None:
         raise SystemExit(f"{pair}: no run of {run / 'config.json'} has its results in {pair.parent}")
-    data = training_data(pair, k, int(cfg["loop_config"]["pairs_per_iteration"]))
+    budget = int(cfg["loop_config"]["pairs_per_iteration"])
+    data = training_data(pair, k, budget)
     params = get_method("onpolicy", row["method"]).resolve({**row.get("hyperparameters", {}), **(overrides or {})})
     # the method's policy: an ensemble of num_heads, or one network (BC, DAgger, HG-DAgger)
     kw = {**_nn(params, np.random.default_rng(0)), **ensemble_heads(params)}
     env = make_task(cfg["task"], **{**cfg.get("task_options", {}), **row.get("overrides", {}).get("task_options", {})})
-    return {**row, "resolved": params}, data, kw, env
+    return {**row, "resolved": params, "budget": budget}, data, kw, env
 
 
-def fit_policy(pair: Path, k: int, data, kw: dict, seed: int, chain: bool):
-    """One refit after iteration ``k``: a fresh fit of ``data`` from ``seed``, or (``chain``, the method's
-    ``continue_fits``) the loop's chain of fits, on the data after iterations 0, 1, …, ``k``, each starting from the
-    last one's weights (``warm_start``)."""
+def fit_policy(pair: Path, k: int, row: dict, data, kw: dict, seed: int):
+    """One refit after iteration ``k`` (``row``, ``data``, ``kw``: :func:`refit_setup`'s): a fresh fit of ``data``
+    from ``seed``, or, with the method's ``continue_fits``, the loop's chain of fits, on the data after iterations
+    0, 1, …, ``k``, each starting from the last one's weights (``warm_start``)."""
     from bdi_ppl.models.ensemble import EnsemblePolicy
 
-    if not chain:
+    if not row["resolved"].get("continue_fits", False):
         return EnsemblePolicy(**{**kw, "seed": seed}).fit(data.states, data.actions, groups=data.episode)
-    budget = int(json.loads((pair.parents[2] / "config.json").read_text())["loop_config"]["pairs_per_iteration"])
     pi = EnsemblePolicy(**{**kw, "seed": seed})
     for j in range(k + 1):
-        d = data if j == k else training_data(pair, j, budget)
+        d = data if j == k else training_data(pair, j, row["budget"])
         pi.seed = seed * 1_000 + j  # each fit its own draws, as the loop's fits take theirs from one generator
         pi.fit(d.states, d.actions, groups=d.episode)
         pi.warm_start = True
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = []
     for s in args.fit_seeds:
         t0 = time.process_time()
-        pi = fit_policy(args.pair, args.iter, data, kw, s, bool(row["resolved"].get("continue_fits", False)))
+        pi = fit_policy(args.pair, args.iter, row, data, kw, s)
         fit_cpu = time.process_time() - t0
         ev = evaluate_policy(env, pi, args.test, np.random.default_rng(args.test_seed), keep_trajectories=args.test)
         rep = pi.fit_report
