@@ -331,9 +331,9 @@ def test_chapter3_continue_fits_starts_each_fit_from_the_last_policy(name, monke
     env = make_task("aperture")
     demos = collect(env, make_expert(env, np.random.default_rng(0)), 2, np.random.default_rng(1))
     more = demos.concat(collect(env, make_expert(env, np.random.default_rng(3)), 1, np.random.default_rng(4)))
-    starts, fit = [], BatchedPolicy.fit  # each fit's policy and its weights when the fit begins
-    monkeypatch.setattr(BatchedPolicy, "fit", lambda self, *a, **k: (starts.append((self, [
-        t.detach().clone() for t in self.net.parameters()] if hasattr(self, "net") else None)), fit(self, *a, **k))[1])
+    starts, fit = [], BatchedPolicy.fit  # each fit's weights when it begins (None: a fresh policy's first fit)
+    monkeypatch.setattr(BatchedPolicy, "fit", lambda self, *a, **k: (starts.append(
+        [t.detach().clone() for t in self.net.parameters()] if hasattr(self, "net") else None), fit(self, *a, **k))[1])
     for cont in (False, True):
         starts.clear()
         method = build_method("onpolicy", name, {"max_epochs": 5, "continue_fits": cont})
@@ -344,7 +344,7 @@ def test_chapter3_continue_fits_starts_each_fit_from_the_last_policy(name, monke
         second = method.fit(more, demos, rng)
         assert second is not first and method.last is second
         np.testing.assert_array_equal(first.predict(more.states)[0], before)  # the last policy is untouched
-        begun = starts[-1][1]
+        begun = starts[-1]
         assert (begun is not None and all(torch.equal(x, y) for x, y in zip(begun, fitted, strict=True))) is cont
     with pytest.raises(ValueError, match="continue_fits"):
         build_method("onpolicy", name, {"continue_fits": "yes"})
